@@ -1,0 +1,38 @@
+# The two commands of the README: `make demo` and `make test`.
+# Each creates .venv (if absent) and installs the package with what it needs.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: demo test lint format bench clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+$(STAMP): $(BIN)/python pyproject.toml
+	$(BIN)/python -m pip install --quiet -e ".[test]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/python examples/softhand_demo.py
+
+test: $(STAMP)
+	$(BIN)/python -m ruff check handmodel tests examples benchmarks
+	$(BIN)/python -m ruff format --check handmodel tests examples benchmarks
+	$(BIN)/python -m pytest -q
+
+lint: $(STAMP)
+	$(BIN)/python -m ruff check handmodel tests examples benchmarks
+	$(BIN)/python -m ruff format --check handmodel tests examples benchmarks
+
+format: $(STAMP)
+	$(BIN)/python -m ruff format handmodel tests examples benchmarks
+	$(BIN)/python -m ruff check --fix handmodel tests examples benchmarks
+
+bench: $(STAMP)
+	for f in benchmarks/bench_*.py; do $(BIN)/python $$f || exit 1; done
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache

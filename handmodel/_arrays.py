@@ -1,0 +1,70 @@
+"""Private helpers to validate and batch array arguments."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .exceptions import InputError
+
+
+def as_batch(x, width: int, name: str) -> tuple[np.ndarray, bool]:
+    """Return ``x`` as a float array of shape (N, width) and whether it was a single row.
+
+    Raises:
+        InputError: Wrong shape, or NaN or inf anywhere (the first bad sample is named).
+    """
+    try:
+        arr = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise InputError(f"{name} must be a numeric array, got {type(x).__name__}", name) from e
+    single = arr.ndim == 1
+    if single:
+        arr = arr[None, :]
+    if arr.ndim != 2 or arr.shape[1] != width:
+        raise InputError(
+            f"{name} must have shape ({width},) or (N, {width}), got {np.shape(x)}", name
+        )
+    check_finite(arr, name)
+    return arr, single
+
+
+def as_samples(x, count: int, name: str) -> np.ndarray:
+    """Return a scalar or (N,) argument as a float array of shape (count,)."""
+    try:
+        arr = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise InputError(f"{name} must be numeric, got {type(x).__name__}", name) from e
+    if arr.ndim == 0:
+        arr = np.full(count, float(arr))
+    elif arr.shape != (count,):
+        raise InputError(
+            f"{name} must be a scalar or have shape ({count},), got {arr.shape}", name
+        )
+    check_finite(arr, name)
+    return arr
+
+
+def as_vectors(x, count: int, name: str, width: int = 3) -> np.ndarray:
+    """Return a (width,) or (count, width) argument as a float array of shape (count, width)."""
+    arr, single = as_batch(x, width, name)
+    if single:
+        return np.repeat(arr, count, axis=0)
+    if arr.shape[0] != count:
+        raise InputError(
+            f"{name} has {arr.shape[0]} rows but there are {count} samples; give one row "
+            f"per sample or a single ({width},) vector",
+            name,
+        )
+    return arr
+
+
+def check_finite(arr: np.ndarray, name: str) -> None:
+    """Raise :class:`InputError` naming the first non-finite entry of ``arr``."""
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        where = "index " + ", ".join(str(int(i)) for i in bad)
+        raise InputError(
+            f"{name} holds a non-finite value ({arr[tuple(bad)]}) at {where}; "
+            "remove or repair that sample",
+            name,
+        )

@@ -1,0 +1,354 @@
+"""Contact force estimation from posture and tendon force (paper eq. 6 and 17-19).
+
+A finger at posture ``q`` under tendon force ``f`` is in quasi-static balance::
+
+    J_r^T(q) lambda = tau,      tau = r f - E(q) - G(q)                     (eq. 14)
+
+with ``J_r^T`` the contact map of :meth:`Finger.reduced_jacobian` and ``lambda`` the
+normal force each phalanx exerts on the object [N]. The estimator computes ``tau`` from
+the model and recovers ``lambda``:
+
+* ``"paper"``: ``lambda = [J_r^{-T} tau]^+`` (eq. 19), clipping negative components;
+* ``"nnls"``: ``min ||J_r^T lambda - tau||`` subject to ``lambda >= 0``, the sign
+  constraint inside the solve (scipy's NNLS);
+* ``"pinv"``: the naive baseline of eq. (6): full planar wrenches (two force components
+  and a moment) on every phalanx, minimum-norm by Moore-Penrose pseudo-inverse, with the
+  moment scaled by a characteristic length. It reproduces the paper's Fig. 3 failure.
+
+Build and solve are separate: :meth:`ContactEstimator.build` returns the
+:class:`EstimationProblem` (matrices, torques, conditioning) for inspection, and
+:meth:`ContactEstimator.solve` returns an :class:`Estimate` that reports its residual and
+per-sample validity.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from ._arrays import as_batch, as_samples, as_vectors
+from .elastic import ElasticField, field_size
+from .exceptions import InputError, ParameterError
+from .finger import Finger
+from .transmission import Transmission
+
+METHODS = ("nnls", "paper", "pinv")
+
+
+@dataclass(frozen=True)
+class EstimationProblem:
+    """The linear problem ``A lambda = tau`` for N samples, before solving.
+
+    Attributes:
+        q: (N, n) coordinates [rad].
+        f: (N,) tendon force [N].
+        A: (N, n, m) contact map ``J_r^T`` [m].
+        tau: (N, n) generalised force the contacts must explain, ``r f - E - G`` [N m].
+        elastic: (N, n) spring term ``E(q)`` [N m].
+        gravity: (N, n) gravity term ``G(q)`` [N m] (zeros without gravity).
+        points: (N, m, 3) contact points in the base frame [m].
+        directions: (N, m, 3) contact directions in the base frame.
+        condition: (N,) condition number of ``A`` (ratio of extreme singular values).
+        within_limits: (N,) whether every joint is inside its URDF limits.
+        single: The input was one sample; results are returned unbatched.
+    """
+
+    q: np.ndarray
+    f: np.ndarray
+    A: np.ndarray
+    tau: np.ndarray
+    elastic: np.ndarray
+    gravity: np.ndarray
+    points: np.ndarray
+    directions: np.ndarray
+    condition: np.ndarray
+    within_limits: np.ndarray
+    single: bool = False
+
+    @property
+    def size(self) -> int:
+        """Number of samples N."""
+        return len(self.q)
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Estimated contact forces and how far to trust them.
+
+    Arrays have a leading sample axis N, dropped when a single sample was given.
+
+    Attributes:
+        method: The method that produced it.
+        forces: (N, m) normal force of each phalanx on the object [N], >= 0.
+        raw: (N, m) the solution before clipping (``"paper"``), or the normal
+            components of the naive wrenches (``"pinv"``) [N]; may be negative.
+        tau: (N, n) generalised force to explain, ``r f - E - G`` [N m].
+        residual: (N, n) ``A forces - tau`` [N m]: what the forces leave unexplained.
+        condition: (N,) condition number of the contact map.
+        ill_conditioned: (N,) condition above the estimator's ``max_condition``, or a
+            non-square contact map (more or fewer phalanges than coordinates).
+        out_of_limits: (N,) a joint is outside its URDF limits.
+        clipped: (N, m) a component of ``raw`` was negative and set to zero.
+        valid: (N,) well conditioned and within limits.
+        points: (N, m, 3) contact points in the base frame [m].
+        directions: (N, m, 3) contact directions in the base frame.
+        wrenches: (N, m, 3) for ``"pinv"`` only: per phalanx force along the phalanx,
+            force along the normal [N], moment about the flexion axis [N m], at the
+            contact point; ``None`` otherwise.
+        line_offset: (N, m) for ``"pinv"``: signed distance along the phalanx from the
+            contact point to where the wrench's line of action crosses the phalanx
+            axis [m] (``inf`` when the force is parallel to it).
+        off_phalanx: (N, m) for ``"pinv"``: that crossing lies outside the phalanx.
+    """
+
+    method: str
+    forces: np.ndarray
+    raw: np.ndarray
+    tau: np.ndarray
+    residual: np.ndarray
+    condition: np.ndarray
+    ill_conditioned: np.ndarray
+    out_of_limits: np.ndarray
+    clipped: np.ndarray
+    valid: np.ndarray
+    points: np.ndarray
+    directions: np.ndarray
+    wrenches: np.ndarray | None = None
+    line_offset: np.ndarray | None = None
+    off_phalanx: np.ndarray | None = None
+
+    @property
+    def residual_norm(self) -> np.ndarray:
+        """Euclidean norm of the residual per sample [N m]."""
+        return np.linalg.norm(self.residual, axis=-1)
+
+    @property
+    def vectors(self) -> np.ndarray:
+        """(N, m, 3) force of each phalanx on the object, in the base frame [N]."""
+        return self.forces[..., None] * self.directions
+
+    @property
+    def in_contact(self) -> np.ndarray:
+        """(N, m) phalanges with a positive estimated force."""
+        return self.forces > 0
+
+    def is_consistent(self, tol: float = 1e-9) -> np.ndarray:
+        """Samples whose forces explain ``tau`` to ``tol`` [N m], relative to |tau|."""
+        scale = np.maximum(np.linalg.norm(self.tau, axis=-1), 1e-300)
+        return self.residual_norm <= tol * np.maximum(scale, 1.0)
+
+
+class ContactEstimator:
+    """Estimate the normal contact force on each phalanx of a finger.
+
+    Args:
+        finger: The finger model.
+        elastic: Its elastic field ``E(q)`` (e.g. :class:`~handmodel.SoftHandLigament`);
+            ``None`` for no springs.
+        transmission: Tendon moment arms ``r`` (n,) [m], or a
+            :class:`~handmodel.Transmission`.
+        method: ``"paper"`` (eq. 19, default), ``"nnls"`` or ``"pinv"``.
+        max_condition: Contact maps with a larger condition number are flagged.
+        characteristic_length: For ``"pinv"``: the length [m] that scales moments
+            against forces in the minimum norm (default: mean phalanx length).
+        clip_tol: Components of ``raw`` above ``-clip_tol`` [N] are not reported as
+            clipped (round-off).
+
+    Raises:
+        ParameterError: Unknown method, or parameters whose size does not match the
+            finger's coordinates.
+    """
+
+    def __init__(
+        self,
+        finger: Finger,
+        elastic: ElasticField | None = None,
+        transmission=None,
+        method: str = "paper",
+        *,
+        max_condition: float = 1e6,
+        characteristic_length: float | None = None,
+        clip_tol: float = 1e-9,
+    ) -> None:
+        if method not in METHODS:
+            raise ParameterError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+        if transmission is None:
+            raise ParameterError(
+                "give the tendon moment arms: transmission=r with r of shape "
+                f"({finger.n},) [m], one per coordinate {list(finger.coordinate_names)}"
+            )
+        tr = transmission if isinstance(transmission, Transmission) else Transmission(transmission)
+        if tr.n != finger.n:
+            raise ParameterError(
+                f"transmission has {tr.n} moment arms but the finger has {finger.n} "
+                f"coordinates {list(finger.coordinate_names)}"
+            )
+        if elastic is not None:
+            size = field_size(elastic)
+            if size not in (1, finger.n):
+                raise ParameterError(
+                    f"the elastic field is defined for {size} coordinates but the finger has "
+                    f"{finger.n} {list(finger.coordinate_names)}"
+                )
+        if not (max_condition > 1):
+            raise ParameterError(f"max_condition must be > 1, got {max_condition}")
+        self.finger = finger
+        self.elastic = elastic
+        self.transmission = tr
+        self.method = method
+        self.max_condition = float(max_condition)
+        lengths = [p.length for p in finger.phalanx_info]
+        self.characteristic_length = float(
+            characteristic_length if characteristic_length is not None else np.mean(lengths)
+        )
+        if not self.characteristic_length > 0:
+            raise ParameterError("characteristic_length must be > 0 [m]")
+        self.clip_tol = float(clip_tol)
+
+    # ------------------------------------------------------------------ build
+    def build(self, q, f, g=None) -> EstimationProblem:
+        """Assemble ``A lambda = tau`` for the samples.
+
+        Args:
+            q: (n,) or (N, n) independent coordinates [rad].
+            f: Tendon force [N], a scalar or (N,).
+            g: Gravity in the base frame [m/s^2], (3,) or (N, 3); ``None``: no gravity.
+
+        Raises:
+            InputError: Wrong shapes, or NaN/inf in ``q``, ``f`` or ``g``.
+        """
+        fg = self.finger
+        arr, single = as_batch(q, fg.n, "q")
+        N = len(arr)
+        f_arr = as_samples(f, N, "f")
+        E = np.zeros((N, fg.n)) if self.elastic is None else self._elastic(arr)
+        G = np.zeros((N, fg.n)) if g is None else fg.gravity(arr, as_vectors(g, N, "g"))
+        tau = self.transmission.torque(f_arr) - E - G
+        points, dirs, J = fg.contact_frames(arr)
+        A = np.einsum("nkc,nkci->nik", dirs, J)
+        sv = np.linalg.svd(A, compute_uv=False)
+        with np.errstate(divide="ignore"):
+            cond = np.where(sv[:, -1] > 0, sv[:, 0] / sv[:, -1], np.inf)
+        return EstimationProblem(
+            q=arr,
+            f=f_arr,
+            A=A,
+            tau=tau,
+            elastic=E,
+            gravity=G,
+            points=points,
+            directions=dirs,
+            condition=cond,
+            within_limits=np.asarray(fg.within_limits(arr), bool).reshape(N),
+            single=single,
+        )
+
+    def _elastic(self, q: np.ndarray) -> np.ndarray:
+        E = np.asarray(self.elastic.torque(q), dtype=float)
+        if E.shape != q.shape:
+            raise ParameterError(f"the elastic field returned shape {E.shape} for q {q.shape}")
+        if not np.all(np.isfinite(E)):
+            bad = int(np.argwhere(~np.isfinite(E))[0, 0])
+            raise InputError(f"the elastic field is not finite at sample {bad}", "q")
+        return E
+
+    # ------------------------------------------------------------------ solve
+    def solve(self, problem: EstimationProblem) -> Estimate:
+        """Solve a built problem with this estimator's method."""
+        A, tau = problem.A, problem.tau
+        _, n, m = A.shape
+        square = n == m
+        ill = (problem.condition > self.max_condition) | (not square)
+        extra: dict[str, np.ndarray] = {}
+        if self.method == "paper":
+            raw = self._paper(A, tau, square)
+            forces = np.maximum(raw, 0.0)
+        elif self.method == "nnls":
+            forces = _nnls(A, tau)
+            raw = forces
+        else:
+            raw, extra = self._pinv(problem)
+            forces = np.maximum(raw, 0.0)
+        clipped = raw < -self.clip_tol
+        residual = np.einsum("nij,nj->ni", A, forces) - tau
+        out_of_limits = ~problem.within_limits
+        valid = ~ill & ~out_of_limits & np.all(np.isfinite(forces), axis=1)
+        result = Estimate(
+            method=self.method,
+            forces=forces,
+            raw=raw,
+            tau=tau,
+            residual=residual,
+            condition=problem.condition,
+            ill_conditioned=ill,
+            out_of_limits=out_of_limits,
+            clipped=clipped,
+            valid=valid,
+            points=problem.points,
+            directions=problem.directions,
+            **extra,
+        )
+        return _unbatch(result) if problem.single else result
+
+    def estimate(self, q, f, g=None) -> Estimate:
+        """Build and solve in one call (see :meth:`build` for the arguments)."""
+        return self.solve(self.build(q, f, g))
+
+    @staticmethod
+    def _paper(A: np.ndarray, tau: np.ndarray, square: bool) -> np.ndarray:
+        if square:
+            try:
+                return np.linalg.solve(A, tau[..., None])[..., 0]
+            except np.linalg.LinAlgError:
+                pass  # a singular sample: fall back to the minimum-norm solution
+        return np.einsum("nij,nj->ni", np.linalg.pinv(A), tau)
+
+    def _pinv(self, problem: EstimationProblem) -> tuple[np.ndarray, dict]:
+        fg = self.finger
+        N, n, m = problem.A.shape
+        lc = self.characteristic_length
+        q = problem.q
+        _, rotations, jac = fg.kinematics(q)
+        dirs = problem.directions
+        axis = fg.flexion_axis
+        # phalanx direction u in the base frame
+        u_local = np.array([p.direction for p in fg.phalanx_info])
+        u = np.einsum("nkij,kj->nki", rotations, u_local)
+        _, _, Jp = fg.contact_frames(q)
+        Jw = jac[:, :, 3:]  # (N, m, 3, n)
+        W = np.empty((N, n, 3 * m))
+        W[:, :, 0::3] = np.einsum("nkc,nkci->nik", u, Jp)
+        W[:, :, 1::3] = np.einsum("nkc,nkci->nik", dirs, Jp)
+        W[:, :, 2::3] = lc * np.einsum("c,nkci->nik", axis, Jw)
+        x = np.einsum("nij,nj->ni", np.linalg.pinv(W), problem.tau)
+        wrenches = x.reshape(N, m, 3).copy()
+        wrenches[..., 2] *= lc
+        Fu, Fn, M = wrenches[..., 0], wrenches[..., 1], wrenches[..., 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            offset = np.where(np.abs(Fn) > 1e-15, M / Fn, np.inf)
+        start = np.array([p.start for p in fg.phalanx_info])
+        cpt = np.array([c.point for c in fg.contacts])
+        along = np.einsum("kc,kc->k", cpt - start, u_local)
+        length = np.array([p.length for p in fg.phalanx_info])
+        pos = along + offset
+        magnitude = np.hypot(Fu, Fn)
+        off = ((pos < 0) | (pos > length) | ~np.isfinite(pos)) & (magnitude > 1e-12)
+        return Fn, {"wrenches": wrenches, "line_offset": offset, "off_phalanx": off}
+
+
+def _nnls(A: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    from scipy.optimize import nnls
+
+    out = np.empty((A.shape[0], A.shape[2]))
+    for s in range(A.shape[0]):
+        out[s], _ = nnls(A[s], tau[s])
+    return out
+
+
+def _unbatch(result: Estimate) -> Estimate:
+    values = {}
+    for f in fields(result):
+        v = getattr(result, f.name)
+        values[f.name] = v[0] if isinstance(v, np.ndarray) else v
+    return Estimate(**values)

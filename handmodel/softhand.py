@@ -1,0 +1,282 @@
+"""The Pisa/IIT SoftHand finger: bundled URDF, default parameters, and the paper's
+hand-derived closed forms (eq. 22-23 and 25), kept independent of the generic path.
+
+Model (paper Sec. VI.A and Fig. 6): each rolling (CORE) joint ``i`` is two revolute
+joints about parallel axes, each turned by ``q_i / 2``, joined by a massless virtual link
+of length ``D``; each phalanx has length ``L`` from the second axis of its joint to the
+first axis of the next (the distal phalanx too, to its tip). In URDF the first half is
+the master joint and the second a ``<mimic multiplier="1">`` twin, so the independent
+coordinate is the half angle ``h_i = q_i / 2`` and the paper's ``q_i`` is the relative
+angle between consecutive phalanges (:meth:`Finger.relative_angles`).
+
+Dimensions, SI: ``D = 0.013 m`` (the fake link between the two halves) and
+``L = 0.009 m`` (phalanx between joint axes), read from the published SoftHand
+description (CentroEPiaggio ``soft_hand.urdf.xacro``, index finger); each half joint
+ranges over ``[0, pi/4]``. Masses: the published masses are hand-scaled by their authors,
+so the bundled finger computes them from its primitive geometry (a box of
+``(L + D) x 16 x 14 mm``) at the density of solid ABS, 1050 kg/m^3: about 5 g per phalanx.
+This is an estimate, not a measurement.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ._arrays import as_batch
+from .elastic import SoftHandLigament
+from .exceptions import ParameterError
+from .finger import Finger
+from .transmission import Motor, Transmission
+
+#: Joint limit of each revolute half of a rolling joint [rad].
+HALF_JOINT_LIMIT = math.pi / 4
+
+#: The bundled finger's URDF, as shipped in the repository's ``urdf/`` folder.
+BUNDLED_URDF = Path(__file__).resolve().parent.parent / "urdf" / "softhand_finger.urdf"
+
+
+@dataclass(frozen=True)
+class SoftHandParameters:
+    """Default parameters of the bundled SoftHand finger, SI units.
+
+    Attributes:
+        L: Phalanx length between joint axes [m] (published URDF).
+        D: Virtual link length, the rolling joint's gear diameter [m] (published URDF).
+        k: Ligament stiffness [N/m]: the paper's identified k = [0.23 0.34 0.26] N/mm
+            (printed as "Nmm/rad", see :class:`SoftHandLigament`), times 1e3.
+        P: Ligament pre-stretch [-], the paper's identified values.
+        R: Envelope radius [m]: half the phalanx width, 8 mm (illustrative; the paper
+            does not give it).
+        beta: Ligament attachment angle [rad]: 30 deg (illustrative; not in the paper).
+        ks: Joint-limit factor sharpness [1/rad] (paper: 80).
+        r: Tendon moment arm on each half-angle coordinate [m]: 2 x a 4 mm tendon
+            radius (illustrative).
+        alpha: Motor constant, tendon force per ampere [N/A] (illustrative).
+    """
+
+    L: float = 0.009
+    D: float = 0.013
+    k: tuple[float, ...] = (230.0, 340.0, 260.0)
+    P: tuple[float, ...] = (0.72, 0.51, 0.65)
+    R: float = 0.008
+    beta: float = math.radians(30.0)
+    ks: float = 80.0
+    r: tuple[float, ...] = (0.008, 0.008, 0.008)
+    alpha: float = 20.0
+
+    def ligament(self) -> SoftHandLigament:
+        """The elastic field with these parameters."""
+        n = len(self.k)
+        return SoftHandLigament(
+            k=self.k, P=self.P, R=[self.R] * n, beta=[self.beta] * n, ks=self.ks
+        )
+
+    def transmission(self) -> Transmission:
+        """The tendon moment arms."""
+        return Transmission(self.r)
+
+    def motor(self) -> Motor:
+        """The motor model ``f = alpha i``."""
+        return Motor(self.alpha)
+
+
+DEFAULTS = SoftHandParameters()
+
+
+# ---------------------------------------------------------------------- URDF generator
+def finger_urdf(
+    phalanges: int = 3,
+    L: float | tuple[float, ...] = DEFAULTS.L,
+    D: float = DEFAULTS.D,
+    *,
+    rolling: bool = True,
+    width: float = 0.016,
+    thickness: float = 0.014,
+    density: float = 1050.0,
+    name: str = "softhand_finger",
+) -> str:
+    """URDF text of a planar SoftHand-style finger.
+
+    The finger lies along +x of its base link with the flexion axis ``0 -1 0``, so it
+    curls toward +z: the palmar side is +z and, with gravity ``(0, 0, -9.81)``, the
+    finger lies palm up. Each phalanx is a box; a ``<name>_tip`` link is fixed at the
+    distal end.
+
+    Args:
+        phalanges: Number of phalanges (and joints), >= 1.
+        L: Phalanx length(s) between joint axes [m], one value or one per phalanx.
+        D: Virtual link length of each rolling joint [m] (ignored if not ``rolling``).
+        rolling: Rolling joints (two revolute halves, the second a ``<mimic>``);
+            ``False`` gives plain pin joints.
+        width: Box size across the flexion plane [m].
+        thickness: Box size along the palmar normal [m].
+        density: Material density for the masses [kg/m^3].
+        name: Robot name and link-name prefix.
+
+    Raises:
+        ParameterError: A non-positive count, length or size.
+    """
+    if int(phalanges) < 1:
+        raise ParameterError(f"phalanges must be >= 1, got {phalanges}")
+    lengths = np.broadcast_to(np.asarray(L, dtype=float), (int(phalanges),))
+    for label, v in (
+        ("L", lengths.min()),
+        ("width", width),
+        ("thickness", thickness),
+        ("density", density),
+    ):
+        if not (np.isfinite(v) and v > 0):
+            raise ParameterError(f"{label} must be > 0, got {v}")
+    if rolling and not (np.isfinite(D) and D > 0):
+        raise ParameterError(f"D must be > 0 [m], got {D}")
+    Dv = D if rolling else 0.0
+    half = HALF_JOINT_LIMIT
+    names = (
+        ("proximal", "middle", "distal")
+        if phalanges == 3
+        else tuple(f"phalanx{i + 1}" for i in range(phalanges))
+    )
+    out = [
+        '<?xml version="1.0"?>',
+        f'<robot name="{name}">',
+        "  <!-- Generated by handmodel.softhand.finger_urdf. SI units (m, kg, rad). -->",
+        f'  <link name="{name}_base">',
+        _box_visual(0.01, width, thickness, -0.005),
+        "  </link>",
+    ]
+    parent = f"{name}_base"
+    for i in range(phalanges):
+        Li = float(lengths[i])
+        link = f"{name}_{names[i]}_link"
+        j = f"{name}_{names[i]}_joint"
+        x0 = 0.0 if i == 0 else float(lengths[i - 1])
+        if rolling:
+            virt = f"{name}_{names[i]}_virtual_link"
+            out += [
+                _revolute(j, parent, virt, x0, 0.0, half),
+                f'  <link name="{virt}"/>',
+                _revolute(f"{j}_mimic", virt, link, Dv, 0.0, half, mimic=j),
+            ]
+        else:
+            out.append(_revolute(j, parent, link, x0, 0.0, 2 * half))
+        start = -Dv / 2
+        stop = Li + (Dv / 2 if i < phalanges - 1 else 0.0)
+        size = stop - start
+        mass = density * size * width * thickness
+        ixx = mass * (width**2 + thickness**2) / 12
+        iyy = mass * (size**2 + thickness**2) / 12
+        izz = mass * (size**2 + width**2) / 12
+        cx = (start + stop) / 2
+        out += [
+            f'  <link name="{link}">',
+            "    <inertial>",
+            f'      <origin xyz="{_f(cx)} 0 0" rpy="0 0 0"/>',
+            f'      <mass value="{_f(mass)}"/>',
+            f'      <inertia ixx="{_f(ixx)}" ixy="0" ixz="0" iyy="{_f(iyy)}" iyz="0" '
+            f'izz="{_f(izz)}"/>',
+            "    </inertial>",
+            _box_visual(size, width, thickness, cx),
+            "  </link>",
+        ]
+        parent = link
+    tip = f"{name}_tip"
+    out += [
+        f'  <joint name="{name}_tip_joint" type="fixed">',
+        f'    <parent link="{parent}"/>',
+        f'    <child link="{tip}"/>',
+        f'    <origin xyz="{_f(float(lengths[-1]))} 0 0" rpy="0 0 0"/>',
+        "  </joint>",
+        f'  <link name="{tip}"/>',
+        "</robot>",
+        "",
+    ]
+    return "\n".join(out)
+
+
+def _f(x: float) -> str:
+    return f"{x:.9g}"
+
+
+def _box_visual(size_x: float, width: float, thickness: float, cx: float) -> str:
+    geo = f'<box size="{_f(size_x)} {_f(width)} {_f(thickness)}"/>'
+    origin = f'<origin xyz="{_f(cx)} 0 0" rpy="0 0 0"/>'
+    return (
+        f"    <visual>{origin}<geometry>{geo}</geometry></visual>\n"
+        f"    <collision>{origin}<geometry>{geo}</geometry></collision>"
+    )
+
+
+def _revolute(name, parent, child, x, _y, upper, mimic=None) -> str:
+    lines = [
+        f'  <joint name="{name}" type="revolute">',
+        f'    <parent link="{parent}"/>',
+        f'    <child link="{child}"/>',
+        f'    <origin xyz="{_f(x)} 0 0" rpy="0 0 0"/>',
+        '    <axis xyz="0 -1 0"/>',
+        f'    <limit lower="0" upper="{_f(upper)}" effort="10" velocity="10"/>',
+    ]
+    if mimic:
+        lines.append(f'    <mimic joint="{mimic}" multiplier="1" offset="0"/>')
+    lines.append("  </joint>")
+    return "\n".join(lines)
+
+
+def finger(phalanges: int = 3, **kwargs) -> Finger:
+    """A :class:`Finger` of the bundled SoftHand design, built from :func:`finger_urdf`.
+
+    Args:
+        phalanges: Number of phalanges.
+        **kwargs: Passed to :func:`finger_urdf` (lengths, ``rolling``, ...).
+    """
+    from . import urdf as _urdf
+
+    robot = _urdf.load(finger_urdf(phalanges, **kwargs), from_string=True)
+    return Finger.from_description(robot, name=kwargs.get("name", "softhand_finger"))
+
+
+# ---------------------------------------------------------------------- closed forms
+def closed_form_jacobian(q, L: float = DEFAULTS.L, D: float = DEFAULTS.D) -> np.ndarray:
+    """The paper's eq. (22)-(23), with the corrected ``a23``.
+
+    Args:
+        q: (3,) or (N, 3) relative joint angles ``q_i`` [rad] (twice the half angles).
+        L: Phalanx length [m].
+        D: Virtual link length [m].
+
+    Returns:
+        (3, 3) or (N, 3, 3) upper-triangular ``J_r^T``: ``[i, j]`` the generalised force
+        on rolling joint ``i`` (conjugate to its half angle) per newton of normal force
+        at the midpoint of phalanx ``j`` [m].
+    """
+    arr, single = as_batch(q, 3, "q")
+    q1, q2, q3 = arr.T
+    c = np.cos
+    A = np.zeros((len(arr), 3, 3))
+    A[:, 0, 0] = D * c(q1 / 2) + L
+    A[:, 0, 1] = D * (c(q2 + q1 / 2) + 2 * c(q2 / 2)) + L * (1 + 2 * c(q2))
+    A[:, 0, 2] = D * (c(q2 + q3 + q1 / 2) + 2 * c(q3 + q2 / 2) + 2 * c(q3 / 2)) + L * (
+        2 * c(q2 + q3) + 2 * c(q3) + 1
+    )
+    A[:, 1, 1] = D * c(q2 / 2) + L
+    A[:, 1, 2] = D * (c(q3 + q2 / 2) + 2 * c(q3 / 2)) + L * (2 * c(q3) + 1)
+    A[:, 2, 2] = D * c(q3 / 2) + L
+    return A[0] if single else A
+
+
+def closed_form_ligament(q, k, P, R, beta, ks: float = 80.0) -> np.ndarray:
+    """The paper's eq. (25) as printed, in the relative angles ``q_i``.
+
+    ``4 k R^2 [cos(beta) - cos(beta + q/2) + P] sin(beta + q/2) tanh(ks q/2)`` [N m],
+    with k [N/m], R [m], beta [rad], P [-], ks [1/rad]; the generalised force conjugate
+    to the half angle ``q_i / 2``.
+    """
+    q = np.asarray(q, dtype=float)
+    k, P, R, beta = (np.asarray(v, dtype=float) for v in (k, P, R, beta))
+    h = q / 2
+    return (
+        4 * k * R**2 * (np.cos(beta) - np.cos(beta + h) + P) * np.sin(beta + h) * np.tanh(ks * h)
+    )

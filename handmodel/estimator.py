@@ -228,7 +228,7 @@ class ContactEstimator:
         points, dirs, J = fg.contact_frames(arr)
         A = np.einsum("nkc,nkci->nik", dirs, J)
         sv = np.linalg.svd(A, compute_uv=False)
-        with np.errstate(divide="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore"):
             cond = np.where(sv[:, -1] > 0, sv[:, 0] / sv[:, -1], np.inf)
         return EstimationProblem(
             q=arr,

@@ -19,17 +19,17 @@ demo: $(STAMP)
 	$(BIN)/python examples/softhand_demo.py
 
 test: $(STAMP)
-	$(BIN)/python -m ruff check handmodel tests examples benchmarks
-	$(BIN)/python -m ruff format --check handmodel tests examples benchmarks
+	$(BIN)/python -m ruff check .
+	$(BIN)/python -m ruff format --check .
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)
-	$(BIN)/python -m ruff check handmodel tests examples benchmarks
-	$(BIN)/python -m ruff format --check handmodel tests examples benchmarks
+	$(BIN)/python -m ruff check .
+	$(BIN)/python -m ruff format --check .
 
 format: $(STAMP)
-	$(BIN)/python -m ruff format handmodel tests examples benchmarks
-	$(BIN)/python -m ruff check --fix handmodel tests examples benchmarks
+	$(BIN)/python -m ruff format .
+	$(BIN)/python -m ruff check --fix .
 
 bench: $(STAMP)
 	for f in benchmarks/bench_*.py; do $(BIN)/python $$f || exit 1; done

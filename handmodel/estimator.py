@@ -33,7 +33,9 @@ from .exceptions import InputError, ParameterError
 from .finger import Finger
 from .transmission import Transmission
 
-METHODS = ("nnls", "paper", "pinv")
+#: Estimation methods; ``friction_cone`` and ``located`` relax H2* and H1*
+#: (:mod:`handmodel.friction`, :mod:`handmodel.located`).
+METHODS = ("friction_cone", "located", "nnls", "paper", "pinv")
 
 
 @dataclass(frozen=True)
@@ -100,6 +102,17 @@ class Estimate:
             contact point to where the wrench's line of action crosses the phalanx
             axis [m] (``inf`` when the force is parallel to it).
         off_phalanx: (N, m) for ``"pinv"``: that crossing lies outside the phalanx.
+        tangential: (N, m) for ``"friction_cone"`` and ``"located"``: tangential force
+            of each phalanx on the object along ``tangents`` [N], within
+            ``|tangential| <= mu forces``; ``None`` otherwise.
+        tangents: (N, m, 3) unit tangents of the palmar surfaces in the base frame.
+        location: (N, m) for ``"friction_cone"`` and ``"located"``: contact position
+            ``u`` in [0, 1] along each phalanx's palmar segment (NaN without force);
+            ``points`` are then on that surface.
+        levels: (N, m) for ``"located"``: the chosen relaxation of each phalanx
+            (``"fixed"``, ``"located"``, ``"friction"``, ``"free"``; ``""``: no contact).
+        covariance: (N, m, m) covariance of ``forces`` [N^2] by linearisation, when
+            requested (:mod:`handmodel.uncertainty`); ``None`` otherwise.
     """
 
     method: str
@@ -117,6 +130,11 @@ class Estimate:
     wrenches: np.ndarray | None = None
     line_offset: np.ndarray | None = None
     off_phalanx: np.ndarray | None = None
+    tangential: np.ndarray | None = None
+    tangents: np.ndarray | None = None
+    location: np.ndarray | None = None
+    levels: np.ndarray | None = None
+    covariance: np.ndarray | None = None
 
     @property
     def residual_norm(self) -> np.ndarray:
@@ -126,7 +144,17 @@ class Estimate:
     @property
     def vectors(self) -> np.ndarray:
         """(N, m, 3) force of each phalanx on the object, in the base frame [N]."""
-        return self.forces[..., None] * self.directions
+        out = self.forces[..., None] * self.directions
+        if self.tangential is not None and self.tangents is not None:
+            out = out + self.tangential[..., None] * self.tangents
+        return out
+
+    @property
+    def std(self) -> np.ndarray | None:
+        """(N, m) standard deviation of ``forces`` [N], if a covariance was computed."""
+        if self.covariance is None:
+            return None
+        return np.sqrt(np.maximum(np.diagonal(self.covariance, axis1=-2, axis2=-1), 0.0))
 
     @property
     def in_contact(self) -> np.ndarray:
@@ -134,9 +162,9 @@ class Estimate:
         return self.forces > 0
 
     def is_consistent(self, tol: float = 1e-9) -> np.ndarray:
-        """Samples whose forces explain ``tau`` to ``tol`` [N m], relative to |tau|."""
-        scale = np.maximum(np.linalg.norm(self.tau, axis=-1), 1e-300)
-        return self.residual_norm <= tol * np.maximum(scale, 1.0)
+        """Samples whose forces explain ``tau``: ``|residual| <= tol max(|tau|, 1 N m)``."""
+        scale = np.maximum(np.linalg.norm(self.tau, axis=-1), 1.0)
+        return self.residual_norm <= tol * scale
 
 
 class ContactEstimator:
@@ -148,12 +176,25 @@ class ContactEstimator:
             ``None`` for no springs.
         transmission: Tendon moment arms ``r`` (n,) [m], or a
             :class:`~handmodel.Transmission`.
-        method: ``"paper"`` (eq. 19, default), ``"nnls"`` or ``"pinv"``.
+        method: ``"paper"`` (eq. 19, default), ``"nnls"``, ``"pinv"``,
+            ``"friction_cone"`` (H2: forces inside friction cones, least tangential;
+            :mod:`handmodel.friction`) or ``"located"`` (H1: contact detection and
+            location on the palmar surface; :mod:`handmodel.located`).
         max_condition: Contact maps with a larger condition number are flagged.
         characteristic_length: For ``"pinv"``: the length [m] that scales moments
             against forces in the minimum norm (default: mean phalanx length).
         clip_tol: Components of ``raw`` above ``-clip_tol`` [N] are not reported as
             clipped (round-off).
+        friction: Friction coefficient ``mu`` >= 0 of the linearised cone
+            ``|lambda_t| <= mu lambda_n``: required by ``"friction_cone"``; for
+            ``"located"``, ``None`` keeps the forces normal.
+        surfaces: ``{link: PhalanxSurface | (start, end)}`` overriding the palmar
+            segments read from the collision geometry
+            (:func:`handmodel.relaxed.phalanx_surfaces`).
+        fit_tolerance: For ``"located"``: relative torque residual under which a
+            contact model explains a sample (raise it for noisy data).
+        criterion: For ``"located"``: ``"parameters"`` (fewest parameters, then
+            closest to H1*/H2*) or ``"contacts"`` (fewest contacts first).
 
     Raises:
         ParameterError: Unknown method, or parameters whose size does not match the
@@ -170,6 +211,10 @@ class ContactEstimator:
         max_condition: float = 1e6,
         characteristic_length: float | None = None,
         clip_tol: float = 1e-9,
+        friction: float | None = None,
+        surfaces=None,
+        fit_tolerance: float = 1e-6,
+        criterion: str = "parameters",
     ) -> None:
         if method not in METHODS:
             raise ParameterError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
@@ -205,6 +250,28 @@ class ContactEstimator:
         if not self.characteristic_length > 0:
             raise ParameterError("characteristic_length must be > 0 [m]")
         self.clip_tol = float(clip_tol)
+        self._init_relaxed(friction, surfaces, fit_tolerance, criterion)
+
+    def _init_relaxed(self, friction, surfaces, fit_tolerance, criterion) -> None:
+        from .located import CRITERIA
+        from .relaxed import phalanx_surfaces
+
+        if friction is not None and not (np.isfinite(friction) and friction >= 0):
+            raise ParameterError(f"friction must be a coefficient >= 0, got {friction}")
+        if self.method == "friction_cone" and friction is None:
+            raise ParameterError(
+                'method="friction_cone" needs the friction coefficient: friction=mu (e.g. 0.5)'
+            )
+        if criterion not in CRITERIA:
+            raise ParameterError(
+                f"unknown criterion {criterion!r}; choose one of {', '.join(CRITERIA)}"
+            )
+        if not (np.isfinite(fit_tolerance) and fit_tolerance >= 0):
+            raise ParameterError(f"fit_tolerance must be >= 0, got {fit_tolerance}")
+        self.friction = None if friction is None else float(friction)
+        self.fit_tolerance = float(fit_tolerance)
+        self.criterion = criterion
+        self.surfaces = phalanx_surfaces(self.finger, surfaces)
 
     # ------------------------------------------------------------------ build
     def build(self, q, f, g=None) -> EstimationProblem:
@@ -267,11 +334,17 @@ class ContactEstimator:
         elif self.method == "nnls":
             forces = _nnls(A, tau)
             raw = forces
+        elif self.method in ("friction_cone", "located"):
+            forces, extra = self._relaxed(problem)
+            raw = forces
         else:
             raw, extra = self._pinv(problem)
             forces = np.maximum(raw, 0.0)
         clipped = raw < -self.clip_tol
-        residual = np.einsum("nij,nj->ni", A, forces) - tau
+        residual = extra.pop("residual", None)
+        if residual is None:
+            residual = np.einsum("nij,nj->ni", A, forces) - tau
+        points = extra.pop("points", problem.points)
         out_of_limits = ~problem.within_limits
         valid = ~ill & ~out_of_limits & np.all(np.isfinite(forces), axis=1)
         result = Estimate(
@@ -285,15 +358,51 @@ class ContactEstimator:
             out_of_limits=out_of_limits,
             clipped=clipped,
             valid=valid,
-            points=problem.points,
+            points=points,
             directions=problem.directions,
             **extra,
         )
         return _unbatch(result) if problem.single else result
 
-    def estimate(self, q, f, g=None) -> Estimate:
-        """Build and solve in one call (see :meth:`build` for the arguments)."""
+    def estimate(self, q, f, g=None, *, noise=None) -> Estimate:
+        """Build and solve in one call (see :meth:`build` for the arguments).
+
+        Args:
+            noise: Optional :class:`~handmodel.uncertainty.Noise`: also fill
+                ``Estimate.covariance`` by linearisation (:mod:`handmodel.uncertainty`).
+        """
+        if noise is not None:
+            from .uncertainty import estimate_with_covariance
+
+            return estimate_with_covariance(self, q, f, g, noise)
         return self.solve(self.build(q, f, g))
+
+    def _relaxed(self, problem: EstimationProblem) -> tuple[np.ndarray, dict]:
+        from .friction import solve_friction_cone
+        from .located import solve_located
+        from .relaxed import surface_columns
+
+        cols = surface_columns(self.finger, problem.q, self.surfaces, problem.A)
+        if self.method == "friction_cone":
+            sol = solve_friction_cone(cols, problem.tau, self.friction)
+        else:
+            sol = solve_located(
+                cols,
+                problem.tau,
+                self.friction or 0.0,
+                tolerance=self.fit_tolerance,
+                criterion=self.criterion,
+            )
+        extra = {
+            "tangential": sol.tangential,
+            "tangents": sol.tangents,
+            "location": sol.location,
+            "residual": sol.residual,
+            "points": sol.points,
+        }
+        if self.method == "located":
+            extra["levels"] = sol.levels
+        return sol.forces, extra
 
     @staticmethod
     def _paper(A: np.ndarray, tau: np.ndarray, square: bool) -> np.ndarray:

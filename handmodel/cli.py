@@ -14,7 +14,12 @@ import sys
 from .exceptions import HandModelError
 
 #: Modules that contribute sub-commands, in the order ``--help`` lists them.
-COMMAND_MODULES = ("handmodel._cli_core",)
+COMMAND_MODULES = (
+    "handmodel._cli_core",
+    "handmodel.sim._cli",
+    "handmodel.sensing._cli",
+    "handmodel.viz._cli",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -71,31 +71,24 @@ class DemoResult:
 
 def equilibrium(finger, elastic, transmission, f, forces, g, q0=None) -> np.ndarray:
     """Posture where ``r f - E(q) - G(q) = J_r^T(q) forces`` (contacts at the default
-    points, along the default directions), by scipy's least squares within the limits.
+    points, along the default directions), within the joint limits, by the batched
+    quasi-static solver (:class:`handmodel.sim.QuasiStaticSolver`).
 
     Raises:
-        SolverError: No equilibrium within the joint limits to 1e-12 N m.
+        SolverError: No equilibrium off the joint stops to 1e-12 N m.
     """
-    from scipy.optimize import least_squares
+    from .sim.quasistatic import Loads, QuasiStaticSolver
 
     forces = np.asarray(forces, float)
-    r = np.asarray(transmission, float)
-    lo = np.where(np.isfinite(finger.lower), finger.lower, -np.pi)
-    hi = np.where(np.isfinite(finger.upper), finger.upper, np.pi)
-
-    def residual(q):
-        return (
-            r * f - elastic.torque(q) - finger.gravity(q, g) - finger.reduced_jacobian(q) @ forces
-        )
-
-    start = (lo + hi) / 2 if q0 is None else np.asarray(q0, float)
-    sol = least_squares(residual, start, bounds=(lo, hi), xtol=1e-15, ftol=1e-15, gtol=1e-15)
-    if np.max(np.abs(residual(sol.x))) > 1e-12:
+    solver = QuasiStaticSolver(finger, elastic, transmission, tol=1e-12)
+    loads = Loads.from_contact_forces(finger, forces)
+    eq = solver.equilibrium(f, loads, g, q0)
+    if not (eq.converged and eq.interior):
         raise SolverError(
-            f"no equilibrium within the joint limits for f = {f} N and forces {forces} N "
-            f"(residual {np.max(np.abs(residual(sol.x))):.2e} N m)"
+            f"no equilibrium off the joint stops for f = {f} N and forces {forces} N "
+            f"(residual {eq.max_residual:.2e} N m, at a stop: {eq.at_limit.tolist()})"
         )
-    return sol.x
+    return eq.q
 
 
 def run(seed: int = 0) -> DemoResult:

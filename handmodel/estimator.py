@@ -27,6 +27,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from . import _linalg
 from ._arrays import as_batch, as_samples, as_vectors
 from .elastic import ElasticField, field_size
 from .exceptions import InputError, ParameterError
@@ -191,8 +192,9 @@ class ContactEstimator:
         surfaces: ``{link: PhalanxSurface | (start, end)}`` overriding the palmar
             segments read from the collision geometry
             (:func:`handmodel.relaxed.phalanx_surfaces`).
-        fit_tolerance: For ``"located"``: relative torque residual under which a
-            contact model explains a sample (raise it for noisy data).
+        fit_tolerance: For ``"located"``: torque residual, relative to the larger of
+            ``|tau|`` and ``|r f|``, under which a contact model explains a sample
+            (raise it for measured data to the relative accuracy of the torques).
         criterion: For ``"located"``: ``"parameters"`` (fewest parameters, then
             closest to H1*/H2*) or ``"contacts"`` (fewest contacts first).
 
@@ -271,7 +273,20 @@ class ContactEstimator:
         self.friction = None if friction is None else float(friction)
         self.fit_tolerance = float(fit_tolerance)
         self.criterion = criterion
-        self.surfaces = phalanx_surfaces(self.finger, surfaces)
+        self._surface_spec = surfaces
+        self._surfaces = None
+        if self.method in ("friction_cone", "located") or surfaces is not None:
+            self._surfaces = phalanx_surfaces(self.finger, surfaces)
+
+    @property
+    def surfaces(self):
+        """The palmar contact segment of every phalanx (:class:`~handmodel.PhalanxSurface`),
+        used by ``"friction_cone"`` and ``"located"``."""
+        if self._surfaces is None:
+            from .relaxed import phalanx_surfaces
+
+            self._surfaces = phalanx_surfaces(self.finger, self._surface_spec)
+        return self._surfaces
 
     # ------------------------------------------------------------------ build
     def build(self, q, f, g=None) -> EstimationProblem:
@@ -290,13 +305,24 @@ class ContactEstimator:
         N = len(arr)
         f_arr = as_samples(f, N, "f")
         E = np.zeros((N, fg.n)) if self.elastic is None else self._elastic(arr)
-        G = np.zeros((N, fg.n)) if g is None else fg.gravity(arr, as_vectors(g, N, "g"))
+        # one gravity vector for every sample is folded into the compiled gravity map
+        gs = None if g is None else as_batch(g, 3, "g")[0][0] if np.ndim(g) == 1 else g
+        if gs is not None and np.ndim(gs) == 2:
+            gs = as_vectors(gs, N, "g")
+        chain = getattr(fg, "_planar", None)
+        if chain is not None and (gs is None or chain.gravity_ok):
+            # compiled planar finger: A, frames and gravity from one pass over chunks,
+            # without the (N, m, 3, n) contact Jacobians
+            A, points, dirs, G = chain.contact_problem(arr, fg._c_point, fg._c_dir, g=gs)
+        else:
+            G = None if gs is None else fg.gravity(arr, gs)
+            points, dirs, J = fg.contact_frames(arr)
+            A = np.einsum("nkc,nkci->nik", dirs, J)
+            del J
+        if G is None:
+            G = np.zeros((N, fg.n))
         tau = self.transmission.torque(f_arr) - E - G
-        points, dirs, J = fg.contact_frames(arr)
-        A = np.einsum("nkc,nkci->nik", dirs, J)
-        sv = np.linalg.svd(A, compute_uv=False)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            cond = np.where(sv[:, -1] > 0, sv[:, 0] / sv[:, -1], np.inf)
+        cond = _linalg.condition(A)
         return EstimationProblem(
             q=arr,
             f=f_arr,
@@ -392,6 +418,7 @@ class ContactEstimator:
                 self.friction or 0.0,
                 tolerance=self.fit_tolerance,
                 criterion=self.criterion,
+                scale=np.linalg.norm(self.transmission.torque(problem.f), axis=-1),
             )
         extra = {
             "tangential": sol.tangential,
@@ -406,12 +433,11 @@ class ContactEstimator:
 
     @staticmethod
     def _paper(A: np.ndarray, tau: np.ndarray, square: bool) -> np.ndarray:
+        # in chunks; triangular maps by substitution; exactly singular samples get the
+        # minimum-norm solution
         if square:
-            try:
-                return np.linalg.solve(A, tau[..., None])[..., 0]
-            except np.linalg.LinAlgError:
-                pass  # a singular sample: fall back to the minimum-norm solution
-        return np.einsum("nij,nj->ni", np.linalg.pinv(A), tau)
+            return _linalg.solve_square(A, tau)
+        return _linalg.pinv_solve(A, tau)
 
     def _pinv(self, problem: EstimationProblem) -> tuple[np.ndarray, dict]:
         fg = self.finger

@@ -29,11 +29,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _planar
 from . import urdf as _urdf
 from ._arrays import as_batch, as_vectors
 from .contact import Contact
 from .coupling import Coupling, CouplingSpec
-from .exceptions import ContactError, FingerError, PlanarityError, UnknownNameError
+from .exceptions import (
+    ContactError,
+    FingerError,
+    ParameterError,
+    PlanarityError,
+    UnknownNameError,
+)
 
 _PARALLEL_TOL = 1e-6
 
@@ -142,6 +149,8 @@ class Finger:
         self._axis_sign = np.sign(np.array(axes) @ self.flexion_axis)
 
         self.lower, self.upper = self._coordinate_limits()
+        # Vectorised planar kinematics compiled from the model (None: Pinocchio loop).
+        self._planar, self._planar_reason = _planar.compile_finger(self)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -361,11 +370,37 @@ class Finger:
         return bool(ok[0]) if single else ok
 
     # ------------------------------------------------------------------ kinematics
-    def kinematics(self, q) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _backend(self, backend: str, gravity: bool = False) -> bool:
+        """Whether to use the compiled planar evaluation (see :meth:`kinematics`)."""
+        chain = getattr(self, "_planar", None)
+        usable = chain is not None and (chain.gravity_ok if gravity else chain.kinematics_ok)
+        if backend == "auto":
+            return usable
+        if backend == "pinocchio":
+            return False
+        if backend == "planar":
+            if not usable:
+                reason = getattr(self, "_planar_reason", "") or (
+                    chain.gravity_reason if chain is not None else "it is not a planar chain"
+                )
+                raise FingerError(
+                    f"finger {self.name!r} has no compiled planar model ({reason}); "
+                    "use backend='auto' or 'pinocchio'"
+                )
+            return True
+        raise ParameterError(
+            f"unknown backend {backend!r}; choose 'auto', 'planar' or 'pinocchio'"
+        )
+
+    def kinematics(self, q, *, backend: str = "auto") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Placement and reduced Jacobian of every phalanx link frame.
 
         Args:
             q: (n,) or (N, n) coordinates [rad].
+            backend: ``"auto"`` (default): the vectorised planar evaluation compiled
+                from the Pinocchio model at construction, or the per-sample Pinocchio
+                loop where the model could not be compiled; ``"planar"`` or
+                ``"pinocchio"`` to force one (the results agree to round-off).
 
         Returns:
             origins: (N, m, 3) link frame origins in the base frame [m].
@@ -373,10 +408,19 @@ class Finger:
             jacobians: (N, m, 6, n) reduced Jacobians of the link frame origins, linear
                 rows first, expressed in the base frame (Pinocchio's
                 ``LOCAL_WORLD_ALIGNED``) [m/rad; rad/rad]. Always batched.
+
+        Raises:
+            FingerError: ``backend="planar"`` for a finger that has no compiled model.
         """
+        arr, _ = as_batch(q, self.n, "q")
+        if self._backend(backend):
+            return self._planar.kinematics(arr)
+        return self._kinematics_pinocchio(arr)
+
+    def _kinematics_pinocchio(self, arr: np.ndarray):
+        """:meth:`kinematics` by Pinocchio, one sample at a time (validated (N, n) q)."""
         import pinocchio as pin
 
-        arr, _ = as_batch(q, self.n, "q")
         full = arr @ self.S.T + self.coupling.c
         N, m = len(arr), self.m
         origins = np.empty((N, m, 3))
@@ -387,7 +431,8 @@ class Finger:
             pin.computeJointJacobians(model, data, full[s])
             for k, jid in enumerate(self._jid):
                 M = data.oMi[int(jid)]
-                J6 = pin.getJointJacobian(model, data, int(jid), pin.LOCAL_WORLD_ALIGNED) @ S
+                J6 = pin.getJointJacobian(model, data, int(jid), pin.LOCAL_WORLD_ALIGNED)
+                J6 = np.asarray(J6).reshape(6, -1) @ S  # (6,) when the model has one joint
                 r = M.rotation @ self._t_link[k]
                 origins[s, k] = M.translation + r
                 rotations[s, k] = M.rotation @ self._R_link[k]
@@ -424,15 +469,24 @@ class Finger:
             raise UnknownNameError("phalanx", str(phalanx), map(str, range(self.m)))
         return int(phalanx)
 
-    def contact_frames(self, q) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def contact_frames(
+        self, q, *, backend: str = "auto"
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Contact points, directions and their translational Jacobians.
+
+        Args:
+            q: (n,) or (N, n) coordinates [rad].
+            backend: ``"auto"``, ``"planar"`` or ``"pinocchio"`` (see :meth:`kinematics`).
 
         Returns:
             points: (N, m, 3) in the base frame [m].
             directions: (N, m, 3) unit contact directions in the base frame.
             jacobians: (N, m, 3, n) reduced Jacobians of the contact points [m/rad].
         """
-        origins, rotations, jac = self.kinematics(q)
+        arr, _ = as_batch(q, self.n, "q")
+        if self._backend(backend):
+            return self._planar.contact_frames(arr, self._c_point, self._c_dir)
+        origins, rotations, jac = self._kinematics_pinocchio(arr)
         r = np.einsum("nkij,kj->nki", rotations, self._c_point)
         dirs = np.einsum("nkij,kj->nki", rotations, self._c_dir)
         J = jac[:, :, :3] - _skew(r) @ jac[:, :, 3:]
@@ -450,36 +504,60 @@ class Finger:
         _, d, _ = self.contact_frames(q)
         return d[0] if single else d
 
-    def reduced_jacobian(self, q) -> np.ndarray:
+    def reduced_jacobian(self, q, *, backend: str = "auto") -> np.ndarray:
         """The contact map ``J_r^T`` of the paper's eq. (22), computed generically.
 
         ``[i, j]`` is the generalised force on coordinate ``i`` per newton that phalanx
         ``j`` exerts on the object at its contact point along its contact direction
         [N m/N = m]: ``n_j^T J_j(q) S``, with ``J_j`` the Jacobian of the contact point.
 
+        Args:
+            q: (n,) or (N, n) coordinates [rad].
+            backend: ``"auto"``, ``"planar"`` or ``"pinocchio"`` (see :meth:`kinematics`).
+
         Returns:
             (n, m), or (N, n, m) for batched ``q``.
         """
-        _, single = as_batch(q, self.n, "q")
-        _, d, J = self.contact_frames(q)
-        A = np.einsum("nkc,nkci->nik", d, J)
+        arr, single = as_batch(q, self.n, "q")
+        if self._backend(backend):
+            A, _, _, _ = self._planar.contact_problem(
+                arr, self._c_point, self._c_dir, frames=False
+            )
+        else:
+            _, d, J = self.contact_frames(arr, backend="pinocchio")
+            A = np.einsum("nkc,nkci->nik", d, J)
         return A[0] if single else A
 
-    def gravity(self, q, g=(0.0, 0.0, -9.81)) -> np.ndarray:
+    def gravity(self, q, g=(0.0, 0.0, -9.81), *, backend: str = "auto") -> np.ndarray:
         """Generalised gravity ``G(q) = S^T g_full(q)`` [N m].
 
         Args:
             q: (n,) or (N, n) coordinates [rad].
             g: Gravity acceleration in the base frame [m/s^2], (3,) or (N, 3).
+            backend: ``"auto"``, ``"planar"`` or ``"pinocchio"`` (see :meth:`kinematics`);
+                the planar evaluation sums ``-m_b J_com,b^T g`` over the bodies.
 
         Returns:
             (n,) or (N, n): the generalised force the actuation must supply to hold the
             posture against gravity (Pinocchio's sign; it enters the balance as
             ``r f - E(q) - G(q)``).
         """
+        arr, single = as_batch(q, self.n, "q")
+        if np.ndim(g) == 1:
+            gs, _ = as_batch(g, 3, "g")
+            gs = gs[0]
+        else:
+            gs = as_vectors(g, len(arr), "g")
+        if self._backend(backend, gravity=True):
+            out = self._planar.gravity(arr, gs)
+        else:
+            out = self._gravity_pinocchio(arr, gs)
+        return out[0] if single else out
+
+    def _gravity_pinocchio(self, arr: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """:meth:`gravity` by Pinocchio, one sample at a time (validated (N, n) q)."""
         import pinocchio as pin
 
-        arr, single = as_batch(q, self.n, "q")
         gs = as_vectors(g, len(arr), "g")
         full = arr @ self.S.T + self.coupling.c
         out = np.empty((len(arr), self.n))
@@ -491,7 +569,7 @@ class Finger:
                 out[s] = self.S.T @ pin.computeGeneralizedGravity(model, data, full[s])
         finally:
             model.gravity.linear = saved
-        return out[0] if single else out
+        return out
 
     @property
     def masses(self) -> np.ndarray:

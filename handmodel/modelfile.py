@@ -1,0 +1,553 @@
+"""Model files: what a URDF cannot say about a finger, in TOML.
+
+A model file names the URDF and holds the contacts, the tendon transmission, the elastic
+parameters, the motor constant and, optionally, an explicit coupling and locked joints.
+Every quantity is in SI units (m, N, rad, A, N/m, N/A). Paths are relative to the model
+file. Example (the bundled ``urdf/softhand_finger.toml``)::
+
+    [model]
+    urdf = "softhand_finger.urdf"      # relative to this file
+    name = "softhand_finger"
+    gravity = [0.0, 0.0, -9.81]        # [m/s^2] in the base frame, used when a log
+                                       # has no base IMU
+    # phalanges = ["...", ...]         # optional, base to tip
+    # tip = "softhand_finger_tip"      # optional: a link, or [x, y, z] [m]
+    # package_dirs = ["meshes"]        # optional, for package:// meshes
+    # ignore_mimic = ["joint"]         # optional
+
+    [transmission]
+    r = [0.008, 0.008, 0.008]          # [m] generalised force per newton of tendon
+
+    [motor]
+    alpha = 20.0                       # [N/A] tendon force per ampere
+    offset = 0.0                       # [A] current at zero force
+
+    [elastic]
+    type = "softhand_ligament"         # or "linear_spring" (k [N m/rad], q0 [rad])
+    k = [230.0, 340.0, 260.0]          # [N/m]
+    P = [0.72, 0.51, 0.65]             # [-]
+    R = [0.008, 0.008, 0.008]          # [m]
+    beta = [0.5236, 0.5236, 0.5236]    # [rad]
+    ks = 80.0                          # [1/rad]
+
+    [contacts.softhand_finger_distal_link]   # optional, per phalanx (link frame)
+    point = [0.0045, 0.0, 0.0]         # [m]
+    direction = [0.0, 0.0, 1.0]
+
+    [coupling]                         # optional: joint = [master, multiplier, offset]
+    # some_joint = ["master_joint", 1.0, 0.0]
+
+    [locked]                           # optional: joint = angle [rad]
+    # wrist = 0.0
+
+A *parameters file* (written by ``handmodel calibrate``) holds an ``[elastic]`` table of
+the same form and a ``[calibration]`` table describing the fit; :func:`load_params`
+reads it and :meth:`ModelFile.with_elastic` applies it.
+
+Reading TOML uses :mod:`tomllib` (Python >= 3.11) or the ``tomli`` package (3.10);
+writing uses the small writer here (flat tables of numbers, strings, booleans and lists).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .exceptions import HandModelError, ModelFileError, OptionalDependencyError
+
+ELASTIC_TYPES = ("softhand_ligament", "linear_spring")
+_MODEL_KEYS = {"urdf", "name", "gravity", "phalanges", "tip", "package_dirs", "ignore_mimic"}
+_TOP_KEYS = {"model", "transmission", "motor", "elastic", "contacts", "coupling", "locked"}
+
+
+# ---------------------------------------------------------------------- TOML in/out
+def _toml_loads(text: str, where: str) -> dict:
+    try:
+        import tomllib
+    except ImportError:  # Python 3.10
+        try:
+            import tomli as tomllib
+        except ImportError as e:
+            raise OptionalDependencyError(
+                "tomli", "sensing", "reading model files on Python 3.10"
+            ) from e
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ModelFileError(f"{where}: not valid TOML: {e}") from e
+
+
+def _toml_value(v: Any, where: str) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        x = float(v)
+        if math.isnan(x):
+            return "nan"
+        if math.isinf(x):
+            return "inf" if x > 0 else "-inf"
+        return repr(x)
+    if isinstance(v, str):
+        out = v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n")
+        return f'"{out}"'
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(_toml_value(x, where) for x in list(v)) + "]"
+    raise ModelFileError(f"cannot write {where} = {v!r} to TOML (type {type(v).__name__})")
+
+
+def _toml_key(k: str) -> str:
+    ok = k and all(c.isalnum() or c in "_-" for c in k)
+    return k if ok else _toml_value(k, k)
+
+
+def toml_dumps(doc: Mapping[str, Mapping[str, Any]], header: str = "") -> str:
+    """TOML text of a two-level document ``{table: {key: value}}``.
+
+    Values are numbers, strings, booleans or (nested) lists of those; a value that is
+    itself a mapping becomes a sub-table ``[table.key]``.
+    """
+    lines = [f"# {h}" if h else "#" for h in header.splitlines()] if header else []
+    for table, body in doc.items():
+        plain = {k: v for k, v in body.items() if not isinstance(v, Mapping)}
+        subs = {k: v for k, v in body.items() if isinstance(v, Mapping)}
+        if plain or not subs:
+            lines += ["", f"[{_toml_key(table)}]"]
+            lines += [f"{_toml_key(k)} = {_toml_value(v, k)}" for k, v in plain.items()]
+        for k, sub in subs.items():
+            lines += ["", f"[{_toml_key(table)}.{_toml_key(k)}]"]
+            lines += [f"{_toml_key(a)} = {_toml_value(b, a)}" for a, b in sub.items()]
+    return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename:
+    a failure leaves either the old file or none, never a partial one."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+# ---------------------------------------------------------------------- validation helpers
+def _floats(value, where: str, size: int | None = None) -> tuple[float, ...]:
+    try:
+        arr = np.atleast_1d(np.asarray(value, dtype=float))
+    except (TypeError, ValueError):
+        raise ModelFileError(
+            f"{where} must be a number or a list of numbers, got {value!r}"
+        ) from None
+    if arr.ndim != 1 or not np.all(np.isfinite(arr)):
+        raise ModelFileError(f"{where} must be a flat list of finite numbers, got {value!r}")
+    if size is not None and len(arr) not in (1, size):
+        raise ModelFileError(f"{where} must have 1 or {size} values, got {len(arr)}")
+    return tuple(float(x) for x in arr)
+
+
+def _table(doc: Mapping, key: str, where: str) -> dict:
+    v = doc.get(key, {})
+    if not isinstance(v, Mapping):
+        raise ModelFileError(f"{where}: [{key}] must be a table, got {v!r}")
+    return dict(v)
+
+
+def _elastic_from_table(tab: Mapping, where: str) -> dict:
+    kind = tab.get("type", "softhand_ligament")
+    if kind not in ELASTIC_TYPES:
+        raise ModelFileError(
+            f"{where}: [elastic] type = {kind!r} is not known; use one of "
+            + ", ".join(repr(t) for t in ELASTIC_TYPES)
+        )
+    need = ("k", "P", "R", "beta") if kind == "softhand_ligament" else ("k",)
+    missing = [k for k in need if k not in tab]
+    if missing:
+        raise ModelFileError(
+            f"{where}: [elastic] of type {kind!r} is missing {', '.join(missing)} (SI: k "
+            "[N/m], P [-], R [m], beta [rad])"
+        )
+    out: dict[str, Any] = {"type": kind}
+    for k, v in tab.items():
+        if k == "type":
+            continue
+        allowed = ("k", "P", "R", "beta", "ks") if kind == "softhand_ligament" else ("k", "q0")
+        if k not in allowed:
+            raise ModelFileError(
+                f"{where}: unknown key {k!r} in [elastic] of type {kind!r}; "
+                f"keys: {', '.join(allowed)}"
+            )
+        out[k] = _floats(v, f"{where}: [elastic] {k}")
+    if "ks" in out:
+        out["ks"] = out["ks"][0]
+    return out
+
+
+def elastic_field(params: Mapping[str, Any]):
+    """The elastic field described by an ``[elastic]`` table (validated)."""
+    from .elastic import LinearSpring, SoftHandLigament
+
+    try:
+        if params["type"] == "softhand_ligament":
+            return SoftHandLigament(
+                params["k"], params["P"], params["R"], params["beta"], params.get("ks", 80.0)
+            )
+        return LinearSpring(params["k"], params.get("q0", 0.0))
+    except HandModelError as e:
+        raise ModelFileError(f"[elastic]: {e}") from e
+
+
+def elastic_table(elastic) -> dict[str, Any]:
+    """The ``[elastic]`` table of a :class:`SoftHandLigament` or :class:`LinearSpring`."""
+    from .elastic import LinearSpring, SoftHandLigament
+
+    if isinstance(elastic, SoftHandLigament):
+        return {
+            "type": "softhand_ligament",
+            "k": [float(x) for x in elastic.k],
+            "P": [float(x) for x in elastic.P],
+            "R": [float(x) for x in elastic.R],
+            "beta": [float(x) for x in elastic.beta],
+            "ks": float(elastic.ks),
+        }
+    if isinstance(elastic, LinearSpring):
+        return {
+            "type": "linear_spring",
+            "k": [float(x) for x in elastic.k],
+            "q0": [float(x) for x in elastic.q0],
+        }
+    raise ModelFileError(
+        f"only SoftHandLigament and LinearSpring can be written to a model file, got "
+        f"{type(elastic).__name__}"
+    )
+
+
+# ---------------------------------------------------------------------- the model file
+@dataclass(frozen=True)
+class ModelFile:
+    """A parsed model file.
+
+    Attributes:
+        path: The model file (``None`` if built in memory).
+        urdf: The URDF file, absolute.
+        name: A label for the finger.
+        gravity: (3,) gravity in the base frame [m/s^2] for logs without a base IMU.
+        r: Tendon moment arms per coordinate [m].
+        alpha: Motor constant [N/A]; ``None`` if the file gives no ``[motor]``.
+        current_offset: Motor current at zero force [A].
+        elastic_params: The ``[elastic]`` table, or ``None``.
+        contacts: ``{link: {"point": [...], "direction": [...]}}`` [m].
+        coupling: ``{joint: [master, multiplier, offset]}``.
+        locked: ``{joint: angle}`` [rad].
+        phalanges, tip, package_dirs, ignore_mimic: Passed to :meth:`Finger.from_urdf`.
+    """
+
+    path: Path | None
+    urdf: Path
+    name: str = "finger"
+    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
+    r: tuple[float, ...] | None = None
+    alpha: float | None = None
+    current_offset: float = 0.0
+    elastic_params: Mapping[str, Any] | None = None
+    contacts: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    coupling: Mapping[str, Any] = field(default_factory=dict)
+    locked: Mapping[str, float] = field(default_factory=dict)
+    phalanges: tuple[str, ...] | None = None
+    tip: str | tuple[float, ...] | None = None
+    package_dirs: tuple[str, ...] = ()
+    ignore_mimic: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        where = str(self.path or "model")
+        g = _floats(self.gravity, f"{where}: [model] gravity", 3)
+        if len(g) != 3:
+            raise ModelFileError(f"{where}: [model] gravity must be 3 numbers [m/s^2]")
+        object.__setattr__(self, "gravity", g)
+        if self.alpha is not None and not (np.isfinite(self.alpha) and self.alpha > 0):
+            raise ModelFileError(f"{where}: [motor] alpha must be > 0 [N/A], got {self.alpha}")
+        if self.r is not None:
+            object.__setattr__(self, "r", _floats(self.r, f"{where}: [transmission] r"))
+
+    # -------------------------------------------------------------- building objects
+    def finger(self):
+        """The :class:`~handmodel.finger.Finger` this file describes.
+
+        Raises:
+            ModelFileError: The URDF is missing, or the finger cannot be built (the
+                message names the model file and the underlying cause).
+        """
+        from .finger import Finger
+
+        if not self.urdf.is_file():
+            raise ModelFileError(
+                f"{self.path}: [model] urdf = {self.urdf} does not exist (paths are relative "
+                "to the model file)"
+            )
+        contacts = {k: (v["point"], v["direction"]) for k, v in self.contacts.items()}
+        try:
+            finger = Finger.from_urdf(
+                self.urdf,
+                contacts or None,
+                coupling={k: tuple(v) for k, v in self.coupling.items()} or None,
+                ignore_mimic=self.ignore_mimic,
+                locked=dict(self.locked) or None,
+                phalanges=self.phalanges,
+                tip=self.tip,
+                package_dirs=self.package_dirs or None,
+            )
+        except HandModelError as e:
+            raise ModelFileError(f"{self.path}: {e}") from e
+        finger.name = self.name
+        return finger
+
+    def elastic(self):
+        """The elastic field, or ``None`` if the file has no ``[elastic]`` table."""
+        return None if self.elastic_params is None else elastic_field(self.elastic_params)
+
+    def transmission(self):
+        """The :class:`~handmodel.transmission.Transmission`.
+
+        Raises:
+            ModelFileError: The file has no ``[transmission] r``.
+        """
+        from .transmission import Transmission
+
+        if self.r is None:
+            raise ModelFileError(
+                f"{self.path}: no [transmission] table; add r = [...] (the tendon moment "
+                "arm on each coordinate [m])"
+            )
+        return Transmission(self.r)
+
+    def motor(self):
+        """The :class:`~handmodel.transmission.Motor`.
+
+        Raises:
+            ModelFileError: The file has no ``[motor] alpha``.
+        """
+        from .transmission import Motor
+
+        if self.alpha is None:
+            raise ModelFileError(
+                f"{self.path}: no [motor] alpha; add it (tendon force per ampere [N/A]) or "
+                "log the tendon force directly"
+            )
+        return Motor(self.alpha, self.current_offset)
+
+    def estimator(self, method: str = "paper", finger=None, **kwargs):
+        """A :class:`~handmodel.estimator.ContactEstimator` for this model.
+
+        Args:
+            method: ``"paper"``, ``"nnls"`` or ``"pinv"``.
+            finger: A finger already built from this file (saves a reload).
+            **kwargs: Passed to the estimator (``max_condition``, ...).
+
+        Raises:
+            ModelFileError: No ``[elastic]`` or ``[transmission]`` table.
+        """
+        from .estimator import ContactEstimator
+
+        if self.elastic_params is None:
+            raise ModelFileError(
+                f"{self.path}: no [elastic] table; calibrate one (handmodel calibrate) and "
+                "pass it with --params, or add it to the model file"
+            )
+        fg = finger if finger is not None else self.finger()
+        try:
+            return ContactEstimator(
+                fg, self.elastic(), self.transmission(), method=method, **kwargs
+            )
+        except HandModelError as e:
+            raise ModelFileError(f"{self.path}: {e}") from e
+
+    def with_elastic(self, elastic) -> ModelFile:
+        """A copy with another ``[elastic]`` table: a field, a table, or a parameters
+        file's contents (see :func:`load_params`)."""
+        if isinstance(elastic, Mapping):
+            params = _elastic_from_table(elastic, str(self.path))
+        else:
+            params = elastic_table(elastic)
+        values = {f: getattr(self, f) for f in self.__dataclass_fields__}
+        values["elastic_params"] = params
+        return ModelFile(**values)
+
+    # -------------------------------------------------------------- writing
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """The TOML document, with the URDF path relative to the file's folder."""
+        base = self.path.parent if self.path is not None else Path.cwd()
+        try:
+            urdf = os.path.relpath(self.urdf, base)
+        except ValueError:  # another drive (Windows)
+            urdf = str(self.urdf)
+        model: dict[str, Any] = {"urdf": Path(urdf).as_posix(), "name": self.name}
+        model["gravity"] = list(self.gravity)
+        if self.phalanges is not None:
+            model["phalanges"] = list(self.phalanges)
+        if self.tip is not None:
+            model["tip"] = self.tip if isinstance(self.tip, str) else list(self.tip)
+        if self.package_dirs:
+            model["package_dirs"] = list(self.package_dirs)
+        if self.ignore_mimic:
+            model["ignore_mimic"] = list(self.ignore_mimic)
+        doc: dict[str, dict[str, Any]] = {"model": model}
+        if self.r is not None:
+            doc["transmission"] = {"r": list(self.r)}
+        if self.alpha is not None:
+            doc["motor"] = {"alpha": self.alpha, "offset": self.current_offset}
+        if self.elastic_params is not None:
+            doc["elastic"] = dict(self.elastic_params)
+        if self.contacts:
+            doc["contacts"] = {k: dict(v) for k, v in self.contacts.items()}
+        if self.coupling:
+            doc["coupling"] = {k: list(v) for k, v in self.coupling.items()}
+        if self.locked:
+            doc["locked"] = dict(self.locked)
+        return doc
+
+    def save(self, path: str | os.PathLike, header: str = "handmodel model file (SI)") -> Path:
+        """Write the model file atomically; the URDF path is stored relative to ``path``."""
+        path = Path(path).resolve()
+        values = {f: getattr(self, f) for f in self.__dataclass_fields__}
+        values["path"] = path
+        return write_text_atomic(path, toml_dumps(ModelFile(**values).to_dict(), header))
+
+
+def loads(text: str, path: str | os.PathLike | None = None) -> ModelFile:
+    """Parse model-file text; relative paths are taken from ``path``'s folder (default:
+    the current directory).
+
+    Raises:
+        ModelFileError: Invalid TOML, a missing key, or an invalid value; the message
+            names the file, the table and the key.
+    """
+    p = Path(path).resolve() if path is not None else None
+    where = str(p) if p is not None else "<string>"
+    doc = _toml_loads(text, where)
+    unknown = set(doc) - _TOP_KEYS
+    if unknown:
+        raise ModelFileError(
+            f"{where}: unknown table(s) {', '.join(sorted(unknown))}; tables: "
+            + ", ".join(sorted(_TOP_KEYS))
+        )
+    model = _table(doc, "model", where)
+    if "urdf" not in model:
+        raise ModelFileError(f'{where}: [model] needs urdf = "path/to/finger.urdf"')
+    bad = set(model) - _MODEL_KEYS
+    if bad:
+        raise ModelFileError(
+            f"{where}: unknown key(s) {', '.join(sorted(bad))} in [model]; keys: "
+            + ", ".join(sorted(_MODEL_KEYS))
+        )
+    base = p.parent if p is not None else Path.cwd()
+    urdf = Path(model["urdf"])
+    urdf = (urdf if urdf.is_absolute() else base / urdf).resolve()
+    dirs = tuple(
+        str((Path(d) if Path(d).is_absolute() else base / d).resolve())
+        for d in model.get("package_dirs", ())
+    )
+    tr = _table(doc, "transmission", where)
+    motor = _table(doc, "motor", where)
+    el = doc.get("elastic")
+    contacts = _table(doc, "contacts", where)
+    for link, c in contacts.items():
+        if not isinstance(c, Mapping) or set(c) != {"point", "direction"}:
+            raise ModelFileError(
+                f"{where}: [contacts.{link}] needs exactly point = [x, y, z] [m] and "
+                "direction = [x, y, z] (link frame)"
+            )
+        contacts[link] = {
+            "point": _floats(c["point"], f"{where}: [contacts.{link}] point"),
+            "direction": _floats(c["direction"], f"{where}: [contacts.{link}] direction"),
+        }
+    coupling = _table(doc, "coupling", where)
+    for j, spec in coupling.items():
+        ok = isinstance(spec, list) and 1 <= len(spec) <= 3 and isinstance(spec[0], str)
+        if not ok:
+            raise ModelFileError(
+                f"{where}: [coupling] {j} must be [master, multiplier, offset], got {spec!r}"
+            )
+    locked = {
+        j: _floats(v, f"{where}: [locked] {j}")[0] for j, v in _table(doc, "locked", where).items()
+    }
+    tip = model.get("tip")
+    if tip is not None and not isinstance(tip, str):
+        tip = _floats(tip, f"{where}: [model] tip")
+    try:
+        return ModelFile(
+            path=p,
+            urdf=urdf,
+            name=str(model.get("name", urdf.stem)),
+            gravity=model.get("gravity", (0.0, 0.0, -9.81)),
+            r=tr["r"] if "r" in tr else None,
+            alpha=float(motor["alpha"]) if "alpha" in motor else None,
+            current_offset=float(motor.get("offset", 0.0)),
+            elastic_params=None if el is None else _elastic_from_table(el, where),
+            contacts=contacts,
+            coupling=coupling,
+            locked=locked,
+            phalanges=tuple(model["phalanges"]) if "phalanges" in model else None,
+            tip=tip,
+            package_dirs=dirs,
+            ignore_mimic=tuple(model.get("ignore_mimic", ())),
+        )
+    except (TypeError, ValueError) as e:
+        raise ModelFileError(f"{where}: invalid value: {e}") from e
+
+
+def load(path: str | os.PathLike) -> ModelFile:
+    """Read a model file (see the module docstring for the format).
+
+    Raises:
+        ModelFileError: The file is missing or invalid.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as e:
+        raise ModelFileError(f"cannot read model file {p}: {e.strerror or e}") from e
+    return loads(text, p)
+
+
+def load_params(path: str | os.PathLike) -> dict[str, Any]:
+    """Read a parameters file: ``{"elastic": {...}, "calibration": {...}}``.
+
+    Raises:
+        ModelFileError: Missing file or no valid ``[elastic]`` table.
+    """
+    p = Path(path)
+    try:
+        doc = _toml_loads(p.read_text(encoding="utf-8"), str(p))
+    except OSError as e:
+        raise ModelFileError(f"cannot read parameters file {p}: {e.strerror or e}") from e
+    if "elastic" not in doc:
+        raise ModelFileError(f"{p}: a parameters file needs an [elastic] table")
+    return {
+        "elastic": _elastic_from_table(doc["elastic"], str(p)),
+        "calibration": dict(doc.get("calibration", {})),
+    }
+
+
+def save_params(
+    path: str | os.PathLike, elastic, calibration: Mapping[str, Any] | None = None
+) -> Path:
+    """Write a parameters file (``[elastic]`` and ``[calibration]``) atomically."""
+    doc: dict[str, dict[str, Any]] = {"elastic": elastic_table(elastic)}
+    if calibration:
+        doc["calibration"] = dict(calibration)
+    return write_text_atomic(
+        path, toml_dumps(doc, "handmodel elastic parameters (SI: k [N/m], R [m], beta [rad])")
+    )

@@ -1,0 +1,133 @@
+"""Orientation filters over a whole log: one call, every IMU.
+
+Three filters estimate each IMU's orientation (quaternion ``[w, x, y, z]``, IMU frame to
+an inertial frame with z up) from its gyroscope and accelerometer:
+
+* ``"vqf"`` (default): VQF (Laidig and Seel 2023, the ``vqf`` package), offline variant:
+  compiled, acausal, with gyroscope bias estimation. Needs a constant sample rate. Its
+  *rest* bias estimation is switched off here (:data:`VQF_PARAMS`): a finger closing
+  slowly turns at well under the rest threshold (2 deg/s), so VQF takes the motion for
+  gyroscope bias and the joint angles drift by degrees; with it off (motion bias
+  estimation kept) VQF is the most accurate of the three on synthetic closures with
+  noise and bias, and about 25x faster than the Mahony filter here, hence the default
+  (numbers: ``benchmarks/bench_filters.py``).
+* ``"mahony"``: the paper's passive complementary filter, eq. (27)
+  (:class:`~handmodel.sensing.mahony.MahonyFilter`), vectorised over IMUs; any sample
+  times.
+* ``"ahrs"``: the ``ahrs`` package's Mahony filter, for comparison (pure Python, slow).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._arrays import check_finite
+from ..exceptions import InputError, OptionalDependencyError, ParameterError
+from .mahony import MahonyFilter, gravity_quat
+
+FILTERS = ("vqf", "mahony", "ahrs")
+DEFAULT_FILTER = "vqf"
+
+#: VQF settings used unless overridden (see the module docstring).
+VQF_PARAMS = {"restBiasEstEnabled": False}
+
+#: Largest relative deviation of a sample interval from the mean that VQF accepts.
+RATE_TOLERANCE = 0.01
+
+
+def _readings(time, gyr, acc) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    t = np.asarray(time, float)
+    g = np.asarray(gyr, float)
+    a = np.asarray(acc, float)
+    if g.ndim == 2:
+        g, a = g[:, None], a[:, None]
+    if g.ndim != 3 or g.shape[-1] != 3 or a.shape != g.shape or t.shape != g.shape[:1]:
+        raise InputError(
+            f"expected time (N,), gyr and acc (N, K, 3); got {t.shape}, {np.shape(gyr)}, "
+            f"{np.shape(acc)}",
+            "gyr",
+        )
+    check_finite(g, "gyr")
+    check_finite(a, "acc")
+    check_finite(t, "time")
+    if len(t) < 2 or np.any(np.diff(t) <= 0):
+        raise InputError("time must have >= 2 samples and increase strictly", "time")
+    return t, g, a
+
+
+def orientations(
+    time,
+    gyr,
+    acc,
+    method: str = DEFAULT_FILTER,
+    *,
+    k_P: float = 1.0,
+    k_I: float = 0.3,
+    vqf_params: dict | None = None,
+    progress=None,
+) -> np.ndarray:
+    """Orientation of every IMU at every sample.
+
+    Args:
+        time: (N,) sample times [s].
+        gyr: (N, K, 3) body rates [rad/s].
+        acc: (N, K, 3) specific force [m/s^2].
+        method: ``"vqf"``, ``"mahony"`` or ``"ahrs"``.
+        k_P, k_I: Gains of the Mahony filters.
+        vqf_params: VQF parameters (``vqf.VQF`` names), on top of :data:`VQF_PARAMS`.
+        progress: Optional callback ``progress(samples_done)`` (Mahony).
+
+    Returns:
+        (N, K, 4) quaternions.
+
+    Raises:
+        ParameterError: Unknown method.
+        InputError: Bad shapes; for VQF, a sample rate that is not constant.
+        OptionalDependencyError: ``vqf`` or ``ahrs`` not installed.
+    """
+    if method not in FILTERS:
+        raise ParameterError(f"unknown filter {method!r}; choose one of {', '.join(FILTERS)}")
+    t, g, a = _readings(time, gyr, acc)
+    dt = np.diff(t)
+    if method == "mahony":
+        q, _ = MahonyFilter(k_P, k_I).run(g, a, np.concatenate([[dt[0]], dt]), progress=progress)
+        return q
+    if method == "vqf":
+        try:
+            from vqf import offlineVQF
+        except ImportError as e:
+            raise OptionalDependencyError("vqf", "sensing", "the VQF filter") from e
+        Ts = float(np.mean(dt))
+        dev = float(np.max(np.abs(dt - Ts)) / Ts)
+        if dev > RATE_TOLERANCE:
+            row = int(np.argmax(np.abs(dt - Ts))) + 1
+            raise InputError(
+                f"VQF needs a constant sample rate; interval before sample {row} deviates "
+                f"{100 * dev:.1f}% from the mean {Ts:.6g} s; resample the log or use "
+                "--filter mahony",
+                "time",
+            )
+        params = {**VQF_PARAMS, **(vqf_params or {})}
+        out = np.empty((*g.shape[:2], 4))
+        for k in range(g.shape[1]):
+            try:
+                res = offlineVQF(
+                    np.ascontiguousarray(g[:, k]), np.ascontiguousarray(a[:, k]), None, Ts, params
+                )
+            except (TypeError, ValueError, KeyError) as e:
+                raise ParameterError(f"VQF rejected its parameters {params}: {e}") from e
+            out[:, k] = res["quat6D"]
+        return out
+    try:
+        from ahrs.filters import Mahony
+    except ImportError as e:
+        raise OptionalDependencyError("ahrs", "sensing", "the ahrs Mahony filter") from e
+    out = np.empty((*g.shape[:2], 4))
+    for k in range(g.shape[1]):
+        f = Mahony(k_P=k_P, k_I=k_I, frequency=1.0 / float(np.mean(dt)))
+        q = gravity_quat(a[0, k])
+        out[0, k] = q
+        for n in range(1, len(t)):
+            q = f.updateIMU(q, g[n, k], a[n, k], dt=float(dt[n - 1]))
+            out[n, k] = q
+    return out

@@ -1,0 +1,156 @@
+"""Force arrows: length from a stated N-to-metre scale, colour by magnitude.
+
+An arrow stands for a force ``F`` [N] applied at a point ``p`` [m] along a unit
+direction ``d``: its tail is at ``p``, its tip at ``p + scale * |F| * d``. The unit arrow
+is drawn once along meshcat's (three.js's) cylinder axis, local ``+y``, from 0 to 1 m;
+:func:`arrow_matrix` stretches it along that axis only, so the thickness does not change
+with the force (the head's length does, it is a fixed fraction of the arrow).
+
+Colour comes from a discrete yellow-orange-red ramp of :attr:`ArrowStyle.levels` steps over
+``[0, max_force]`` (forces above the top take the last step), so that a legend can list the
+steps and a replayed animation shows the same colours as the live view. Forces at or below
+:attr:`ArrowStyle.min_force` are hidden.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..exceptions import ParameterError
+
+#: End points of the estimated-force ramp, RGB in [0, 1]: light yellow to dark red.
+RAMP_LOW = (1.0, 0.85, 0.0)
+RAMP_MID = (1.0, 0.45, 0.0)
+RAMP_HIGH = (0.75, 0.0, 0.0)
+
+
+def _rgb(value, name: str) -> tuple[float, float, float]:
+    arr = np.asarray(value, float).reshape(-1)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)) or np.any((arr < 0) | (arr > 1)):
+        raise ParameterError(f"{name} must be 3 numbers in [0, 1] (RGB), got {value!r}")
+    return (float(arr[0]), float(arr[1]), float(arr[2]))
+
+
+@dataclass(frozen=True)
+class ArrowStyle:
+    """How forces become arrows.
+
+    Attributes:
+        scale: Arrow length per newton [m/N].
+        max_force: Force at the top of the colour ramp [N].
+        levels: Number of colour steps over ``[0, max_force]``.
+        radius: Shaft radius [m].
+        head_radius: Head radius [m].
+        head_fraction: Head length as a fraction of the arrow length, in (0, 1).
+        min_force: Forces at or below this are hidden [N].
+        true_color: RGB of the true or measured force arrows, in [0, 1].
+        true_offset: Distance the true-force arrow is drawn beside the estimate, along
+            the phalanx [m].
+    """
+
+    scale: float = 0.05
+    max_force: float = 1.0
+    levels: int = 8
+    radius: float = 0.0008
+    head_radius: float = 0.002
+    head_fraction: float = 0.3
+    min_force: float = 1e-6
+    true_color: tuple[float, float, float] = (0.1, 0.4, 1.0)
+    true_offset: float = 0.005
+
+    def __post_init__(self) -> None:
+        for name in ("scale", "max_force", "radius", "head_radius"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ParameterError(f"ArrowStyle.{name} must be a positive number, got {v!r}")
+        if not (np.isfinite(self.min_force) and self.min_force >= 0):
+            raise ParameterError(f"ArrowStyle.min_force must be >= 0 [N], got {self.min_force!r}")
+        if not 0 < self.head_fraction < 1:
+            raise ParameterError(
+                f"ArrowStyle.head_fraction must be in (0, 1), got {self.head_fraction!r}"
+            )
+        if int(self.levels) != self.levels or self.levels < 1:
+            raise ParameterError(f"ArrowStyle.levels must be an integer >= 1, got {self.levels!r}")
+        if not np.isfinite(self.true_offset):
+            raise ParameterError(
+                f"ArrowStyle.true_offset must be finite [m], got {self.true_offset!r}"
+            )
+        object.__setattr__(self, "true_color", _rgb(self.true_color, "ArrowStyle.true_color"))
+
+    def level(self, force) -> np.ndarray:
+        """Colour step of each force: ``-1`` hidden, else ``0 .. levels - 1``.
+
+        Args:
+            force: Force magnitudes [N], any shape.
+        """
+        f = np.asarray(force, float)
+        step = np.floor(f / self.max_force * self.levels).astype(int)
+        step = np.clip(step, 0, self.levels - 1)
+        return np.where(f > self.min_force, step, -1)
+
+    def level_color(self, level: int) -> tuple[float, float, float]:
+        """RGB of colour step ``level`` (the ramp at the step's centre)."""
+        return ramp((level + 0.5) / self.levels)
+
+    def level_range(self, level: int) -> tuple[float, float]:
+        """Force interval of colour step ``level`` [N] (the last one is open above)."""
+        w = self.max_force / self.levels
+        hi = np.inf if level == self.levels - 1 else (level + 1) * w
+        return level * w, hi
+
+    def length(self, force) -> np.ndarray:
+        """Arrow length [m] of forces [N]: ``scale * |force|``."""
+        return self.scale * np.abs(np.asarray(force, float))
+
+
+def ramp(t: float) -> tuple[float, float, float]:
+    """The estimated-force colour ramp at ``t`` in [0, 1] (clipped): yellow, orange, red."""
+    t = float(np.clip(t, 0.0, 1.0))
+    lo, mid, hi = (np.array(c) for c in (RAMP_LOW, RAMP_MID, RAMP_HIGH))
+    c = lo + (mid - lo) * (2 * t) if t <= 0.5 else mid + (hi - mid) * (2 * t - 1)
+    return (float(c[0]), float(c[1]), float(c[2]))
+
+
+def hex_color(rgb) -> int:
+    """RGB in [0, 1] to the ``0xRRGGBB`` integer meshcat materials take."""
+    r, g, b = (round(255 * float(np.clip(v, 0, 1))) for v in rgb)
+    return (r << 16) | (g << 8) | b
+
+
+def frame_with_y(direction) -> np.ndarray:
+    """A rotation whose ``y`` column is the unit ``direction`` (x, z completing it)."""
+    d = np.asarray(direction, float)
+    n = np.linalg.norm(d)
+    if not np.isfinite(n) or n < 1e-12:
+        raise ParameterError(f"an arrow direction must be a non-zero vector, got {direction!r}")
+    y = d / n
+    helper = np.array([1.0, 0.0, 0.0]) if abs(y[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
+    x = np.cross(y, helper)
+    x /= np.linalg.norm(x)
+    z = np.cross(x, y)
+    return np.column_stack([x, y, z])
+
+
+def arrow_matrix(point, direction, length: float) -> np.ndarray:
+    """4x4 placement of the unit arrow: tail at ``point`` [m], along ``direction``,
+    ``length`` [m] long (a zero length gives a degenerate but finite matrix)."""
+    T = np.eye(4)
+    T[:3, :3] = frame_with_y(direction) * np.array([1.0, float(length), 1.0])
+    T[:3, 3] = np.asarray(point, float)
+    return T
+
+
+def unit_arrow_parts(style: ArrowStyle):
+    """The unit arrow's parts: ``[(name, geometry, offset 4x4)]``, along ``+y`` from
+    0 to 1 m: a shaft then a cone-shaped head (meshcat geometries)."""
+    from meshcat.geometry import Cylinder
+
+    h = style.head_fraction
+    shaft = Cylinder(1.0 - h, radius=style.radius)
+    head = Cylinder(h, radiusTop=0.0, radiusBottom=style.head_radius)
+    t_shaft, t_head = np.eye(4), np.eye(4)
+    t_shaft[1, 3] = (1.0 - h) / 2
+    t_head[1, 3] = 1.0 - h / 2
+    return [("shaft", shaft, t_shaft), ("head", head, t_head)]

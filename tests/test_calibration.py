@@ -1,0 +1,145 @@
+"""Ligament calibration from a free closure: exact recovery, the paper's lattice, noise."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import handmodel as hm
+from handmodel.calibration import fit_ligament
+from handmodel.sensing import filters, imu, synthetic
+from handmodel.softhand import DEFAULTS
+
+G = (0.0, 0.0, -9.81)
+
+
+@pytest.fixture(scope="module")
+def closure(softhand_finger):
+    t = np.linspace(0.0, 4.0, 400)
+    f = 1.2 + 6.8 * np.sin(np.pi * t / 4.0) ** 2
+    q = synthetic.free_closure(softhand_finger, DEFAULTS.ligament(), DEFAULTS.r, f, G)
+    return t, q, f
+
+
+def _cal(finger, q, f, **kw):
+    return hm.calibrate(
+        finger, q, f, transmission=DEFAULTS.r, R=DEFAULTS.R, beta=DEFAULTS.beta, g=G, **kw
+    )
+
+
+def _rel(a, b):
+    return float(np.max(np.abs(np.asarray(a) / np.asarray(b) - 1)))
+
+
+def test_fast_recovers_known_parameters(softhand_finger, closure):
+    _, q, f = closure
+    cal = _cal(softhand_finger, q, f, method="fast", min_angle=None)
+    assert cal.used.all()
+    assert _rel(cal.k, DEFAULTS.k) < 1e-6
+    assert _rel(cal.P, DEFAULTS.P) < 1e-6
+    assert cal.cost < 1e-20
+    assert cal.check()
+    assert isinstance(cal.elastic, hm.SoftHandLigament)
+    assert np.allclose(cal.elastic.torque(q), cal.model)
+    assert not cal.at_bound.any()
+
+
+def test_other_parameters_recovered(softhand_finger, rng):
+    """Exactness does not depend on the particular values: random k, P, no gravity."""
+    k = rng.uniform(100, 900, 3)
+    P = rng.uniform(0.1, 2.0, 3)
+    el = DEFAULTS.ligament().with_parameters(k=k, P=P)
+    top = el.torque(softhand_finger.upper) / np.asarray(DEFAULTS.r)
+    f = np.linspace(0.05, 0.95 * top.min(), 300)
+    q = synthetic.free_closure(softhand_finger, el, DEFAULTS.r, f, None)
+    cal = hm.calibrate(softhand_finger, q, f, DEFAULTS.r, R=DEFAULTS.R, beta=DEFAULTS.beta, g=None)
+    assert _rel(cal.k, k) < 1e-6
+    assert _rel(cal.P, P) < 1e-6
+
+
+def test_lattice_recovers_and_costs_no_less(softhand_finger, closure):
+    """The paper's method (coarse lattice + L-BFGS-B) gets there too, never below the
+    exact method's cost."""
+    _, q, f = closure
+    fast = _cal(softhand_finger, q, f)
+    lat = _cal(softhand_finger, q, f, method="lattice", lattice=(3, 3))
+    assert lat.evaluations > 9**3
+    assert lat.lattice == (3, 3)
+    assert lat.cost >= fast.cost
+    assert _rel(lat.k, DEFAULTS.k) < 1e-3
+    assert _rel(lat.P, DEFAULTS.P) < 1e-3
+    assert lat.check()
+
+
+def test_fast_is_the_bounded_optimum(softhand_finger, closure):
+    """With the true P outside the bounds, the fit sits on the bound and matches an
+    independent bounded solver (scipy least_squares on the residuals)."""
+    from scipy.optimize import least_squares
+
+    _, q, f = closure
+    Pb = (0.0, 0.6)  # true P = 0.72, 0.51, 0.65: joints 0 and 2 are clipped
+    cal = _cal(softhand_finger, q, f, P_bounds=Pb, min_angle=None)
+    assert cal.at_bound.tolist() == [True, False, True]
+    assert cal.P[0] == pytest.approx(0.6) and cal.P[2] == pytest.approx(0.6)
+    target = cal.target
+    base = DEFAULTS.ligament()
+
+    def res(x):
+        return (target - base.with_parameters(k=x[:3] * 1e3, P=x[3:]).torque(q)).ravel()
+
+    x0 = np.concatenate([np.asarray(DEFAULTS.k) / 1e3, [0.5, 0.5, 0.5]])
+    lo = [0, 0, 0, *[Pb[0]] * 3]
+    hi = [30, 30, 30, *[Pb[1]] * 3]
+    ref = least_squares(res, x0, bounds=(lo, hi), xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    ref_cost = float(np.sum(ref.fun**2))
+    assert cal.cost <= ref_cost * (1 + 1e-9)
+    assert cal.cost == pytest.approx(ref_cost, rel=1e-6)
+
+
+def test_noisy_closure_within_tolerance(softhand_finger, closure):
+    """The whole chain: synthetic IMUs with noise and bias, VQF, motor current with
+    noise. Stated tolerance: k and P within 2 %."""
+    t, q, f = closure
+    s = synthetic.imu_readings(
+        softhand_finger, t, q, G, acc_noise=0.02, gyr_noise=0.002, gyr_bias=0.002, rng=11
+    )
+    post = imu.joint_angles(softhand_finger, filters.orientations(t, s.gyr, s.acc))
+    motor = DEFAULTS.motor()
+    current = synthetic.motor_current(f, motor, noise=0.002, rng=12)
+    cal = _cal(softhand_finger, post.q, motor.force(current))
+    assert 0.5 < cal.used.mean() < 1.0
+    assert _rel(cal.k, DEFAULTS.k) < 0.02
+    assert _rel(cal.P, DEFAULTS.P) < 0.02
+    # keeping the samples at the joint-limit factor (min_angle=None) fits worse
+    raw = _cal(softhand_finger, post.q, motor.force(current), min_angle=None)
+    assert _rel(raw.k, DEFAULTS.k) > _rel(cal.k, DEFAULTS.k)
+    assert cal.cost > 0
+    # the paper reports a free-closure torque error below 0.1 N mm; the rms here
+    assert np.all(cal.rms < 2e-3)
+
+
+def test_fig9_plot(softhand_finger, closure, tmp_path):
+    pytest.importorskip("matplotlib")
+    t, q, f = closure
+    cal = _cal(softhand_finger, q, f)
+    out = cal.plot(tmp_path / "fig9.png", time=t, names=softhand_finger.coordinate_names)
+    assert out.stat().st_size > 1000
+    assert "k [N/mm]" in cal.summary()
+
+
+def test_uninformative_log(softhand_finger):
+    q = np.tile([0.3, 0.3, 0.3], (50, 1))
+    with pytest.raises(hm.CalibrationError, match="proximal.*sweeps"):
+        _cal(softhand_finger, q, np.full(50, 5.0))
+
+
+def test_argument_errors(softhand_finger, closure):
+    _, q, f = closure
+    with pytest.raises(hm.ParameterError, match="fast, lattice"):
+        _cal(softhand_finger, q, f, method="grid")
+    with pytest.raises(hm.ParameterError, match="k_bounds"):
+        _cal(softhand_finger, q, f, k_bounds=(10.0, 1.0))
+    with pytest.raises(hm.InputError, match="f"):
+        _cal(softhand_finger, q, f[:-1])
+    with pytest.raises(hm.ParameterError, match="lattice"):
+        fit_ligament(q, q, R=0.01, beta=0.5, method="lattice", lattice=(1, 4))

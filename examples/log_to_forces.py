@@ -28,6 +28,7 @@ ROOT = Path(__file__).resolve().parent.parent
 MODEL = ROOT / "urdf" / "softhand_finger.toml"
 NOISE = {"acc_noise": 0.02, "gyr_noise": 0.002, "gyr_bias": 0.002}  # [m/s^2], [rad/s]
 RATE = 200.0  # [Hz]
+CURRENT_NOISE = 0.002  # [A]
 
 
 def make_logs(out: Path, seed: int = 0) -> dict:
@@ -41,7 +42,9 @@ def make_logs(out: Path, seed: int = 0) -> dict:
     t = np.arange(0.0, 6.0, 1 / RATE)
     f = 1.2 + 6.8 * np.sin(np.pi * t / 6.0) ** 2
     q = synthetic.free_closure(finger, elastic, r, f, g)
-    log = synthetic.synthetic_log(finger, t, q, f, g, motor=motor, rng=rng, **NOISE)
+    log = synthetic.synthetic_log(
+        finger, t, q, f, g, motor=motor, current_noise=CURRENT_NOISE, rng=rng, **NOISE
+    )
     logs.write_log(out / "free_closure.csv", log, {"truth": "k, P of urdf/softhand_finger.toml"})
 
     # 3. grasp: close to 8 N, then contact forces ramp up to (0.4, 0.25, 0.15) N
@@ -52,7 +55,9 @@ def make_logs(out: Path, seed: int = 0) -> dict:
     lam = ramp[:, None] * np.array([0.4, 0.25, 0.15])
     q = synthetic.loaded_trajectory(finger, elastic, r, f, lam, g)
     truth = {f"truth{j + 1}": (lam[:, j], "N") for j in range(finger.m)}
-    log = synthetic.synthetic_log(finger, t, q, f, g, motor=motor, rng=rng, extra=truth, **NOISE)
+    log = synthetic.synthetic_log(
+        finger, t, q, f, g, motor=motor, current_noise=CURRENT_NOISE, rng=rng, extra=truth, **NOISE
+    )
     logs.write_log(out / "grasp.csv", log)
     return {"truth_lambda": lam}
 

@@ -1,15 +1,18 @@
 """Batched linear algebra for many small matrices: condition numbers and square solves.
 
-NumPy's batched SVD and solve call LAPACK once per matrix, which costs about a
-microsecond per 3 x 3 sample. For the small contact maps of a finger these helpers use
-closed forms where they are exact, and work in chunks so the memory stays linear in N:
+NumPy's batched SVD and solve call LAPACK once per matrix, which costs about 1.2 us
+(SVD) and 0.17 us (solve) per 3 x 3 sample. For the small contact maps of a finger these
+functions use closed forms where they are exact, and work in chunks so the memory stays
+linear in N:
 
-* :func:`condition`: the 2-norm condition number ``sigma_max / sigma_min``. For n <= 3
-  it is ``sigma_max(A) sigma_max(adj A) / |det A|`` (the singular values of the
-  adjugate of a 3 x 3 matrix are the pairwise products of those of ``A``), with each
-  largest singular value from the largest eigenvalue of a symmetric 3 x 3 (or 2 x 2)
-  matrix in closed form (Smith's trigonometric formula on the deviatoric part, accurate
-  to a few ulps). The relative error is of order ``eps * cond``, as for LAPACK's SVD.
+* :func:`condition`: the 2-norm condition number ``sigma_max / sigma_min``. For 2 x 2
+  matrices ``sigma_max`` in closed form and ``sigma_min = |det| / sigma_max``. For 3 x 3,
+  ``sigma_max(A) sigma_max(A^-1)``, with ``A^-1`` written out where the matrix is exactly
+  triangular (LAPACK's inverse otherwise) and each ``sigma_max^2`` the largest
+  eigenvalue of a symmetric 3 x 3 Gram matrix in closed form (Smith's trigonometric
+  formula, with a deflation to a 2 x 2 block where that eigenvalue is not the isolated
+  one, so that clustered singular values keep full accuracy). The relative error is of
+  order ``eps * cond``, as for LAPACK's SVD, which larger matrices use.
 * :func:`solve_square`: back (forward) substitution where every sample is exactly upper
   (lower) triangular, as the contact map of a serial finger is; LU otherwise; the
   minimum-norm solution for samples that are exactly singular.

@@ -133,16 +133,13 @@ class Calibration:
             OptionalDependencyError: matplotlib missing.
         """
         try:
-            import matplotlib
-
-            matplotlib.use("Agg")
-            import matplotlib.pyplot as plt
+            from matplotlib.figure import Figure
         except ImportError as e:
             raise OptionalDependencyError("matplotlib", "plot", "the Fig. 9 plot") from e
         N, n = self.residuals.shape
         t = np.arange(N) if time is None else np.asarray(time, float)
-        fig, axes = plt.subplots(n, 1, sharex=True, figsize=(7, 1.8 * n + 0.8))
-        axes = np.atleast_1d(axes)
+        fig = Figure(figsize=(7, 1.8 * n + 0.8))
+        axes = np.atleast_1d(fig.subplots(n, 1, sharex=True))
         for i, ax in enumerate(axes):
             label = names[i] if names else f"joint {i + 1}"
             ax.plot(t, self.target[:, i] * 1e3, "k-", lw=1.5, label="r f - G (measured)")
@@ -158,7 +155,6 @@ class Calibration:
         )
         fig.tight_layout()
         fig.savefig(path, dpi=110)
-        plt.close(fig)
         return path
 
 

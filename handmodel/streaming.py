@@ -90,16 +90,11 @@ class StreamingEstimator:
         self._L = L
         # buffers
         self._q = np.zeros(n)
-        self._g = np.zeros(3)
         self._phi = np.zeros(L)
         self._F = np.ones(chain.K)
-        self._b = np.zeros(self._M.shape[1])
-        self._tmp = np.zeros(nm)
+        self._b = np.zeros(self._M.shape[1])  # [Jx, Jy, Dx, Dy] (n m each), [G] (3 n)
         self.A = np.zeros((n, m))
         self._A2 = self.A.reshape(nm)
-        self._Jx, self._Jy = self._b[:nm], self._b[nm : 2 * nm]
-        self._Dx, self._Dy = self._b[2 * nm : 3 * nm], self._b[3 * nm : 4 * nm]
-        self._Gmat = self._b[4 * nm :].reshape(3, n) if chain.gravity_ok else None
         self.tau = np.zeros(n)
         self.elastic = np.zeros(n)
         self.gravity = np.zeros(n)
@@ -213,7 +208,7 @@ class StreamingEstimator:
         self._A2[:] = flat
         E = self._elastic_values(qf)
         if g is not None:
-            if self._Gmat is None:
+            if not self._has_gravity:
                 raise FingerError(
                     f"finger {self.finger.name!r}: gravity is not compiled for it; "
                     "estimate with ContactEstimator.estimate"

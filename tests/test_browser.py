@@ -104,6 +104,12 @@ def blue(img):
     return (b > 110) & (b > r + 70) & (b > g + 20)
 
 
+def green(img):
+    """Pixels of the error-bar colour."""
+    r, g, b = (img[..., i].astype(int) for i in range(3))
+    return (g > 90) & (g > r + 60) & (g > b + 40)
+
+
 def grey(img):
     """Pixels of the finger's grey links (neither background white nor coloured)."""
     r, g, b = (img[..., i].astype(int) for i in range(3))
@@ -222,3 +228,31 @@ def test_show_after_animate_takes_over_in_the_browser(result, tmp_path):
         page = v.save_html(tmp_path / "after.html")
     img = screenshot(page.as_uri(), tmp_path, "after")
     assert warm(img).sum() == 0 and grey(img).sum() > 2000
+
+
+def test_error_bars_show_beyond_the_arrow_tips(result, tmp_path):
+    import handmodel as hm
+    from handmodel import softhand
+
+    est = hm.ContactEstimator(
+        result.finger, softhand.DEFAULTS.ligament(), softhand.DEFAULTS.r
+    ).estimate(result.q, demo.TENDON_FORCE, g=demo.GRAVITY, noise=hm.Noise(q=0.01, f=0.2))
+    with ForceViewer(result.finger, serve=False, labels=False) as v:
+        v.show(result.q, est.forces)  # no std: no error bar
+        plain = v.save_html(tmp_path / "plain.html")
+        v.show(result.q, est)
+        page = v.save_html(tmp_path / "bars.html")
+    assert green(screenshot(plain.as_uri(), tmp_path, "plain")).sum() == 0
+    img = screenshot(page.as_uri(), tmp_path, "bars")
+    s = v.style
+    shown = [k for k in range(3) if est.forces[k] > s.min_force and est.std[k] > 0.05]
+    assert shown, "the test needs a phalanx with a force and a visible std"
+    for k in shown:
+        p, d = est.points[k], est.directions[k]
+        tip = s.scale * est.forces[k]
+        high = p + (tip + s.scale * est.std[k]) * d
+        beyond = p + (tip + 0.5 * s.scale * est.std[k]) * d  # on the bar, past the head
+        for what, point in (("end", high), ("bar", beyond)):
+            px = project(v, point)[0]
+            n = around(green(img), px, 4)
+            assert n >= 3, f"no error-bar colour at phalanx {k}'s bar {what} ({px.round()}): {n}"

@@ -294,7 +294,7 @@ def test_calibrate_command(scenario, capsys):
 @pytest.mark.parametrize("log_name, tol", [("grasp_clean.csv", 0.01), ("grasp.csv", 0.02)])
 def test_estimate_command_recovers_forces(scenario, capsys, log_name, tol):
     """Log -> filter -> q, current -> f -> estimate: within tol [N] of the truth
-    (noise-free IMUs: 0.01 N; noisy IMUs and motor current: 0.02 N), on the samples
+    (noise-free IMUs: 0.01 N; IMUs with noise and gyroscope bias: 0.02 N), on the samples
     where every joint is past the ligament's joint-limit factor tanh(ks h) (h > 3/ks):
     near h = 0 that factor makes E(q), hence the force, steeper than any IMU is
     accurate."""
@@ -366,14 +366,26 @@ def test_calibrate_command_lattice_and_plot(scenario, tmp_path):
     params, png = tmp_path / "p.toml", tmp_path / "fig9.png"
     rc = cli.main(
         ["calibrate", "--model", str(MODEL), "--log", str(out / "free.csv"), "--out",
-         str(params), "--method", "lattice", "--filter", "mahony", "--plot", str(png)]
+         str(params), "--method", "lattice", "--filter", "mahony", "--plot", str(png),
+         "--min-angle", "0.05"]
     )  # fmt: skip
     assert rc == 0
     p = modelfile.load_params(params)
     assert p["calibration"]["method"] == "lattice"
     assert p["calibration"]["posture"] == "imu:mahony"
+    used = p["calibration"]["samples_used"]
+    assert len(used) == 3 and all(100 < u < 400 for u in used)
     assert np.max(np.abs(np.array(p["elastic"]["k"]) / DEFAULTS.k - 1)) < 0.05
     assert png.stat().st_size > 1000
+
+
+def test_calibrate_rejects_bad_min_angle(scenario, capsys):
+    out, _, _ = scenario
+    args = ["calibrate", "--model", str(MODEL), "--log", str(out / "free.csv")]
+    rc = cli.main([*args, "--out", str(out / "x.toml"), "--min-angle", "small"])
+    assert rc == 1
+    assert "--min-angle" in capsys.readouterr().err
+    assert not (out / "x.toml").exists()
 
 
 def test_calibrate_needs_ligament_geometry(tmp_path, capsys):

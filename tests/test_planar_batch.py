@@ -1,5 +1,5 @@
 """The compiled planar batch path against the per-sample Pinocchio loop, independent
-derivations (finite differences, potential energy), the batched small-matrix helpers,
+derivations (finite differences, potential energy), the batched small-matrix functions,
 the streaming estimator, and chunking."""
 
 from __future__ import annotations
@@ -485,6 +485,8 @@ def test_compiled_model_that_disagrees_with_pinocchio_is_not_used(monkeypatch, r
     with pytest.raises(hm.FingerError, match="gravity differs"):
         finger.gravity(q, backend="planar")
     est = hm.ContactEstimator(finger, P.ligament(), P.r)
+    with pytest.raises(hm.FingerError, match="gravity is not compiled"):
+        StreamingEstimator(est).update(q[0], 5.0, (0, 0, -9.81))
     ref = hm.ContactEstimator(_without_compiled(finger), P.ligament(), P.r)
     np.testing.assert_allclose(
         est.estimate(q, 5.0, (0, 0, -9.81)).forces,

@@ -226,3 +226,15 @@ def test_filter_argument_errors():
         filters.orientations(np.arange(3.0), np.full((3, 3), np.nan), np.ones((3, 3)), "mahony")
     with pytest.raises(hm.ParameterError, match="k_P"):
         mahony.MahonyFilter(k_P=-1.0)
+
+
+def test_joint_angles_blocks_agree(softhand_finger, closure, monkeypatch):
+    """Long logs are processed in blocks; the block size does not change the result."""
+    t, q, _ = closure
+    s = synthetic.imu_readings(softhand_finger, t, q, G, rng=5, **NOISE)
+    Q = filters.orientations(t, s.gyr, s.acc, "vqf")
+    whole = imu.joint_angles(softhand_finger, Q[:, 1:], base=False)
+    monkeypatch.setattr(imu, "_BLOCK", 97)
+    parts = imu.joint_angles(softhand_finger, Q[:, 1:], base=False)
+    for name in ("theta", "q", "gravity", "orientations"):
+        assert np.array_equal(getattr(whole, name), getattr(parts, name)), name

@@ -199,6 +199,77 @@ def test_an_estimate_is_drawn_at_its_own_contact_points(offline, softhand_finger
     np.testing.assert_allclose(T @ [0, 1, 0, 1], [*tip, 1], atol=1e-12)
 
 
+def _bar_ends(viewer, base):
+    """Base-frame ends of an error bar: its low and high discs' centres and the bar's
+    own two ends [m]."""
+    T = transform(viewer, f"{base}/error")
+    low = T @ transform(viewer, f"{base}/error/low") @ [0, 0, 0, 1]
+    high = T @ transform(viewer, f"{base}/error/high") @ [0, 0, 0, 1]
+    Tb = T @ transform(viewer, f"{base}/error/bar")
+    return low[:3], high[:3], (Tb @ [0, -0.5, 0, 1])[:3], (Tb @ [0, 0.5, 0, 1])[:3]
+
+
+def test_error_bars_cover_force_plus_minus_std(offline, softhand_finger):
+    s = offline.style
+    est = hm.ContactEstimator(
+        softhand_finger, softhand.DEFAULTS.ligament(), softhand.DEFAULTS.r
+    ).estimate(Q, 8.0, g=(0, 0, -9.81), noise=hm.Noise(q=0.01, f=0.2))
+    assert est.std is not None and np.all(est.std[est.forces > 0] > 0)
+    name = softhand_finger.name
+    offline.show(Q, FORCES)  # no std: no bars
+    for k in range(3):
+        assert prop(offline, f"{ROOT}/forces/{name}/{k}/error", "visible") is False
+    offline.show(Q, est)
+    for k in range(3):
+        base = f"{ROOT}/forces/{name}/{k}"
+        if est.forces[k] == 0:  # no arrow, no bar
+            assert prop(offline, f"{base}/error", "visible") is False
+            continue
+        assert prop(offline, f"{base}/error", "visible") is True
+        p, d = est.points[k], est.directions[k]
+        lo = p + s.scale * (est.forces[k] - est.std[k]) * d
+        hi = p + s.scale * (est.forces[k] + est.std[k]) * d
+        for got, want in zip(_bar_ends(offline, base), (lo, hi, lo, hi)):
+            np.testing.assert_allclose(got, want, atol=1e-12)
+    # an explicit std overrides the estimate's; a zero force or a zero std has no bar
+    offline.show(Q, est, std=[0.1, 0.2, 0.0])
+    base = f"{ROOT}/forces/{name}/0"
+    high = _bar_ends(offline, base)[1]
+    want = est.points[0] + s.scale * (est.forces[0] + 0.1) * est.directions[0]
+    np.testing.assert_allclose(high, want, atol=1e-12)
+    assert est.forces[1] == 0
+    for k in (1, 2):
+        assert prop(offline, f"{ROOT}/forces/{name}/{k}/error", "visible") is False
+    offline.show(Q, FORCES)  # back to plain forces: bars hidden again
+    assert prop(offline, f"{base}/error", "visible") is False
+    with pytest.raises(hm.InputError, match="std"):
+        offline.show(Q, FORCES, std=[0.1, -0.1, 0.0])
+    with pytest.raises(hm.InputError, match="std"):
+        offline.show(Q, FORCES, std=[0.1, 0.1])
+
+
+def test_animated_error_bars_follow_each_frame(offline, softhand_finger):
+    import umsgpack
+
+    T = 4
+    qs = np.tile(Q, (T, 1))
+    fs = np.linspace(0.25, 1.0, T)[:, None] * FORCES
+    sd = np.linspace(0.0, 0.3, T)[:, None] * np.ones(3)
+    offline.animate(qs, fs, dt=0.1, std=sd)
+    anim = umsgpack.unpackb(node(offline, "/").animation)
+    clips = {a["path"]: a["clip"] for a in anim["animations"]}
+    base = f"{ROOT}/forces/{softhand_finger.name}/0/error"
+    high = {t["name"]: t for t in clips[f"{base}/high"]["tracks"]}[".position"]["keys"]
+    # frame 0 has std 0: no bar; then the high end at scale * (F + s) along the arrow
+    assert [k["time"] for k in high] == list(range(1, T))
+    s = offline.style
+    np.testing.assert_allclose(
+        [k["value"][1] for k in high], s.scale * (fs[1:, 0] + sd[1:, 0]), atol=1e-12
+    )
+    vis = {t["name"]: t for t in clips[base]["tracks"]}[".visible"]["keys"]
+    assert [(k["time"], k["value"]) for k in vis] == [(0, False), (1, True)]
+
+
 def test_bad_inputs_name_the_argument(offline):
     with pytest.raises(hm.InputError, match=r"q of finger .* must be 3"):
         offline.show([0.1, 0.2], FORCES)

@@ -30,6 +30,12 @@ def register(sub) -> None:
     p.add_argument("--method", choices=("fast", "lattice"), default="fast")
     p.add_argument("--filter", choices=FILTERS, default=DEFAULT_FILTER, help="IMU filter")
     p.add_argument("--plot", metavar="PNG", help="also save the Fig. 9 plot here")
+    p.add_argument(
+        "--min-angle",
+        default="auto",
+        help="leave samples with a coordinate below this [rad] out of that joint's fit: "
+        "a number, 'auto' (3 / ks, the default) or 'none'",
+    )
     p.set_defaults(func=_calibrate)
 
     p = sub.add_parser(
@@ -100,6 +106,17 @@ def _measure(model, finger, log, filt):
 
 
 # ---------------------------------------------------------------------- calibrate
+def _min_angle(text: str):
+    if text.lower() in ("auto", "none"):
+        return None if text.lower() == "none" else "auto"
+    try:
+        return float(text)
+    except ValueError:
+        raise ParameterError(
+            f"--min-angle must be a number [rad], 'auto' or 'none', got {text!r}"
+        ) from None
+
+
 def _calibrate(args) -> int:
     from .. import modelfile
     from ..calibration import calibrate
@@ -112,6 +129,7 @@ def _calibrate(args) -> int:
             "'softhand_ligament' giving R [m] and beta [rad] (k and P are the unknowns; "
             "any starting values do)"
         )
+    min_angle = _min_angle(args.min_angle)
     meas = _measure(model, finger, log, args.filter)
     with _bar(0, "lattice") as bar:
 
@@ -130,12 +148,14 @@ def _calibrate(args) -> int:
             ks=params.get("ks", 80.0),
             g=meas.g,
             method=args.method,
+            min_angle=min_angle,
             progress=progress,
         )
     info = {
         "method": cal.method,
         "log": str(Path(args.log)),
         "samples": int(log.n_samples),
+        "samples_used": [int(v) for v in cal.used.sum(axis=0)],
         "posture": meas.source,
         "cost": cal.cost,
         "rms": [float(v) for v in cal.rms],
@@ -152,11 +172,21 @@ def _calibrate(args) -> int:
 
 
 # ---------------------------------------------------------------------- estimate
-def forces_table(finger, meas, est) -> tuple[list[str], np.ndarray]:
-    """Header and data of the forces file: one row per sample."""
+def forces_table(finger, meas, est, rows=slice(None)) -> tuple[list[str], np.ndarray]:
+    """Header and data of the forces file: one row per sample.
+
+    Args:
+        finger: The finger.
+        meas: The :class:`~handmodel.sensing.chain.Measurements` of the log.
+        est: The batched :class:`~handmodel.estimator.Estimate` of samples ``rows``.
+        rows: Which samples of ``meas`` ``est`` covers.
+    """
     m = finger.m
-    cols: list[tuple[str, np.ndarray]] = [("time [s]", meas.time), ("force [N]", meas.f)]
-    cols += [(f"theta{j + 1} [rad]", meas.theta[:, j]) for j in range(m)]
+    cols: list[tuple[str, np.ndarray]] = [
+        ("time [s]", meas.time[rows]),
+        ("force [N]", meas.f[rows]),
+    ]
+    cols += [(f"theta{j + 1} [rad]", meas.theta[rows, j]) for j in range(m)]
     cols += [(f"lambda{j + 1} [N]", est.forces[:, j]) for j in range(m)]
     cols += [(f"raw{j + 1} [N]", est.raw[:, j]) for j in range(m)]
     cols += [
@@ -182,15 +212,17 @@ def _estimate(args) -> int:
     meas = _measure(model, finger, log, args.filter)
     est = model.estimator(args.method, finger=finger)
     N = log.n_samples
-    parts = []
+    header, blocks, nbad = None, [], 0
     with _bar(N, "estimating") as bar:
         for s in range(0, N, BLOCK):
             sl = slice(s, min(s + BLOCK, N))
-            parts.append(est.estimate(meas.q[sl], meas.f[sl], g=meas.g[sl]))
+            res = est.estimate(meas.q[sl], meas.f[sl], g=meas.g[sl])
+            header, rows = forces_table(finger, meas, res, sl)
+            blocks.append(rows)
+            nbad += int(np.sum(~res.valid))
             if bar is not None:
                 bar.update(sl.stop - sl.start)
-    result = _concat(parts)
-    header, data = forces_table(finger, meas, result)
+    data = np.concatenate(blocks)
     meta = {
         "handmodel": "estimated contact forces, SI units",
         "model": str(Path(args.model)),
@@ -202,21 +234,8 @@ def _estimate(args) -> int:
         "lambda": "normal force each phalanx exerts on the object along its palmar normal",
     }
     write_table(args.out, header, data, meta)
-    nbad = int(np.sum(~result.valid))
     print(f"{N} samples, {N - nbad} valid, {nbad} flagged invalid; wrote {args.out}")
     return 0
-
-
-def _concat(parts):
-    from dataclasses import fields
-
-    from ..estimator import Estimate
-
-    values = {}
-    for f in fields(Estimate):
-        vs = [getattr(p, f.name) for p in parts]
-        values[f.name] = np.concatenate(vs) if isinstance(vs[0], np.ndarray) else vs[0]
-    return Estimate(**values)
 
 
 # ---------------------------------------------------------------------- info

@@ -33,6 +33,7 @@ from ..exceptions import InputError
 from .mahony import gravity_quat, matrix_to_quat, quat_conjugate, quat_multiply
 
 STANDARD_GRAVITY = 9.80665
+_BLOCK = 32768
 
 
 def twist_angle(quat: np.ndarray, axis: np.ndarray) -> np.ndarray:
@@ -49,8 +50,12 @@ def _relative_twist(a: np.ndarray, b: np.ndarray, axis: np.ndarray) -> np.ndarra
     axis = np.asarray(axis, float) / np.linalg.norm(axis)
     aw, av = a[..., 0], a[..., 1:]
     bw, bv = b[..., 0], b[..., 1:]
-    w = aw * bw + np.einsum("...i,...i->...", av, bv)
-    s = aw * (bv @ axis) - bw * (av @ axis) - np.cross(av, bv) @ axis
+    ax, ay, az = axis
+    a1, a2, a3 = av[..., 0], av[..., 1], av[..., 2]
+    b1, b2, b3 = bv[..., 0], bv[..., 1], bv[..., 2]
+    w = aw * bw + a1 * b1 + a2 * b2 + a3 * b3
+    cross_axis = ax * (a2 * b3 - a3 * b2) + ay * (a3 * b1 - a1 * b3) + az * (a1 * b2 - a2 * b1)
+    s = aw * (bv @ axis) - bw * (av @ axis) - cross_axis
     ang = 2 * np.arctan2(s, w)
     return (ang + np.pi) % (2 * np.pi) - np.pi
 
@@ -139,37 +144,56 @@ def joint_angles(
             f"{' and a base IMU' if base else ''}, got {Q.shape}",
             "orientations",
         )
-    Q = Q / np.linalg.norm(Q, axis=-1, keepdims=True)
     N = len(Q)
     M = _mountings(mounting, m + 1)
     Mq = matrix_to_quat(M)  # IMU -> link
     g_mag = float(np.linalg.norm(g_base)) if gravity_magnitude is None else gravity_magnitude
-    if not base:
-        qb = base_orientation(g_base)
-        # an IMU that would sit on the base with mounting M_0
-        Q = np.concatenate([np.broadcast_to(quat_multiply(qb, Mq[0]), (N, 1, 4)), Q], axis=1)
+    base_imu = quat_multiply(base_orientation(g_base), Mq[0]) if not base else None
+
+    def block(a: int, b: int) -> np.ndarray:
+        """Unit quaternions of samples a..b, with the fixed base IMU added if absent."""
+        Qb = Q[a:b] / np.linalg.norm(Q[a:b], axis=-1, keepdims=True)
+        if base_imu is not None:
+            Qb = np.concatenate([np.broadcast_to(base_imu, (b - a, 1, 4)), Qb], axis=1)
+        return Qb
+
     q0 = np.zeros(finger.n) if initial_posture is None else np.asarray(initial_posture, float)
     _, R0, _ = finger.kinematics(np.zeros(finger.n))
     zero = matrix_to_quat(np.concatenate([np.eye(3)[None], R0[0]], axis=0))  # (m+1, 4)
+    heading = None
     if align_heading:
         _, Rq, _ = finger.kinematics(q0)
         Rinit = matrix_to_quat(np.concatenate([np.eye(3)[None], Rq[0]], axis=0))
+        first = block(0, 1)[0]
         # world-from-base at the first sample, from the base IMU
-        W = quat_multiply(Q[0, 0], quat_conjugate(Mq[0]))
+        W = quat_multiply(first[0], quat_conjugate(Mq[0]))
         pred = quat_multiply(W[None], quat_multiply(Rinit, Mq))  # (m+1, 4)
-        corr = quat_multiply(pred, quat_conjugate(Q[0]))
+        corr = quat_multiply(pred, quat_conjugate(first))
         psi = twist_angle(corr, np.array([0.0, 0.0, 1.0]))
         psi[0] = 0.0
-        Q = quat_multiply(_rot_z(psi)[None], Q)
+        heading = _rot_z(psi)[None]
     # link orientation relative to its zero posture, up to the common world rotation:
     # L_j = A_j M_j^T R_j(0)^T
-    L = quat_multiply(Q, quat_multiply(quat_conjugate(Mq), quat_conjugate(zero))[None])
-    theta = _relative_twist(L[:, :-1], L[:, 1:], finger.flexion_axis)
+    C = quat_multiply(quat_conjugate(Mq), quat_conjugate(zero))[None]
+    Mb = quat_conjugate(Mq[0])
+    theta = np.empty((N, m))
+    gravity = np.empty((N, 3))
+    aligned = np.empty((N, m + 1, 4))
+    for a in range(0, N, _BLOCK):  # blocks that stay in cache
+        b = min(a + _BLOCK, N)
+        Qb = block(a, b)
+        if heading is not None:
+            Qb = quat_multiply(heading, Qb)
+        aligned[a:b] = Qb
+        L = quat_multiply(Qb, C)
+        theta[a:b] = _relative_twist(L[:, :-1], L[:, 1:], finger.flexion_axis)
+        # gravity in the base frame: R_base^T W^T (0, 0, -g), with W R_base M_0 = A_0;
+        # the third row of R_world_from_base is the world's z axis in the base frame
+        qb = quat_multiply(Qb[:, 0], Mb)
+        w, x, y, z = qb[:, 0], qb[:, 1], qb[:, 2], qb[:, 3]
+        gravity[a:b, 0] = -g_mag * 2 * (x * z - w * y)
+        gravity[a:b, 1] = -g_mag * 2 * (y * z + w * x)
+        gravity[a:b, 2] = -g_mag * (1 - 2 * (x * x + y * y))
     q = finger.from_relative_angles(theta)
-    # gravity in the base frame: R_base^T W^T (0, 0, -g), with W R_base M_0 = A_0
-    qb = quat_multiply(Q[:, 0], quat_conjugate(Mq[0]))  # base -> world
-    w, x, y, z = qb[:, 0], qb[:, 1], qb[:, 2], qb[:, 3]
-    # the third row of the rotation matrix: the world's z axis in the base frame
-    up = np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1)
-    gravity = -g_mag * up
+    Q = aligned
     return Posture(theta=theta, q=q, gravity=gravity, orientations=Q)

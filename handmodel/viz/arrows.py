@@ -10,6 +10,12 @@ Colour comes from a discrete yellow-orange-red ramp of :attr:`ArrowStyle.levels`
 ``[0, max_force]`` (forces above the top take the last step), so that a legend can list the
 steps and a replayed animation shows the same colours as the live view. Forces at or below
 :attr:`ArrowStyle.min_force` are hidden.
+
+An uncertain force ``F`` with standard deviation ``s`` [N] also gets an error bar on its
+arrow's axis, from ``scale * (|F| - s)`` to ``scale * (|F| + s)`` beyond the tail (it
+reaches behind the tail when ``s > |F|``), a thin cylinder ending in two discs across the
+arrow, in :attr:`ArrowStyle.error_color` (:func:`unit_error_bar_parts`,
+:func:`error_bar_offsets`).
 """
 
 from __future__ import annotations
@@ -48,6 +54,10 @@ class ArrowStyle:
         true_color: RGB of the true or measured force arrows, in [0, 1].
         true_offset: Distance the true-force arrow is drawn beside the estimate, along
             the phalanx [m].
+        error_color: RGB of the error bars (force +- one standard deviation), in [0, 1].
+        error_radius: Radius of an error bar [m]; its end discs are ``2 * error_radius``
+            thick.
+        error_cap: Radius of an error bar's end discs [m].
     """
 
     scale: float = 0.05
@@ -59,9 +69,12 @@ class ArrowStyle:
     min_force: float = 1e-6
     true_color: tuple[float, float, float] = (0.1, 0.4, 1.0)
     true_offset: float = 0.005
+    error_color: tuple[float, float, float] = (0.0, 0.6, 0.2)
+    error_radius: float = 0.0004
+    error_cap: float = 0.003
 
     def __post_init__(self) -> None:
-        for name in ("scale", "max_force", "radius", "head_radius"):
+        for name in ("scale", "max_force", "radius", "head_radius", "error_radius", "error_cap"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ParameterError(f"ArrowStyle.{name} must be a positive number, got {v!r}")
@@ -78,6 +91,7 @@ class ArrowStyle:
                 f"ArrowStyle.true_offset must be finite [m], got {self.true_offset!r}"
             )
         object.__setattr__(self, "true_color", _rgb(self.true_color, "ArrowStyle.true_color"))
+        object.__setattr__(self, "error_color", _rgb(self.error_color, "ArrowStyle.error_color"))
 
     def level(self, force) -> np.ndarray:
         """Colour step of each force: ``-1`` hidden, else ``0 .. levels - 1``.
@@ -154,3 +168,36 @@ def unit_arrow_parts(style: ArrowStyle):
     t_shaft[1, 3] = (1.0 - h) / 2
     t_head[1, 3] = 1.0 - h / 2
     return [("shaft", shaft, t_shaft), ("head", head, t_head)]
+
+
+def unit_error_bar_parts(style: ArrowStyle):
+    """The error bar's parts ``[(name, geometry)]``, centred on 0 along ``+y``: a bar
+    1 m long (``"bar"``) and the discs at its low and high ends (``"low"``, ``"high"``),
+    placed by :func:`error_bar_offsets`."""
+    from meshcat.geometry import Cylinder
+
+    cap = Cylinder(2 * style.error_radius, radius=style.error_cap)
+    bar = Cylinder(1.0, radius=style.error_radius)
+    return [("bar", bar), ("low", cap), ("high", cap)]
+
+
+def error_bar_offsets(length: float, half: float) -> dict[str, np.ndarray]:
+    """4x4 placements of the error bar's parts in the arrow's frame (tail at 0, along
+    ``+y``): the bar from ``length - half`` to ``length + half`` [m], the discs at its
+    ends.
+
+    Args:
+        length: Arrow length, ``scale * |F|`` [m].
+        half: Half the bar's length, ``scale * s`` for a standard deviation ``s`` [m].
+    """
+    out = {}
+    for name, y, sy in (
+        ("bar", length, 2 * half),
+        ("low", length - half, 1.0),
+        ("high", length + half, 1.0),
+    ):
+        T = np.eye(4)
+        T[1, 1] = sy
+        T[1, 3] = y
+        out[name] = T
+    return out

@@ -12,6 +12,10 @@ root link shifted so that the finger's centre is at meshcat's origin):
   ``style.scale * |F|`` [m/N] and coloured by magnitude (see :mod:`.arrows`); hidden
   when the force is zero. ``.../true`` is the true or measured force in
   ``style.true_color``, drawn ``style.true_offset`` beside it along the phalanx.
+  ``.../error``: when the force's standard deviation ``s`` [N] is known, an error bar on
+  the estimated arrow's axis from ``style.scale * (|F| - s)`` to ``style.scale * (|F| + s)``
+  beyond the contact point, with end discs, in ``style.error_color``; hidden when the
+  force is zero or ``s`` is unknown or zero.
 * ``labels``: the phalanx numbers beside each phalanx and a legend (colour steps in N,
   the arrow scale, which number is which link).
 
@@ -31,7 +35,15 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import InputError, UnknownNameError, ViewerError
-from .arrows import ArrowStyle, arrow_matrix, frame_with_y, hex_color, unit_arrow_parts
+from .arrows import (
+    ArrowStyle,
+    arrow_matrix,
+    error_bar_offsets,
+    frame_with_y,
+    hex_color,
+    unit_arrow_parts,
+    unit_error_bar_parts,
+)
 from .server import Connection, MeshcatServer, SceneRecord
 
 ROOT = "/meshcat/handmodel"
@@ -122,6 +134,7 @@ class ForceViewer:
         self._closed = False
         self._levels: dict[tuple[str, int], int] = {}
         self._true_shown: dict[tuple[str, int], bool] = {}
+        self._error_shown: dict[tuple[str, int], bool] = {}
         self._animated = False
         self._links = [lk for lk in self.robot.links if self.robot.link(lk).visuals]
         self._fids = [self.model.getFrameId(lk, pin.BODY) for lk in self._links]
@@ -226,6 +239,10 @@ class ForceViewer:
                     self._object(f"{base}/true/{name}", Mesh(geo, mat))
                     self._transform(f"{base}/true/{name}", T)
                 self._property(f"{base}/true", "visible", False)
+                mat = MeshPhongMaterial(color=hex_color(s.error_color))
+                for name, geo in unit_error_bar_parts(s):
+                    self._object(f"{base}/error/{name}", Mesh(geo, mat))
+                self._property(f"{base}/error", "visible", False)
         q0 = [np.clip(0.5 * (f.lower + f.upper), -1.0, 1.0) for _, f in self.fingers]
         q0 = [np.where(np.isfinite(q), q, 0.0) for q in q0]
         self._place_camera(q0)
@@ -308,6 +325,7 @@ class ForceViewer:
                 )
             )
         lines.append((s.true_color, "true / measured"))
+        lines.append((s.error_color, "+- 1 std (when known)"))
         lines.append(f"arrow: {1000 * s.scale:.0f} mm per N")
         lines += rows
         png, aspect = _legend_png(lines)
@@ -380,8 +398,8 @@ class ForceViewer:
         for link, fid in zip(self._links, self._fids):
             self._transform(f"{ROOT}/links/{link}", self.data.oMf[fid].homogeneous)
 
-    def _arrows(self, qs, forces, true_forces, estimates) -> list:
-        """Per finger, per phalanx: (point, direction, along, force, true force)."""
+    def _arrows(self, qs, forces, true_forces, estimates, stds=None) -> list:
+        """Per finger, per phalanx: (point, direction, along, force, true force, std)."""
         out = []
         for i, (fname, f) in enumerate(self.fingers):
             q = qs[i]
@@ -397,6 +415,7 @@ class ForceViewer:
                 "kij,kj->ki", rot[0], np.array([p.direction for p in f.phalanx_info])
             )
             tf = None if true_forces is None else true_forces[i]
+            sd = None if stds is None else stds[i]
             for k in range(f.m):
                 out.append(
                     (
@@ -407,12 +426,13 @@ class ForceViewer:
                         along[k],
                         forces[i][k],
                         None if tf is None else tf[k],
+                        None if sd is None else sd[k],
                     )
                 )
         return out
 
     # ------------------------------------------------------------------ public
-    def show(self, q, forces=None, true_forces=None) -> None:
+    def show(self, q, forces=None, true_forces=None, *, std=None) -> None:
         """Draw one posture with its forces.
 
         Args:
@@ -420,11 +440,19 @@ class ForceViewer:
                 fingers' coordinates concatenated in ``hand.fingers`` order.
             forces: Force of each phalanx on the object [N] (m,), or an
                 :class:`~handmodel.Estimate` (its contact points and directions are
-                used); for a hand, a mapping or the concatenation. ``None``: no arrows.
+                used, and its ``std`` when it has a covariance, see
+                ``ContactEstimator.estimate(..., noise=...)``); for a hand, a mapping or
+                the concatenation. ``None``: no arrows.
             true_forces: True or measured forces [N], drawn beside in another colour.
+            std: Standard deviation of each force [N] (m,), >= 0, shaped like
+                ``forces``; overrides the Estimate's. Each arrow with a known, non-zero
+                ``std`` gets an error bar over ``force +- std`` (``style.error_color``).
 
         If the server has gone away, the first call reports it (a :class:`ViewerWarning`)
         and every call goes on recording the scene; nothing raises or blocks.
+
+        Raises:
+            InputError: A value has the wrong shape or is not finite; ``std`` < 0.
         """
         sizes_n = [f.n for _, f in self.fingers]
         sizes_m = [f.m for _, f in self.fingers]
@@ -437,13 +465,22 @@ class ForceViewer:
             ests = self._estimates(forces)
             fs = self._split(forces, "forces", sizes_m)
         ts = None if true_forces is None else self._split(true_forces, "true_forces", sizes_m)
+        sds = self._stds(std, ests, sizes_m)
         if self._animated:
             self._stop_animation()
         self._place_links(self._full(qs))
         s = self.style
-        for fname, k, p, d, u, F, Ft in self._arrows(qs, fs, ts, ests):
+        for fname, k, p, d, u, F, Ft, sd in self._arrows(qs, fs, ts, ests, sds):
             base = f"{ROOT}/forces/{fname}/{k}"
             level = int(s.level(abs(F)))
+            bar = bool(level >= 0 and sd is not None and sd > 0)
+            if bar:
+                self._transform(f"{base}/error", arrow_matrix(p, np.sign(F) * d, 1.0))
+                for name, T in error_bar_offsets(s.length(F), s.scale * sd).items():
+                    self._transform(f"{base}/error/{name}", T)
+            if bar != self._error_shown.get((fname, k), False):
+                self._property(f"{base}/error", "visible", bar)
+                self._error_shown[(fname, k)] = bar
             previous = self._levels.get((fname, k), -1)
             if level >= 0:
                 self._transform(f"{base}/estimated", arrow_matrix(p, np.sign(F) * d, s.length(F)))
@@ -469,6 +506,28 @@ class ForceViewer:
             return {n: value[n] for n, _ in self.fingers}
         return value
 
+    def _stds(self, std, ests, sizes_m) -> list | None:
+        """Per finger, the forces' standard deviations [N] (or ``None``): ``std`` if
+        given, else each Estimate's ``std``."""
+        if std is not None:
+            out = self._split(std, "std", sizes_m)
+        else:
+            out = [None if e is None else getattr(e, "std", None) for e in ests]
+            if all(sd is None for sd in out):
+                return None
+            out = [None if sd is None else np.asarray(sd, float).reshape(-1) for sd in out]
+            for sd, m, (name, _) in zip(out, sizes_m, self.fingers):
+                if sd is not None and sd.shape != (m,):
+                    raise InputError(
+                        f"the Estimate of finger {name!r} has {sd.size} std values for {m} "
+                        "phalanges",
+                        "forces",
+                    )
+        for sd in out:
+            if sd is not None and np.any(sd < 0):
+                raise InputError(f"std must be standard deviations >= 0 [N], got {sd}", "std")
+        return out
+
     def _estimates(self, forces) -> list:
         if isinstance(forces, Mapping):
             return [
@@ -480,7 +539,15 @@ class ForceViewer:
         return [None] * len(self.fingers)
 
     def animate(
-        self, q, forces, dt: float, true_forces=None, *, play: bool = True, repetitions: int = 1
+        self,
+        q,
+        forces,
+        dt: float,
+        true_forces=None,
+        *,
+        std=None,
+        play: bool = True,
+        repetitions: int = 1,
     ) -> None:
         """Replay a trajectory as a meshcat animation, with its timeline controls.
 
@@ -489,6 +556,8 @@ class ForceViewer:
             forces: (T, m) forces [N] per frame, or a batched Estimate (or a mapping).
             dt: Time between frames [s].
             true_forces: (T, m) true or measured forces [N], optional.
+            std: (T, m) standard deviations of ``forces`` [N], drawn as error bars as in
+                :meth:`show`; by default a batched Estimate's ``std``, if it has one.
             play: Start playing when the page opens.
             repetitions: How many times it plays.
 
@@ -510,6 +579,14 @@ class ForceViewer:
         frames_t = (
             None if true_forces is None else self._frames(true_forces, "true_forces", sizes_m, T)
         )
+        if std is None and any(getattr(e, "std", None) is not None for e in ests):
+            std = {
+                n: np.zeros((T, m)) if getattr(e, "std", None) is None else e.std
+                for (n, _), m, e in zip(self.fingers, sizes_m, ests)
+            }
+        frames_s = None if std is None else self._frames(std, "std", sizes_m, T)
+        if frames_s is not None and any(np.any(fs < 0) for fs in frames_s):
+            raise InputError("std must be standard deviations >= 0 [N]", "std")
         first = {}
         for i, (n, _) in enumerate(self.fingers):
             e = ests[i]
@@ -518,6 +595,9 @@ class ForceViewer:
             {n: fq[0] for (n, _), fq in zip(self.fingers, frames_q)},
             first,
             None if frames_t is None else {n: ft[0] for (n, _), ft in zip(self.fingers, frames_t)},
+            std=None
+            if frames_s is None
+            else {n: fs[0] for (n, _), fs in zip(self.fingers, frames_s)},
         )
         anim = Animation(default_framerate=1.0 / dt)
 
@@ -529,6 +609,7 @@ class ForceViewer:
         pin = self._pin
         last_level: dict = {}
         last_true: dict = {}
+        last_error: dict = {}
         for t in range(T):
             qs = [fq[t] for fq in frames_q]
             pin.framesForwardKinematics(self.model, self.data, self._full(qs))
@@ -538,12 +619,25 @@ class ForceViewer:
                 )
             fs = [ff[t] for ff in frames_f]
             ts = None if frames_t is None else [ft[t] for ft in frames_t]
+            sds = None if frames_s is None else [fs[t] for fs in frames_s]
             step_ests = [
                 None if e is None else _EstimateFrame(e, t, fs[i]) for i, e in enumerate(ests)
             ]
-            for fname, k, p, d, u, F, Ft in self._arrows(qs, fs, ts, step_ests):
+            for fname, k, p, d, u, F, Ft, sd in self._arrows(qs, fs, ts, step_ests, sds):
                 base = f"{ROOT}/forces/{fname}/{k}"
                 level = int(s.level(abs(F)))
+                bar = bool(level >= 0 and sd is not None and sd > 0)
+                if bar:
+                    self._animate_arrow(
+                        anim.at_frame(_At(f"{base}/error"), t), p, np.sign(F) * d, 1.0
+                    )
+                    for name, M in error_bar_offsets(s.length(F), s.scale * sd).items():
+                        part = anim.at_frame(_At(f"{base}/error/{name}"), t)
+                        part.set_property("position", "vector3", M[:3, 3].tolist())
+                        part.set_property("scale", "vector3", [1.0, float(M[1, 1]), 1.0])
+                if frames_s is not None and last_error.get((fname, k)) != bar:
+                    anim.at_frame(_At(f"{base}/error"), t).set_property("visible", "boolean", bar)
+                    last_error[(fname, k)] = bar
                 if level >= 0:
                     self._animate_arrow(
                         anim.at_frame(_At(f"{base}/estimated"), t), p, np.sign(F) * d, s.length(F)
@@ -585,8 +679,10 @@ class ForceViewer:
                 for level in range(self.style.levels):
                     self._property(f"{base}/estimated/level{level}", "visible", False)
                 self._property(f"{base}/true", "visible", False)
+                self._property(f"{base}/error", "visible", False)
         self._levels.clear()
         self._true_shown.clear()
+        self._error_shown.clear()
         self._animated = False
 
     @staticmethod

@@ -32,6 +32,7 @@ import numpy as np
 from . import _planar
 from . import urdf as _urdf
 from ._arrays import as_batch, as_vectors
+from ._geometry import geometry_points
 from .contact import Contact
 from .coupling import Coupling, CouplingSpec
 from .exceptions import (
@@ -670,47 +671,6 @@ def _has_geometry(link) -> bool:
     return bool(link.visuals) or bool(link.collisions)
 
 
-def _geometry_points(robot: _urdf.RobotDescription, link_name: str) -> np.ndarray:
-    """Sample points of a link's collision (else visual) geometry in the link frame [m]."""
-    link = robot.link(link_name)
-    pts = []
-    for g in list(link.collisions) + list(link.visuals):
-        T = np.eye(4) if g.origin is None else np.asarray(g.origin, float)
-        geo = g.geometry
-        local = None
-        if geo.box is not None:
-            s = np.asarray(geo.box.size, float) / 2
-            local = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * s
-        elif geo.cylinder is not None:
-            r, h = geo.cylinder.radius, geo.cylinder.length / 2
-            local = np.array([[x, y, z] for x in (-r, r) for y in (-r, r) for z in (-h, h)])
-        elif geo.sphere is not None:
-            r = geo.sphere.radius
-            local = np.vstack([np.eye(3) * r, -np.eye(3) * r])
-        elif geo.mesh is not None:
-            local = _mesh_vertices(robot, geo.mesh)
-        if local is not None and len(local):
-            pts.append(local @ T[:3, :3].T + T[:3, 3])
-    return np.vstack(pts) if pts else np.zeros((0, 3))
-
-
-def _mesh_vertices(robot: _urdf.RobotDescription, mesh) -> np.ndarray | None:
-    try:
-        import trimesh
-    except ImportError:  # pragma: no cover - trimesh comes with yourdfpy
-        return None
-    fname = mesh.filename
-    handler = _urdf._filename_handler(
-        robot.package_dirs, None if robot.path is None else robot.path.parent
-    )
-    try:
-        tm = trimesh.load(handler(fname), force="mesh")
-    except Exception:  # a missing mesh file only removes this fallback
-        return None
-    scale = np.ones(3) if mesh.scale is None else np.broadcast_to(mesh.scale, 3)
-    return np.asarray(tm.vertices) * scale
-
-
 def _phalanges(
     robot: _urdf.RobotDescription,
     joints: Sequence[str],
@@ -804,7 +764,7 @@ def _tip_point(robot, link, M_link, tip, joints, previous) -> np.ndarray:
             raise FingerError(f"tip link {tip!r} is not rigidly attached to {link!r}", link=link)
         return M_link.actInv(model.frames[fid].placement).translation
     # geometry: farthest extent along the finger's extended direction
-    pts = _geometry_points(robot, link)
+    pts = geometry_points(robot, link)
     if len(pts) == 0:
         raise FingerError(
             f"cannot find the length of the distal phalanx {link!r}: it has no tip link and "

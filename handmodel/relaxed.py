@@ -40,8 +40,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._geometry import geometry_points
 from .exceptions import ContactError, ParameterError, SolverError
-from .finger import Finger, _mesh_vertices
+from .finger import Finger
 
 __all__ = ["LEVELS", "PhalanxSurface", "lexicographic_nnls", "phalanx_surfaces"]
 
@@ -128,33 +129,6 @@ class PhalanxSurface:
         return self.start + u * (self.end - self.start)
 
 
-def _collision_points(finger: Finger, link: str) -> np.ndarray:
-    """Sample points of a link's collision geometry (else its visual), link frame [m]."""
-    lk = finger.robot.link(link)
-    geoms = list(lk.collisions) or list(lk.visuals)
-    pts = []
-    for g in geoms:
-        T = np.eye(4) if g.origin is None else np.asarray(g.origin, float)
-        geo = g.geometry
-        local = None
-        if geo.box is not None:
-            s = np.asarray(geo.box.size, float) / 2
-            local = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * s
-        elif geo.cylinder is not None:
-            r, h = geo.cylinder.radius, geo.cylinder.length / 2
-            ang = np.linspace(0, 2 * np.pi, 33)[:-1]
-            ring = np.column_stack([r * np.cos(ang), r * np.sin(ang)])
-            local = np.vstack([np.column_stack([ring, np.full(32, z)]) for z in (-h, h)])
-        elif geo.sphere is not None:
-            r = geo.sphere.radius
-            local = np.vstack([np.eye(3) * r, -np.eye(3) * r])
-        elif geo.mesh is not None:
-            local = _mesh_vertices(finger.robot, geo.mesh)
-        if local is not None and len(local):
-            pts.append(local @ T[:3, :3].T + T[:3, 3])
-    return np.vstack(pts) if pts else np.zeros((0, 3))
-
-
 def phalanx_surfaces(finger: Finger, surfaces=None) -> tuple[PhalanxSurface, ...]:
     """The palmar contact segment of every phalanx.
 
@@ -200,7 +174,7 @@ def phalanx_surfaces(finger: Finger, surfaces=None) -> tuple[PhalanxSurface, ...
                     link=p.link,
                 ) from None
         else:
-            pts = _collision_points(finger, p.link)
+            pts = geometry_points(finger.robot, p.link)
             if len(pts):
                 along = (pts - p.start) @ p.direction
                 height = float(((pts - p.start) @ p.normal).max())

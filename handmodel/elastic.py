@@ -137,9 +137,16 @@ class SoftHandLigament(_Diagonal):
         return out[0] if single else out
 
     def _torque(self, h: np.ndarray) -> np.ndarray:
-        c = 4 * self.k * self.R**2
-        bracket = np.cos(self.beta) - np.cos(self.beta + h) + self.P
-        return c * bracket * np.sin(self.beta + h) * np.tanh(self.ks * h)
+        b = h + self.beta
+        out = np.cos(b)
+        np.subtract(np.cos(self.beta) + self.P, out, out=out)  # the bracket
+        np.sin(b, out=b)
+        out *= b
+        np.multiply(h, self.ks, out=b)
+        np.tanh(b, out=b)
+        out *= b
+        out *= 4 * self.k * self.R**2
+        return out
 
     def _dtorque(self, h: np.ndarray) -> np.ndarray:
         c = 4 * self.k * self.R**2

@@ -140,6 +140,14 @@ class Finger:
 
         ids = [self.model.getJointId(j) for j in self.joints]
         self._vidx = np.array([self.model.joints[i].idx_v for i in ids])
+        infos = [robot.joint(j) for j in self.joints]
+        # chain joint angles as an affine map of q, and their URDF limits [rad]
+        self._chain_limits = (
+            np.ascontiguousarray(self.S[self._vidx].T),
+            self.coupling.c[self._vidx],
+            np.array([i.lower for i in infos]),
+            np.array([i.upper for i in infos]),
+        )
         q0 = self.coupling.full(np.zeros(self.n))
         pin.forwardKinematics(self.model, self.data, q0)
         axes = []
@@ -363,11 +371,10 @@ class Finger:
             bool, or (N,) bools.
         """
         arr, single = as_batch(q, self.n, "q")
-        full = arr @ self.S.T + self.coupling.c
-        ok = np.ones(len(arr), bool)
-        for j, v in zip(self.joints, self._vidx):
-            info = self.robot.joint(j)
-            ok &= (full[:, v] >= info.lower - tol) & (full[:, v] <= info.upper + tol)
+        St, c, lower, upper = self._chain_limits
+        chain = arr @ St
+        chain += c
+        ok = np.all((chain >= lower - tol) & (chain <= upper + tol), axis=1)
         return bool(ok[0]) if single else ok
 
     # ------------------------------------------------------------------ kinematics

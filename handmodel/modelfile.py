@@ -40,6 +40,44 @@ file. Example (the bundled ``urdf/softhand_finger.toml``)::
     [locked]                           # optional: joint = angle [rad]
     # wrist = 0.0
 
+A *whole hand* (:class:`~handmodel.hand.Hand`) is described by the same ``[model]`` table
+(``urdf``, ``package_dirs``, ``gravity``) plus a ``[hand]`` table; :meth:`ModelFile.hand`
+builds it. Example (``urdf/soft_hand.toml``)::
+
+    [model]
+    urdf = "../../shared/hands/soft_hand_description/soft_hand.urdf"
+    package_dirs = ["../../shared/hands"]  # package:// meshes (fingertips from geometry)
+
+    [hand]                             # present (even empty): the file describes a hand
+    # palm = "soft_hand_palm_link"     # optional: keep the fingers leaving this link
+    # inputs = ["joint"]               # optional: joints driven per posture, or a
+                                       # [hand.inputs] table joint = angle [rad]
+    # tips = [0.02, 0.0, 0.0]          # optional: every distal phalanx's tip [m], or a
+                                       # [hand.tips] table finger = link | [x, y, z]
+    # [hand.phalanges]                 # optional: finger = [links]
+
+    [roles]                            # optional: which couplings are rigid, which the
+                                       # synergy (CouplingRoles.from_mapping); default:
+                                       # *_mimic, *_virtual_joint rigid to their twin,
+                                       # joints matching "synergy" are synergy joints
+    synergy_patterns = [".*synergy.*"]
+    # rigid_rules = [['(.+)_mimic', '\\1']]  # TOML literal strings: no escapes
+    # [roles.rigid]    joint = ["master", multiplier, offset]
+    # [roles.synergy]  joint = ratio     (or ["synergy_joint", ratio, offset])
+
+    [masses]                           # optional: link = mass [kg], replacing the URDF's
+    soft_hand_index_distal_link = 0.010
+    # [com]      link = [x, y, z]      [m], link frame (default: the URDF's)
+    # [inertia]  link = [ixx, iyy, izz, ixy, ixz, iyz]  [kg m^2] about the centre of mass
+    #            (default: the URDF's tensor scaled by new mass / old mass)
+
+``[locked]`` (joint = angle [rad], synergy joints included), ``[coupling]`` (rigid
+couplings added to ``[roles]``) and ``[contacts.<link>]`` (each link assigned to the
+finger it belongs to) apply to hands too. ``[roles]`` also applies to a single finger.
+``[masses]``, ``[com]`` and ``[inertia]`` need a ``[hand]`` table: a single-finger URDF
+with an empty ``[hand]`` table is a one-finger hand, whose finger
+``ModelFile.hand().fingers`` holds.
+
 A *parameters file* (written by ``handmodel calibrate``) holds an ``[elastic]`` table of
 the same form and a ``[calibration]`` table describing the fit; :func:`load_params`
 reads it and :meth:`ModelFile.with_elastic` applies it.
@@ -50,6 +88,7 @@ writing uses the small writer here (flat tables of numbers, strings, booleans an
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import tempfile
@@ -64,7 +103,21 @@ from .exceptions import HandModelError, ModelFileError, OptionalDependencyError
 
 ELASTIC_TYPES = ("softhand_ligament", "linear_spring")
 _MODEL_KEYS = {"urdf", "name", "gravity", "phalanges", "tip", "package_dirs", "ignore_mimic"}
-_TOP_KEYS = {"model", "transmission", "motor", "elastic", "contacts", "coupling", "locked"}
+_TOP_KEYS = {
+    "model",
+    "transmission",
+    "motor",
+    "elastic",
+    "contacts",
+    "coupling",
+    "locked",
+    "hand",
+    "roles",
+    "masses",
+    "com",
+    "inertia",
+}
+_HAND_KEYS = ("palm", "inputs", "tips", "phalanges")
 
 
 # ---------------------------------------------------------------------- TOML in/out
@@ -235,6 +288,122 @@ def elastic_table(elastic) -> dict[str, Any]:
     )
 
 
+# ---------------------------------------------------------------------- whole hands
+@dataclass(frozen=True)
+class HandTable:
+    """The ``[hand]`` table: what :meth:`Hand.from_urdf` needs beyond the URDF.
+
+    Attributes:
+        palm: Keep only the fingers leaving this link (a file with two hands), or ``None``.
+        inputs: ``{joint: angle}`` [rad] of the joints driven per posture.
+        tips: One tip for every finger (a link name or (3,) point [m] in the distal link
+            frame), ``{finger: tip}``, or ``None``.
+        phalanges: ``{finger: (links, ...)}`` to choose a finger's phalanges.
+        where: The model file, for messages.
+    """
+
+    palm: str | None = None
+    inputs: Mapping[str, float] = field(default_factory=dict)
+    tips: str | tuple[float, ...] | Mapping[str, str | tuple[float, ...]] | None = None
+    phalanges: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    where: str = "model"
+
+    def __post_init__(self) -> None:
+        w = self.where
+        if self.palm is not None and not isinstance(self.palm, str):
+            raise ModelFileError(
+                f'{w}: [hand] palm must be a link name (palm = "link"), got {self.palm!r}'
+            )
+        inputs = self.inputs
+        if isinstance(inputs, (list, tuple)):
+            bad = [j for j in inputs if not isinstance(j, str)]
+            if bad:
+                raise ModelFileError(
+                    f"{w}: [hand] inputs must be joint names, got {bad[0]!r}; or give a "
+                    "[hand.inputs] table joint = angle [rad]"
+                )
+            inputs = {j: 0.0 for j in inputs}
+        if not isinstance(inputs, Mapping):
+            raise ModelFileError(
+                f"{w}: [hand] inputs must be a list of joints or a table joint = angle "
+                f"[rad], got {self.inputs!r}"
+            )
+        inputs = {str(j): _floats(v, f"{w}: [hand.inputs] {j}", 1)[0] for j, v in inputs.items()}
+        object.__setattr__(self, "inputs", inputs)
+        object.__setattr__(self, "tips", _tips(self.tips, w))
+        phal = self.phalanges
+        if not isinstance(phal, Mapping):
+            raise ModelFileError(
+                f"{w}: [hand.phalanges] must be a table finger = [links], got {phal!r}"
+            )
+        out = {}
+        for k, links in phal.items():
+            ok = isinstance(links, (list, tuple)) and all(isinstance(x, str) for x in links)
+            if not ok or not links:
+                raise ModelFileError(
+                    f"{w}: [hand.phalanges] {k} must be a list of link names, base to tip, "
+                    f"got {links!r}"
+                )
+            out[str(k)] = tuple(links)
+        object.__setattr__(self, "phalanges", out)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``[hand]`` table (sub-tables as nested mappings)."""
+        out: dict[str, Any] = {}
+        if self.palm is not None:
+            out["palm"] = self.palm
+        if isinstance(self.tips, tuple):
+            out["tips"] = list(self.tips)
+        elif self.tips is not None and not isinstance(self.tips, Mapping):
+            out["tips"] = self.tips
+        if self.inputs:
+            out["inputs"] = dict(self.inputs)
+        if isinstance(self.tips, Mapping):
+            out["tips"] = {k: v if isinstance(v, str) else list(v) for k, v in self.tips.items()}
+        if self.phalanges:
+            out["phalanges"] = {k: list(v) for k, v in self.phalanges.items()}
+        return out
+
+
+def _tip(value, where: str):
+    if isinstance(value, str):
+        return value
+    t = _floats(value, where, 3)
+    if len(t) != 3:
+        raise ModelFileError(f"{where} must be a link name or [x, y, z] [m], got {value!r}")
+    return t
+
+
+def _tips(tips, where: str):
+    if tips is None:
+        return None
+    if isinstance(tips, Mapping):
+        return {str(k): _tip(v, f"{where}: [hand.tips] {k}") for k, v in tips.items()}
+    return _tip(tips, f"{where}: [hand] tips")
+
+
+def _link_values(table: Mapping, name: str, size: int | None, where: str) -> dict:
+    if not isinstance(table, Mapping):
+        raise ModelFileError(f"{where}: [{name}] must be a table link = ..., got {table!r}")
+    out = {}
+    for link, v in table.items():
+        if size is None:
+            ok = isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+            x = float(v) if ok else math.nan
+            if not (math.isfinite(x) and x > 0):
+                raise ModelFileError(
+                    f"{where}: [masses] {link} must be a mass > 0 [kg], got {v!r}"
+                )
+            out[str(link)] = x
+            continue
+        vals = _floats(v, f"{where}: [{name}] {link}")
+        if len(vals) != size:
+            what = "[x, y, z] [m]" if size == 3 else "[ixx, iyy, izz, ixy, ixz, iyz] [kg m^2]"
+            raise ModelFileError(f"{where}: [{name}] {link} must be {what}, got {v!r}")
+        out[str(link)] = vals
+    return out
+
+
 # ---------------------------------------------------------------------- the model file
 @dataclass(frozen=True)
 class ModelFile:
@@ -253,6 +422,15 @@ class ModelFile:
         coupling: ``{joint: [master, multiplier, offset]}``.
         locked: ``{joint: angle}`` [rad].
         phalanges, tip, package_dirs, ignore_mimic: Passed to :meth:`Finger.from_urdf`.
+        hand_table: The ``[hand]`` table (:class:`HandTable`), ``None`` for a single
+            finger.
+        roles: The ``[roles]`` table as :class:`~handmodel.coupling.CouplingRoles`
+            (``None``: the library's defaults for a hand, the file's ``<mimic>`` tags
+            as constraints for a finger).
+        masses: ``{link: mass}`` [kg] replacing the URDF's (hands only).
+        com: ``{link: (x, y, z)}`` centres of mass in the link frame [m].
+        inertia: ``{link: (ixx, iyy, izz, ixy, ixz, iyz)}`` about the centre of mass
+            [kg m^2].
     """
 
     path: Path | None
@@ -270,9 +448,77 @@ class ModelFile:
     tip: str | tuple[float, ...] | None = None
     package_dirs: tuple[str, ...] = ()
     ignore_mimic: tuple[str, ...] = ()
+    hand_table: HandTable | None = None
+    roles: Any = None
+    masses: Mapping[str, float] = field(default_factory=dict)
+    com: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
+    inertia: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        from .coupling import CouplingRoles
+
         where = str(self.path or "model")
+        if self.roles is not None and not isinstance(self.roles, CouplingRoles):
+            if not isinstance(self.roles, Mapping):
+                raise ModelFileError(
+                    f"{where}: [roles] must be a table (keys rigid, synergy, rigid_rules, "
+                    f"synergy_patterns, synergy_joints, use_mimic), got {self.roles!r}"
+                )
+            try:
+                roles = CouplingRoles.from_mapping(self.roles)
+            except HandModelError as e:
+                raise ModelFileError(f"{where}: [roles]: {e}") from e
+            object.__setattr__(self, "roles", roles)
+        if self.hand_table is not None and not isinstance(self.hand_table, HandTable):
+            if not isinstance(self.hand_table, Mapping):
+                raise ModelFileError(f"{where}: [hand] must be a table, got {self.hand_table!r}")
+            bad = sorted(set(self.hand_table) - set(_HAND_KEYS))
+            if bad:
+                raise ModelFileError(
+                    f"{where}: unknown key(s) {', '.join(bad)} in [hand]; keys: "
+                    + ", ".join(_HAND_KEYS)
+                    + " (package_dirs belongs in [model], locked joints in [locked])"
+                )
+            table = HandTable(**dict(self.hand_table), where=where)
+            object.__setattr__(self, "hand_table", table)
+        masses = _link_values(self.masses, "masses", None, where)
+        com = _link_values(self.com, "com", 3, where)
+        inertia = _link_values(self.inertia, "inertia", 6, where)
+        for name, tab in (("com", com), ("inertia", inertia)):
+            missing = sorted(set(tab) - set(masses))
+            if missing:
+                raise ModelFileError(
+                    f"{where}: [{name}] {missing[0]} has no mass; add it to [masses] "
+                    f"({missing[0]} = kg)"
+                )
+        if masses and self.hand_table is None:
+            raise ModelFileError(
+                f"{where}: [masses] needs a [hand] table: masses are replaced on whole "
+                "hands (Hand.with_masses); add an empty [hand] table to read a single "
+                "finger as a one-finger hand and use ModelFile.hand()"
+            )
+        object.__setattr__(self, "masses", masses)
+        object.__setattr__(self, "com", com)
+        object.__setattr__(self, "inertia", inertia)
+        if self.hand_table is not None:
+            for key in ("phalanges", "tip"):
+                if getattr(self, key) is not None:
+                    alt = "[hand.phalanges] finger = [links]" if key == "phalanges" else "tips"
+                    raise ModelFileError(
+                        f"{where}: [model] {key} is for a single finger; with a [hand] "
+                        f"table use [hand] {alt}"
+                    )
+            if self.ignore_mimic:
+                raise ModelFileError(
+                    f"{where}: [model] ignore_mimic is for a single finger; with a [hand] "
+                    "table say which couplings are synergies in [roles] (synergy = {...} "
+                    "or synergy_patterns = [...])"
+                )
+        if self.roles is not None and self.ignore_mimic:
+            raise ModelFileError(
+                f"{where}: [model] ignore_mimic and [roles] both say which <mimic> tags "
+                "are not constraints; keep one (in [roles]: synergy = {joint = ratio})"
+            )
         g = _floats(self.gravity, f"{where}: [model] gravity", 3)
         if len(g) != 3:
             raise ModelFileError(f"{where}: [model] gravity must be 3 numbers [m/s^2]")
@@ -283,36 +529,145 @@ class ModelFile:
             object.__setattr__(self, "r", _floats(self.r, f"{where}: [transmission] r"))
 
     # -------------------------------------------------------------- building objects
-    def finger(self):
-        """The :class:`~handmodel.finger.Finger` this file describes.
-
-        Raises:
-            ModelFileError: The URDF is missing, or the finger cannot be built (the
-                message names the model file and the underlying cause).
-        """
-        from .finger import Finger
-
+    def _check_urdf(self) -> None:
         if not self.urdf.is_file():
             raise ModelFileError(
                 f"{self.path}: [model] urdf = {self.urdf} does not exist (paths are relative "
                 "to the model file)"
             )
+
+    def _merged_roles(self):
+        """``[roles]`` with the ``[coupling]`` entries added as rigid couplings."""
+        roles = self.roles
+        spec = {k: tuple(v) for k, v in self.coupling.items()}
+        if roles is None or not spec:
+            return roles
+        both = sorted(set(spec) & (set(roles.rigid) | set(roles.synergy)))
+        if both:
+            raise ModelFileError(
+                f"{self.path}: joint {both[0]!r} is in [coupling] and in [roles]; give it in "
+                "one of the two"
+            )
+        return dataclasses.replace(roles, rigid={**roles.rigid, **spec})
+
+    def finger(self):
+        """The :class:`~handmodel.finger.Finger` this file describes.
+
+        With a ``[roles]`` table the couplings are sorted by it (rigid constraints
+        projected out, synergy couplings left free, synergy joints held by ``[locked]``
+        or at 0); without one, every ``<mimic>`` tag is a constraint unless named in
+        ``ignore_mimic``.
+
+        Raises:
+            ModelFileError: The URDF is missing, the file describes a whole hand, or the
+                finger cannot be built (the message names the model file and the
+                underlying cause).
+        """
+        from . import urdf as _urdf
+        from .finger import Finger
+
+        if self.hand_table is not None:
+            raise ModelFileError(
+                f"{self.path}: the file describes a whole hand ([hand] table); use "
+                "ModelFile.hand() and hand.finger(name), or remove [hand] for one finger"
+            )
+        self._check_urdf()
         contacts = {k: (v["point"], v["direction"]) for k, v in self.contacts.items()}
         try:
-            finger = Finger.from_urdf(
-                self.urdf,
-                contacts or None,
-                coupling={k: tuple(v) for k, v in self.coupling.items()} or None,
-                ignore_mimic=self.ignore_mimic,
-                locked=dict(self.locked) or None,
-                phalanges=self.phalanges,
-                tip=self.tip,
-                package_dirs=self.package_dirs or None,
-            )
+            if self.roles is None:
+                finger = Finger.from_urdf(
+                    self.urdf,
+                    contacts or None,
+                    coupling={k: tuple(v) for k, v in self.coupling.items()} or None,
+                    ignore_mimic=self.ignore_mimic,
+                    locked=dict(self.locked) or None,
+                    phalanges=self.phalanges,
+                    tip=self.tip,
+                    package_dirs=self.package_dirs or None,
+                )
+            else:
+                robot = _urdf.load(self.urdf, self.package_dirs or None)
+                split = self._merged_roles().resolve(robot.movable_joints, robot.mimics)
+                finger = Finger.from_description(
+                    robot,
+                    contacts or None,
+                    coupling=split.coupling(self.locked),
+                    locked=dict(self.locked) or None,
+                    phalanges=self.phalanges,
+                    tip=self.tip,
+                    name=self.name,
+                )
         except HandModelError as e:
             raise ModelFileError(f"{self.path}: {e}") from e
         finger.name = self.name
         return finger
+
+    def hand(self):
+        """The :class:`~handmodel.hand.Hand` this file describes (a ``[hand]`` table).
+
+        The couplings are sorted by ``[roles]`` (default :class:`CouplingRoles()`,
+        SoftHand-style names) with the ``[coupling]`` entries added as rigid couplings;
+        ``[locked]`` holds joints; ``[contacts.<link>]`` goes to the finger that has the
+        link as a phalanx; ``[masses]``, ``[com]`` and ``[inertia]`` replace the URDF's
+        inertias (:meth:`Hand.with_masses`).
+
+        Raises:
+            ModelFileError: The file has no ``[hand]`` table, the URDF is missing, a
+                contact's link is no finger's phalanx, or the hand cannot be built (the
+                message names the model file, the table and the underlying cause).
+        """
+        from . import urdf as _urdf
+        from .hand import Hand
+
+        ht = self.hand_table
+        if ht is None:
+            raise ModelFileError(
+                f"{self.path}: no [hand] table; add one (it may be empty) to read the URDF "
+                "as a whole hand, or use ModelFile.finger() for one finger"
+            )
+        self._check_urdf()
+        roles = self._merged_roles()
+        if roles is None:
+            spec = {k: tuple(v) for k, v in self.coupling.items()}
+            couplings = spec or None
+        else:
+            couplings = roles
+        kwargs = {
+            "locked": dict(self.locked) or None,
+            "inputs": dict(ht.inputs),
+            "palm": ht.palm,
+            "tips": ht.tips,
+            "phalanges": dict(ht.phalanges) or None,
+        }
+        try:
+            robot = _urdf.load(self.urdf, self.package_dirs or None)
+            hand = Hand.from_description(robot, couplings, **kwargs)
+        except HandModelError as e:
+            raise ModelFileError(
+                f"{self.path}: cannot build the hand ([hand], [locked], [roles], [coupling]): {e}"
+            ) from e
+        if self.contacts:
+            owner = {p: k for k, f in hand.fingers.items() for p in f.phalanges}
+            per_finger: dict[str, dict[str, Any]] = {}
+            for link, c in self.contacts.items():
+                if link not in owner:
+                    raise ModelFileError(
+                        f"{self.path}: [contacts.{link}]: {link!r} is no finger's phalanx; "
+                        f"phalanges: {', '.join(owner)}"
+                    )
+                per_finger.setdefault(owner[link], {})[link] = (c["point"], c["direction"])
+            try:
+                hand = Hand.from_description(robot, couplings, contacts=per_finger, **kwargs)
+            except HandModelError as e:
+                raise ModelFileError(f"{self.path}: [contacts]: {e}") from e
+        if self.masses:
+            try:
+                hand = hand.with_masses(
+                    self.masses, com=dict(self.com) or None, inertia=dict(self.inertia) or None
+                )
+            except HandModelError as e:
+                raise ModelFileError(f"{self.path}: [masses]: {e}") from e
+        return hand
 
     def elastic(self):
         """The elastic field, or ``None`` if the file has no ``[elastic]`` table."""
@@ -416,6 +771,17 @@ class ModelFile:
             doc["coupling"] = {k: list(v) for k, v in self.coupling.items()}
         if self.locked:
             doc["locked"] = dict(self.locked)
+        if self.hand_table is not None:
+            doc["hand"] = self.hand_table.to_dict()
+        if self.roles is not None:
+            roles = self.roles.to_mapping()
+            doc["roles"] = {k: v for k, v in roles.items() if v != {}}
+        if self.masses:
+            doc["masses"] = dict(self.masses)
+        if self.com:
+            doc["com"] = {k: list(v) for k, v in self.com.items()}
+        if self.inertia:
+            doc["inertia"] = {k: list(v) for k, v in self.inertia.items()}
         return doc
 
     def save(self, path: str | os.PathLike, header: str = "handmodel model file (SI)") -> Path:
@@ -503,6 +869,11 @@ def loads(text: str, path: str | os.PathLike | None = None) -> ModelFile:
             tip=tip,
             package_dirs=dirs,
             ignore_mimic=tuple(model.get("ignore_mimic", ())),
+            hand_table=doc.get("hand"),
+            roles=doc.get("roles"),
+            masses=doc.get("masses", {}),
+            com=doc.get("com", {}),
+            inertia=doc.get("inertia", {}),
         )
     except (TypeError, ValueError) as e:
         raise ModelFileError(f"{where}: invalid value: {e}") from e

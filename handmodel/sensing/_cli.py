@@ -312,6 +312,26 @@ def _hand_fingers(robot, path):
     return list(hand.fingers.values())
 
 
+def _info_hand(model, path) -> int:
+    """``info`` for a model file with a ``[hand]`` table: every finger of the hand."""
+    hand = model.hand()
+    print(
+        f"model file {path}: URDF {model.urdf}, a hand with {len(hand.fingers)} finger(s) "
+        f"leaving {list(hand.palms)}"
+    )
+    if hand.locked:
+        held = ", ".join(f"{j} = {v:.4g}" for j, v in hand.locked.items())
+        print(f"held joints [rad]: {held}")
+    if hand.inputs:
+        print("input joints [rad]: " + ", ".join(f"{j} = {v:.4g}" for j, v in hand.inputs.items()))
+    if model.masses:
+        print(f"masses replaced [kg]: {len(model.masses)} link(s)")
+    for name, f in hand.fingers.items():
+        f.name = name
+        print(describe(f))
+    return 0
+
+
 def _info(args) -> int:
     from .. import modelfile
     from .. import urdf as _urdf
@@ -320,6 +340,8 @@ def _info(args) -> int:
     path = Path(args.path)
     if path.suffix.lower() == ".toml":
         model = modelfile.load(path)
+        if model.hand_table is not None:
+            return _info_hand(model, path)
         finger = model.finger()
         print(f"model file {path}: URDF {model.urdf}")
         print(describe(finger))

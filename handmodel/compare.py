@@ -57,6 +57,7 @@ from pathlib import Path
 import numpy as np
 
 from . import softhand
+from ._optional import pyplot
 from .estimator import ContactEstimator
 from .exceptions import OptionalDependencyError
 from .finger import Finger
@@ -375,13 +376,7 @@ def _table(results: dict[str, dict], sizes: dict[str, int]) -> str:
 
 
 def _plot(results: dict[str, dict], path: Path) -> Path:
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError as e:
-        raise OptionalDependencyError("matplotlib", "plot", "the comparison figure") from e
+    plt = pyplot("the comparison figure")
     fams = [f for f in results if f != "paper_hypotheses"]
     labels = list(next(iter(results.values())))
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.0))

@@ -26,9 +26,11 @@ from pathlib import Path
 import numpy as np
 
 from .. import softhand
+from .._optional import progress as progress_bar
+from .._optional import pyplot
 from ..elastic import LinearSpring, SoftHandLigament
 from ..estimator import ContactEstimator
-from ..exceptions import OptionalDependencyError, ParameterError
+from ..exceptions import ParameterError
 from ..finger import Finger
 from .quasistatic import Loads, QuasiStaticSolver
 
@@ -39,31 +41,6 @@ PAPER_FIG4 = {
     "largest_mean_error": {"proximal": 0.6, "medial": 0.8, "distal": 1.0},
 }
 PHALANX_NAMES = ("proximal", "medial", "distal")
-
-
-def _pyplot():
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError as e:
-        raise OptionalDependencyError("matplotlib", "plot", "plotting the figures") from e
-    return plt
-
-
-def _progress(iterable, total: int, desc: str, progress: bool | None):
-    """Wrap ``iterable`` in a tqdm bar: ``None`` if tqdm is installed, ``True`` always
-    (raising if it is not), ``False`` never."""
-    if progress is False:
-        return iterable
-    try:
-        from tqdm.auto import tqdm
-    except ImportError as e:
-        if progress:
-            raise OptionalDependencyError("tqdm", "progress", "a progress bar") from e
-        return iterable
-    return tqdm(iterable, total=total, desc=desc, leave=False)
 
 
 def _write_json(path: Path, data: dict) -> None:
@@ -239,7 +216,7 @@ def _finger_polyline(finger: Finger, q) -> tuple[np.ndarray, np.ndarray]:
 def plot_fig3(result: Fig3Result, path) -> Path:
     """Draw the finger, the sphere, the true forces and the naive ones along their lines
     of action (PNG)."""
-    plt = _pyplot()
+    plt = pyplot("plotting the figures")
     fg, q = result.finger, result.q
     xy, u = _finger_polyline(fg, q)
     pts = fg.contact_points(q)[:, [0, 2]]
@@ -546,7 +523,7 @@ def fig4_sweep(setup: Fig4Setup | None = None, *, progress: bool | None = None) 
     conv = np.zeros((3, N), bool)
     worst = 0.0
     chunks = [(j, s) for j in range(3) for s in range(0, N, 2000)]
-    for j, s in _progress(chunks, len(chunks), "Fig. 4 sweep", progress):
+    for j, s in progress_bar(chunks, progress, total=len(chunks), desc="Fig. 4 sweep"):
         sl = slice(s, min(N, s + 2000))
         n_ = sl.stop - sl.start
         normal = np.zeros((n_, 3))
@@ -579,7 +556,7 @@ def fig4_sweep(setup: Fig4Setup | None = None, *, progress: bool | None = None) 
 def plot_fig4(result: Fig4Result, path) -> Path:
     """Three panels (proximal, medial, distal): mean line and band over M = 0, dotted
     min/max over every M (PNG)."""
-    plt = _pyplot()
+    plt = pyplot("plotting the figures")
     g = np.asarray(result.setup.gammas)
     curves = result.curves()
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.8), sharey=True)

@@ -55,6 +55,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import softhand, urdf
+from .._optional import progress as progress_bar
+from .._optional import pyplot
 from ..estimator import ContactEstimator
 from ..exceptions import InputError, OptionalDependencyError, ParameterError, ViewerError
 from ..finger import Finger
@@ -888,21 +890,10 @@ def compare(
 
 
 # ---------------------------------------------------------------------- figures
-def _pyplot():
-    try:
-        import matplotlib
-    except ImportError as e:
-        raise OptionalDependencyError("matplotlib", "plot", "Grasp figures") from e
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def plot_forces(comparisons: Sequence[GraspComparison], path: str | Path, side: str = "left"):
     """Fig. 11 style: estimated (dashed) and true normal force (solid) per phalanx over
     time, one row per object, for one finger. Writes a PNG."""
-    plt = _pyplot()
+    plt = pyplot("Grasp figures")
     s_i = SIDES.index(side)
     m = comparisons[0].estimated.shape[2]
     fig, axes = plt.subplots(
@@ -936,7 +927,7 @@ def plot_postures(comparisons: Sequence[GraspComparison], path: str | Path):
     """Fig. 10 style: the final posture of both fingers around each object, with the
     true contact forces (black) and the estimated normal forces at the midpoints (red),
     in the flexion plane (x right, z up, palm frame). Writes a PNG."""
-    plt = _pyplot()
+    plt = pyplot("Grasp figures")
     from matplotlib.patches import Circle, Polygon
 
     fig, axes = plt.subplots(1, len(comparisons), figsize=(3.2 * len(comparisons), 3.0))
@@ -1069,7 +1060,7 @@ def reproduce_grasps(
     out.mkdir(parents=True, exist_ok=True)
     comparisons, summaries = [], []
     images, render_note = [], "MuJoCo offscreen images in grasps_mujoco.png"
-    for obj in _progress(objects, progress):
+    for obj in progress_bar(list(objects), progress, desc="grasps", unit="object"):
         rig = GripperRig(obj, settings)
         rec = rig.run()
         if render_note.startswith("MuJoCo"):
@@ -1107,7 +1098,7 @@ def reproduce_grasps(
 
 
 def _save_images(images: Sequence[np.ndarray], titles: Sequence[str], path: Path) -> None:
-    plt = _pyplot()
+    plt = pyplot("Grasp figures")
     fig, axes = plt.subplots(1, len(images), figsize=(3.2 * len(images), 2.7))
     for ax, img, title in zip(np.atleast_1d(axes), images, titles):
         ax.imshow(img)
@@ -1130,19 +1121,6 @@ def reproduce(out, *, quick: bool = False, progress: bool | None = None) -> list
     )
     names = ("grasps_forces.png", "grasps_postures.png", "grasps_mujoco.png", "grasps.json")
     return [Path(out) / n for n in names if (Path(out) / n).is_file()]
-
-
-def _progress(items, progress: bool | None):
-    items = list(items)
-    if progress is False:
-        return items
-    try:
-        from tqdm import tqdm
-    except ImportError as e:
-        if progress:
-            raise OptionalDependencyError("tqdm", "progress", "a progress bar") from e
-        return items
-    return tqdm(items, desc="grasps", unit="object")
 
 
 __all__ = [

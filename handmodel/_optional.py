@@ -1,0 +1,58 @@
+"""Private helpers for the optional extras: plots (matplotlib), progress bars (tqdm)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+from .exceptions import OptionalDependencyError
+
+
+def pyplot(feature: str):
+    """``matplotlib.pyplot`` on the non-interactive Agg backend.
+
+    Args:
+        feature: What needs it, for the error message.
+
+    Raises:
+        OptionalDependencyError: matplotlib is not installed (extra ``plot``).
+    """
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as e:
+        raise OptionalDependencyError("matplotlib", "plot", feature) from e
+    return plt
+
+
+def progress(
+    iterable: Iterable,
+    enabled: bool | None,
+    *,
+    total: int | None = None,
+    desc: str = "",
+    unit: str = "it",
+) -> Iterable:
+    """Wrap ``iterable`` in a tqdm bar.
+
+    Args:
+        iterable: What to iterate over.
+        enabled: ``None``: a bar if tqdm is installed; ``True``: always (raising if it is
+            not); ``False``: never.
+        total: Number of items, if ``iterable`` has no length.
+        desc: The bar's label.
+        unit: The bar's unit.
+
+    Raises:
+        OptionalDependencyError: ``enabled`` is True and tqdm is not installed.
+    """
+    if enabled is False:
+        return iterable
+    try:
+        from tqdm.auto import tqdm
+    except ImportError as e:
+        if enabled:
+            raise OptionalDependencyError("tqdm", "progress", "a progress bar") from e
+        return iterable
+    return tqdm(iterable, total=total, desc=desc, unit=unit, leave=False)

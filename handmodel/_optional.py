@@ -56,3 +56,16 @@ def progress(
             raise OptionalDependencyError("tqdm", "progress", "a progress bar") from e
         return iterable
     return tqdm(iterable, total=total, desc=desc, unit=unit, leave=False)
+
+
+def save_figure(fig, path, dpi: int = 110):
+    """Lay out, write and close a pyplot figure; returns the path as a ``Path``."""
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path

@@ -27,7 +27,7 @@ import numpy as np
 
 from .. import softhand
 from .._optional import progress as progress_bar
-from .._optional import pyplot
+from .._optional import pyplot, save_figure
 from ..elastic import LinearSpring, SoftHandLigament
 from ..estimator import ContactEstimator
 from ..exceptions import ParameterError
@@ -41,6 +41,15 @@ PAPER_FIG4 = {
     "largest_mean_error": {"proximal": 0.6, "medial": 0.8, "distal": 1.0},
 }
 PHALANX_NAMES = ("proximal", "medial", "distal")
+
+
+def _write_outputs(out, name: str, data: dict, plot) -> list[Path]:
+    """Write ``<name>.json`` and, through ``plot(path)``, ``<name>.png`` under ``out``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    js = out / f"{name}.json"
+    _write_json(js, data)
+    return [plot(out / f"{name}.png"), js]
 
 
 def _write_json(path: Path, data: dict) -> None:
@@ -298,20 +307,12 @@ def plot_fig3(result: Fig3Result, path) -> Path:
         "of action (dotted)",
         fontsize=10,
     )
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def write_fig3(result: Fig3Result, out) -> list[Path]:
     """Write ``fig3.png`` and ``fig3.json`` for a case under ``out``; returns the paths."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    js = out / "fig3.json"
-    _write_json(js, result.to_dict())
-    return [plot_fig3(result, out / "fig3.png"), js]
+    return _write_outputs(out, "fig3", result.to_dict(), lambda path: plot_fig3(result, path))
 
 
 def reproduce_fig3(out, *, quick: bool = False, progress: bool | None = None) -> list[Path]:
@@ -580,20 +581,12 @@ def plot_fig4(result: Fig4Result, path) -> Path:
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("error index, eq. (21)")
     axes[0].legend(fontsize=7, loc="upper left")
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def write_fig4(result: Fig4Result, out) -> list[Path]:
     """Write ``fig4.png`` and ``fig4.json`` for a sweep under ``out``; returns the paths."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    js = out / "fig4.json"
-    _write_json(js, result.to_dict())
-    return [plot_fig4(result, out / "fig4.png"), js]
+    return _write_outputs(out, "fig4", result.to_dict(), lambda path: plot_fig4(result, path))
 
 
 def reproduce_fig4(out, *, quick: bool = False, progress: bool | None = None) -> list[Path]:

@@ -56,7 +56,7 @@ import numpy as np
 
 from .. import softhand, urdf
 from .._optional import progress as progress_bar
-from .._optional import pyplot
+from .._optional import pyplot, save_figure
 from ..estimator import ContactEstimator
 from ..exceptions import InputError, OptionalDependencyError, ParameterError, ViewerError
 from ..finger import Finger
@@ -917,10 +917,7 @@ def plot_forces(comparisons: Sequence[GraspComparison], path: str | Path, side: 
                 ax.set_xlabel("time [s]")
     axes[0, 0].legend(fontsize=7, loc="upper left")
     fig.suptitle(f"{side} finger: estimated vs true normal contact force", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    return Path(path)
+    return save_figure(fig, path, dpi=80)
 
 
 def plot_postures(comparisons: Sequence[GraspComparison], path: str | Path):
@@ -996,10 +993,7 @@ def plot_postures(comparisons: Sequence[GraspComparison], path: str | Path):
         f"estimated (red), {scale * 1e3:.0f} mm/N",
         fontsize=9,
     )
-    fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    return Path(path)
+    return save_figure(fig, path, dpi=80)
 
 
 # ---------------------------------------------------------------------- reproduction
@@ -1104,9 +1098,7 @@ def _save_images(images: Sequence[np.ndarray], titles: Sequence[str], path: Path
         ax.imshow(img)
         ax.set_title(f"{title} (MuJoCo)", fontsize=9)
         ax.axis("off")
-    fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
+    save_figure(fig, path, dpi=80)
 
 
 #: Settings of ``--quick`` runs: a shorter ramp and hold (the grasps settle less).

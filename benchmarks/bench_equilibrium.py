@@ -24,7 +24,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import numpy as np  # noqa: E402
 
-from handmodel import softhand  # noqa: E402
+from handmodel.designs import softhand  # noqa: E402
 from handmodel.sim import Loads, QuasiStaticSolver  # noqa: E402
 
 G = (0.0, 0.0, -9.81)

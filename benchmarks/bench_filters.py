@@ -27,9 +27,9 @@ from pathlib import Path
 import numpy as np
 
 import handmodel as hm
-from handmodel import cli
+from handmodel.cli import main as cli
+from handmodel.designs.softhand import DEFAULTS
 from handmodel.sensing import filters, imu, logs, synthetic
-from handmodel.softhand import DEFAULTS
 
 G = (0.0, 0.0, -9.81)
 RATE = 1000.0

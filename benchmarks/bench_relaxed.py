@@ -17,8 +17,8 @@ import time
 import numpy as np
 
 import handmodel as hm
-from handmodel import softhand
-from handmodel.uncertainty import Noise
+from handmodel.designs import softhand
+from handmodel.estimation.uncertainty import Noise
 
 METHODS = {
     "paper": {"method": "paper"},

@@ -37,8 +37,8 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 
 import handmodel as hm  # noqa: E402
-from handmodel import softhand  # noqa: E402
-from handmodel.streaming import StreamingEstimator  # noqa: E402
+from handmodel.designs import softhand  # noqa: E402
+from handmodel.estimation.streaming import StreamingEstimator  # noqa: E402
 
 G = np.array([0.0, 0.0, -9.81])
 

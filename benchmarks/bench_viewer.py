@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from handmodel import demo
+from handmodel.paper import demo
 from handmodel.viz import ForceViewer
 
 

@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 
 import handmodel as hm
+from handmodel.designs.softhand import DEFAULTS
 from handmodel.sensing import filters, imu, synthetic
-from handmodel.softhand import DEFAULTS
 
 G = (0.0, 0.0, -9.81)
 

@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 import handmodel as hm
-from handmodel import softhand
+from handmodel.designs import softhand
 from handmodel.sim.quasistatic import Loads, QuasiStaticSolver
 
 MU = 0.5

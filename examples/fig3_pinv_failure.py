@@ -12,18 +12,18 @@ import argparse
 
 import numpy as np
 
-from handmodel.sim import figures
+from handmodel.paper import fig3
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="out/fig3", help="output folder")
     args = ap.parse_args()
-    res = figures.fig3_case()
+    res = fig3.fig3_case()
     print(f"joint angles [deg]: {np.degrees(res.q).round(2).tolist()}, L = {res.L} m")
     print(f"{'phalanx':<10}{'true [N]':>10}{'eq. 19 [N]':>12}{'naive |F| [N]':>15}"
           f"{'crossing [mm]':>15}{'off':>6}")  # fmt: skip
-    for k, name in enumerate(figures.PHALANX_NAMES):
+    for k, name in enumerate(fig3.PHALANX_NAMES):
         print(
             f"{name:<10}{res.true_forces[k]:>10.3f}{res.paper[k]:>12.3f}"
             f"{res.pinv_magnitudes[k]:>15.3f}{1e3 * res.pinv_offset[k]:>15.1f}"
@@ -31,7 +31,7 @@ def main() -> None:
         )
     print("crossing: where the naive force's line of action meets the phalanx axis, from the")
     print(f"midpoint toward the tip; the phalanx spans +-{1e3 * res.L / 2:.0f} mm")
-    for path in figures.write_fig3(res, args.out):
+    for path in fig3.write_fig3(res, args.out):
         print("wrote", path)
 
 

@@ -12,7 +12,7 @@ Run: ``python examples/fig4_sensitivity.py --out out/fig4 [--quick]``
 
 import argparse
 
-from handmodel.sim import figures
+from handmodel.paper import fig4
 
 
 def main() -> None:
@@ -20,8 +20,8 @@ def main() -> None:
     ap.add_argument("--out", default="out/fig4", help="output folder")
     ap.add_argument("--quick", action="store_true", help="a small grid")
     args = ap.parse_args()
-    setup = figures.Fig4Setup.quick() if args.quick else figures.Fig4Setup()
-    res = figures.fig4_sweep(setup)
+    setup = fig4.Fig4Setup.quick() if args.quick else fig4.Fig4Setup()
+    res = fig4.fig4_sweep(setup)
     reading = setup.reading()
     for key in ("R_e", "R", "k", "not_in_paper", "force", "statistics"):
         print(f"{key}: {reading[key]}")
@@ -36,10 +36,10 @@ def main() -> None:
         ("cases on a joint stop (excluded)", "excluded_at_stop"),
     ]
     for label, key in rows:
-        vals = [summary["ours"][n][key] for n in figures.PHALANX_NAMES]
+        vals = [summary["ours"][n][key] for n in fig4.PHALANX_NAMES]
         print(f"{label:<44}" + "".join(f"{v:>10.3g}" for v in vals))
     print(f"(paper: {paper['largest_mean_error']})")
-    for path in figures.write_fig4(res, args.out):
+    for path in fig4.write_fig4(res, args.out):
         print("wrote", path)
 
 

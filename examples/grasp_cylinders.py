@@ -18,7 +18,9 @@ import argparse
 
 import numpy as np
 
-from handmodel.sim import mujoco_rig
+from handmodel.paper.grasps import reproduce_grasps
+from handmodel.sim.mujoco.objects import SimSettings
+from handmodel.sim.mujoco.rig import run_grasp
 
 
 def main() -> None:
@@ -27,16 +29,16 @@ def main() -> None:
     parser.add_argument(
         "--force",
         type=float,
-        default=mujoco_rig.SimSettings().f_final,
+        default=SimSettings().f_final,
         help="final tendon force [N]",
     )
     args = parser.parse_args()
-    settings = mujoco_rig.SimSettings(f_final=args.force)
-    result = mujoco_rig.reproduce_grasps(args.out, settings=settings)
+    settings = SimSettings(f_final=args.force)
+    result = reproduce_grasps(args.out, settings=settings)
 
     # One object in detail: where MuJoCo put the contacts, against the midpoints that
     # hypothesis H1* assumes.
-    record = mujoco_rig.run_grasp("rigid30", settings)
+    record = run_grasp("rigid30", settings)
     finger = record.fingers()["left"]
     q = record.q[-1, 0]
     origins, rotations, _ = finger.kinematics(q)

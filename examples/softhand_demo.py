@@ -4,7 +4,7 @@ Run: ``python examples/softhand_demo.py`` (or ``make demo``). Ends by writing th
 browser view of the result to ``out/softhand_demo.html`` (opens offline).
 """
 
-from handmodel.demo import run
+from handmodel.paper.demo import run
 from handmodel.viz import demo_page
 
 

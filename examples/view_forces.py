@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 
 import handmodel as hm
-from handmodel import demo, softhand
+from handmodel.designs import softhand
+from handmodel.paper import demo
 from handmodel.viz import ForceViewer
 
 

@@ -1,17 +1,36 @@
 """handmodel: contact forces on under-actuated robot hands from posture and motor effort.
 
-The data flow: URDF (:mod:`handmodel.urdf`) -> Pinocchio model with every joint
-independent -> coupling projection ``q_full = S q + c`` (:mod:`handmodel.coupling`) ->
-planar finger with contacts (:mod:`handmodel.finger`) -> estimator
-(:mod:`handmodel.estimator`) -> :class:`Estimate`.
+The data flow, one subpackage a step:
+
+* :mod:`handmodel.description`: what the URDF says (tree, geometry, couplings);
+* :mod:`handmodel.model`: the finger and hand as mechanisms (coupling projection
+  ``q_full = S q + c``, contacts, kinematics backends);
+* :mod:`handmodel.terms`: the physics terms of the balance (elastic field,
+  transmission; gravity comes from the model);
+* :mod:`handmodel.estimation`: the estimators and what they return (:class:`Estimate`);
+* :mod:`handmodel.viz`, :mod:`handmodel.cli`, :mod:`handmodel.sensing`: the viewer, the
+  command line, the sensor logs;
+* :mod:`handmodel.sim` and :mod:`handmodel.paper`: the forward models and the paper's
+  reproductions, beside the library.
+
+Subpackages and the heavier names (:class:`ForceViewer`, :class:`QuasiStaticSolver`) are
+imported on first use.
 """
 
-from . import designs, modelfile, sensing, softhand, viz
-from .calibration import Calibration, calibrate
-from .contact import Contact
-from .coupling import Coupling, CouplingRoles, CouplingSplit
-from .elastic import CustomField, ElasticField, LinearSpring, SoftHandLigament
-from .estimator import ContactEstimator, Estimate, EstimationProblem
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+from .description.tree import Phalanx
+from .description.urdf import Mimic, RobotDescription
+from .estimation.calibration import Calibration, calibrate
+from .estimation.estimator import ContactEstimator
+from .estimation.hand import HandEstimate, HandEstimator
+from .estimation.problem import Estimate, EstimationProblem
+from .estimation.relaxed import PhalanxSurface
+from .estimation.streaming import StreamingEstimator
+from .estimation.uncertainty import Noise
 from .exceptions import (
     CalibrationError,
     ContactError,
@@ -29,16 +48,57 @@ from .exceptions import (
     URDFError,
     ViewerError,
 )
-from .finger import Finger, Phalanx
-from .hand import Hand, HandEstimate, HandEstimator, HandTransmission, SynergyPlugin
-from .relaxed import PhalanxSurface
-from .sensing import Log, read_log, write_log
-from .streaming import StreamingEstimator
-from .transmission import Motor, Transmission
-from .uncertainty import Noise
-from .urdf import Mimic, RobotDescription
+from .model.contact import Contact
+from .model.coupling import Coupling
+from .model.finger import Finger
+from .model.hand import Hand
+from .model.plugins import SynergyPlugin
+from .model.roles import CouplingRoles, CouplingSplit
+from .terms.elastic import CustomField, ElasticField, LinearSpring, SoftHandLigament
+from .terms.transmission import HandTransmission, Motor, Transmission
+
+if TYPE_CHECKING:  # pragma: no cover
+    from . import description, designs, modelfile, paper, sensing, sim, viz
+    from .designs import softhand
+    from .sensing import Log, read_log, write_log
+    from .sim import QuasiStaticSolver
+    from .viz import ForceViewer
 
 __version__ = "0.1.0"
+
+#: Names imported on first use: name -> (module, attribute or None for the module).
+_LAZY: dict[str, tuple[str, str | None]] = {
+    "ForceViewer": ("handmodel.viz", "ForceViewer"),
+    "Log": ("handmodel.sensing", "Log"),
+    "QuasiStaticSolver": ("handmodel.sim", "QuasiStaticSolver"),
+    "description": ("handmodel.description", None),
+    "designs": ("handmodel.designs.planar", None),
+    "modelfile": ("handmodel.modelfile.schema", None),
+    "paper": ("handmodel.paper", None),
+    "read_log": ("handmodel.sensing", "read_log"),
+    "sensing": ("handmodel.sensing", None),
+    "sim": ("handmodel.sim", None),
+    "softhand": ("handmodel.designs.softhand", None),
+    "viz": ("handmodel.viz", None),
+    "write_log": ("handmodel.sensing", "write_log"),
+}
+
+
+def __getattr__(name: str) -> Any:
+    try:
+        module, attr = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'handmodel' has no attribute {name!r}") from None
+    value = importlib.import_module(module)
+    if attr is not None:
+        value = getattr(value, attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "Calibration",
@@ -56,6 +116,7 @@ __all__ = [
     "EstimationProblem",
     "Finger",
     "FingerError",
+    "ForceViewer",
     "Hand",
     "HandEstimate",
     "HandEstimator",
@@ -74,6 +135,7 @@ __all__ = [
     "Phalanx",
     "PhalanxSurface",
     "PlanarityError",
+    "QuasiStaticSolver",
     "RobotDescription",
     "SoftHandLigament",
     "SolverError",
@@ -85,10 +147,13 @@ __all__ = [
     "ViewerError",
     "__version__",
     "calibrate",
+    "description",
     "designs",
     "modelfile",
+    "paper",
     "read_log",
     "sensing",
+    "sim",
     "softhand",
     "viz",
     "write_log",

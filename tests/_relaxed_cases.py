@@ -1,4 +1,4 @@
-"""Truth cases for the relaxed estimators, built independently of handmodel.relaxed.
+"""Truth cases for the relaxed estimators, built independently of handmodel.estimation.relaxed.
 
 Torques are assembled point by point with :meth:`Finger.point_jacobian`:
 ``tau = sum_j J_j(q)^T F_j`` for the force ``F_j`` phalanx ``j`` exerts on the object

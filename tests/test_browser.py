@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from handmodel import demo
+from handmodel.paper import demo
 from handmodel.viz import ForceViewer
 from handmodel.viz.viewer import CAMERA_FOV
 
@@ -232,7 +232,7 @@ def test_show_after_animate_takes_over_in_the_browser(result, tmp_path):
 
 def test_error_bars_show_beyond_the_arrow_tips(result, tmp_path):
     import handmodel as hm
-    from handmodel import softhand
+    from handmodel.designs import softhand
 
     est = hm.ContactEstimator(
         result.finger, softhand.DEFAULTS.ligament(), softhand.DEFAULTS.r

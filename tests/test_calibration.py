@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import handmodel as hm
-from handmodel.calibration import fit_ligament
+from handmodel.designs.softhand import DEFAULTS
+from handmodel.estimation.calibration import fit_ligament
 from handmodel.sensing import filters, imu, synthetic
-from handmodel.softhand import DEFAULTS
 
 G = (0.0, 0.0, -9.81)
 

@@ -1,4 +1,4 @@
-"""The estimator comparison (handmodel.compare) on a small draw."""
+"""The estimator comparison (handmodel.paper.compare) on a small draw."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from handmodel import compare
+from handmodel.paper import compare
 
 pytest.importorskip("matplotlib")  # the figure needs the plot extra
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from handmodel import softhand
 from handmodel.cli import main
-from handmodel.demo import GRAVITY, TENDON_FORCE, TRUE_FORCES, run
+from handmodel.designs import softhand
+from handmodel.paper.demo import GRAVITY, TENDON_FORCE, TRUE_FORCES, run
 
 
 def test_demo_recovers_the_known_load():

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import handmodel as hm
-from handmodel import softhand
+from handmodel.designs import softhand
 
 P = softhand.DEFAULTS
 

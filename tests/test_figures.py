@@ -10,13 +10,15 @@ import pytest
 
 import handmodel as hm
 from handmodel.cli import main
-from handmodel.sim import Loads, QuasiStaticSolver, figures
-from handmodel.sim import _cli as repro
+from handmodel.cli import reproduce as repro
+from handmodel.paper import fig3 as paper_fig3
+from handmodel.paper import fig4 as paper_fig4
+from handmodel.sim import Loads, QuasiStaticSolver
 
 
 @pytest.fixture(scope="module")
 def fig3():
-    return figures.fig3_case()
+    return paper_fig3.fig3_case()
 
 
 def test_fig3_geometry_is_a_sphere_grasp(fig3):
@@ -73,7 +75,7 @@ def test_fig3_posture_is_the_equilibrium_of_its_springs(fig3):
 
 @pytest.fixture(scope="module")
 def sweep():
-    return figures.fig4_sweep(figures.Fig4Setup.quick(), progress=False)
+    return paper_fig4.fig4_sweep(paper_fig4.Fig4Setup.quick(), progress=False)
 
 
 def test_fig4_error_is_zero_at_gamma_0_without_moment(sweep):
@@ -96,7 +98,7 @@ def test_fig4_error_is_at_least_the_tangential_part(sweep):
     lower = np.broadcast_to(bound[None, :, None, None, None], e.shape)
     assert np.all(e[ok] >= lower[ok] - 1e-12)
     curves = sweep.curves()
-    for name in figures.PHALANX_NAMES:
+    for name in paper_fig4.PHALANX_NAMES:
         mean = curves[name]["mean"]
         assert mean[0] > 0.2 and mean[-1] > 0.2  # |gamma| = pi/4
 
@@ -117,9 +119,9 @@ def test_fig4_stop_cases_are_excluded_and_counted(sweep):
 
 def test_fig4_setup_validation():
     with pytest.raises(hm.ParameterError, match="moments must include 0"):
-        figures.Fig4Setup(moments=(1e-3,))
+        paper_fig4.Fig4Setup(moments=(1e-3,))
     with pytest.raises(hm.ParameterError):
-        figures.Fig4Setup(forces=(-1.0,))
+        paper_fig4.Fig4Setup(forces=(-1.0,))
 
 
 def test_cli_reproduce_writes_figures(tmp_path, capsys):
@@ -142,4 +144,4 @@ def test_cli_unknown_reproduction(tmp_path, capsys):
 
 def test_registering_a_reproduction_is_one_line(tmp_path, monkeypatch):
     monkeypatch.setitem(repro.REPRODUCTIONS, "fig3again", repro.REPRODUCTIONS["fig3"])
-    assert repro.resolve("fig3again") is figures.reproduce_fig3
+    assert repro.resolve("fig3again") is paper_fig3.reproduce_fig3

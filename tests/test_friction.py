@@ -9,7 +9,7 @@ import pytest
 from _relaxed_cases import HEIGHT, torques
 
 import handmodel as hm
-from handmodel import softhand
+from handmodel.designs import softhand
 
 P = softhand.DEFAULTS
 MU = 0.5
@@ -143,7 +143,7 @@ def test_default_methods_unchanged_by_the_new_fields(softhand_finger):
 
 
 def test_lexicographic_solver_on_hand_computed_problems():
-    from handmodel.relaxed import lexicographic_nnls
+    from handmodel.estimation.relaxed import lexicographic_nnls
 
     A = np.array([[1.0, 1.0]])
     # c0 + c1 = 2 has a segment of solutions; the penalty picks one
@@ -161,7 +161,7 @@ def test_surfaces_without_geometry_are_the_phalanx_axes():
     import re
 
     text = re.sub(r"\s*<(visual|collision)>.*?</\1>", "", softhand.finger_urdf(3))
-    robot = hm.urdf.load(text, from_string=True)
+    robot = hm.description.load(text, from_string=True)
     finger = hm.Finger.from_description(robot)
     est = _estimator(finger)
     for s, p in zip(est.surfaces, finger.phalanx_info):

@@ -8,9 +8,11 @@ import pytest
 from conftest import ROOT
 
 import handmodel as hm
-from handmodel import urdf as hm_urdf
-from handmodel.coupling import CouplingRoles
-from handmodel.hand import Hand, HandEstimator, HandTransmission
+from handmodel.description import urdf as hm_urdf
+from handmodel.estimation.hand import HandEstimator
+from handmodel.model.hand import Hand
+from handmodel.model.roles import CouplingRoles
+from handmodel.terms.transmission import HandTransmission
 
 L, D = 0.012, 0.010
 SYN = 0.785

@@ -9,8 +9,8 @@ import pytest
 from _relaxed_cases import face_point, torques
 
 import handmodel as hm
-from handmodel import softhand
-from handmodel.located import contact_models
+from handmodel.designs import softhand
+from handmodel.estimation.located import contact_models
 
 P = softhand.DEFAULTS
 MU = 0.5
@@ -148,7 +148,7 @@ def test_most_relaxed_model_recovers_paper_forces(softhand_finger, rng):
     forces: zero residual, and the least-penalty forces are the true ones (the
     second-stage optimum then sits exactly on the bounds c >= 0, a degenerate case
     for the least-distance dual)."""
-    from handmodel.relaxed import fit_model, surface_columns
+    from handmodel.estimation.relaxed import fit_model, surface_columns
 
     est = _estimator(softhand_finger, friction=MU)
     for trial in range(60):
@@ -170,7 +170,7 @@ def test_least_distance_program(rng):
     """min |w| s.t. G w >= h: feasible, and as small as an independent solver finds."""
     from scipy.optimize import minimize
 
-    from handmodel.relaxed import _ldp
+    from handmodel.estimation.relaxed import _ldp
 
     G = rng.normal(size=(12, 9))
     h = -np.abs(rng.normal(size=12))

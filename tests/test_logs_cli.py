@@ -10,8 +10,8 @@ from conftest import HANDS, requires_hands
 
 import handmodel as hm
 from handmodel import cli, modelfile
+from handmodel.designs.softhand import DEFAULTS
 from handmodel.sensing import logs, synthetic
-from handmodel.softhand import DEFAULTS
 
 ROOT = Path(__file__).resolve().parent.parent
 MODEL = ROOT / "urdf" / "softhand_finger.toml"

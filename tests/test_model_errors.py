@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import handmodel as hm
-from handmodel import softhand
-from handmodel.urdf import load
+from handmodel.description.urdf import load
+from handmodel.designs import softhand
 
 LINK = '<link name="{0}"><visual><geometry><box size="0.02 0.01 0.01"/></geometry></visual></link>'
 

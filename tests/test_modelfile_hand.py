@@ -14,9 +14,9 @@ from conftest import HANDS, ROOT, requires_hands
 
 import handmodel as hm
 from handmodel import modelfile
-from handmodel.coupling import CouplingRoles
-from handmodel.hand import Hand
-from handmodel.sensing import _cli
+from handmodel.cli import sensing as _cli
+from handmodel.model.hand import Hand
+from handmodel.model.roles import CouplingRoles
 
 SOFT_HAND = HANDS / "soft_hand_description" / "soft_hand.urdf"
 FINGER_TOML = ROOT / "urdf" / "softhand_finger.toml"

@@ -12,14 +12,25 @@ import numpy as np
 import pytest
 
 import handmodel as hm
-from handmodel import softhand
 from handmodel.cli import main
+from handmodel.designs import softhand
 
 mujoco = pytest.importorskip("mujoco", reason="the MuJoCo rig needs the [sim] extra")
 
-from handmodel.sim import mujoco_rig as R  # noqa: E402
+from handmodel.paper.grasps import QUICK_SETTINGS, compare  # noqa: E402
+from handmodel.sim.mujoco.objects import (  # noqa: E402
+    CONTACT_THRESHOLD,
+    GRIPPER_URDF,
+    OBJECTS,
+    SIDES,
+    GraspObject,
+    SimSettings,
+    grasp_object,
+)
+from handmodel.sim.mujoco.record import GraspRecord, generalized_balance  # noqa: E402
+from handmodel.sim.mujoco.rig import GripperRig, run_grasp  # noqa: E402
 
-ROOT = R.GRIPPER_URDF.parents[1]
+ROOT = GRIPPER_URDF.parents[1]
 
 PARAMS = softhand.DEFAULTS
 #: Balance tolerance, relative to |r f|. What remains at rest: the averaged half angles
@@ -30,15 +41,15 @@ BALANCE_TOL = 1e-3
 
 
 @pytest.fixture(scope="module")
-def grasp() -> R.GraspRecord:
+def grasp() -> GraspRecord:
     """The 30 mm rigid cylinder grasp with the default settings (3.5 s simulated)."""
-    return R.run_grasp("rigid30")
+    return run_grasp("rigid30")
 
 
 @pytest.fixture(scope="module")
-def free() -> R.GraspRecord:
+def free() -> GraspRecord:
     """The free closure (no object) at 5 N, held 1.5 s to settle."""
-    return R.run_grasp(None, R.SimSettings(f_final=5.0, ramp_time=1.0, settle_time=1.5))
+    return run_grasp(None, SimSettings(f_final=5.0, ramp_time=1.0, settle_time=1.5))
 
 
 def _rf(record) -> float:
@@ -51,7 +62,7 @@ def test_bundled_gripper_urdf_is_the_generator_output():
 
 
 def test_gripper_fingers_face_each_other():
-    robot = hm.urdf.load(R.GRIPPER_URDF)
+    robot = hm.description.load(GRIPPER_URDF)
     s = softhand.GRIPPER_SPACING
     for side, sign in (("left", 1.0), ("right", -1.0)):
         chain = softhand.gripper_finger_chain(robot, side)
@@ -78,25 +89,25 @@ def test_gripper_urdf_rejects_bad_geometry():
     with pytest.raises(hm.ParameterError, match="rolling"):
         softhand.gripper_urdf(rolling=False)
     with pytest.raises(hm.ParameterError, match="side"):
-        softhand.gripper_finger_chain(hm.urdf.load(R.GRIPPER_URDF), "middle")
+        softhand.gripper_finger_chain(hm.description.load(GRIPPER_URDF), "middle")
 
 
 # ---------------------------------------------------------------------- MJCF
 def test_mjcf_kinematics_masses_and_tendon_match_the_library(rng):
-    rig = R.GripperRig("rigid30")
+    rig = GripperRig("rigid30")
     m, d = rig.model, rig.data
     assert m.neq == 6  # one equality per rolling joint, both fingers
-    for side in R.SIDES:
+    for side in SIDES:
         fg = rig.fingers[side]
         ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, lk) for lk in fg.phalanges]
         np.testing.assert_allclose(m.body_mass[ids], fg.masses, rtol=1e-12)
     for _ in range(3):
         q = rng.uniform(0.0, 0.7, size=(2, 3))
-        for s_i, side in enumerate(R.SIDES):
+        for s_i, side in enumerate(SIDES):
             d.qpos[rig._qadr[side][:, 0]] = q[s_i]
             d.qpos[rig._qadr[side][:, 1]] = q[s_i]
         mujoco.mj_forward(m, d)
-        for s_i, side in enumerate(R.SIDES):
+        for s_i, side in enumerate(SIDES):
             fg = rig.fingers[side]
             origins, rotations, _ = fg.kinematics(q[s_i])
             ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, lk) for lk in fg.phalanges]
@@ -116,7 +127,7 @@ def test_mjcf_kinematics_masses_and_tendon_match_the_library(rng):
             # gravity: MuJoCo's bias force at rest, summed over halves, is the library's G
             bias = d.qfrc_bias[rig._dadr[side]].sum(axis=1)
             np.testing.assert_allclose(
-                bias, fg.gravity(q[s_i], R.SimSettings().gravity), rtol=1e-6, atol=1e-9
+                bias, fg.gravity(q[s_i], SimSettings().gravity), rtol=1e-6, atol=1e-9
             )
 
 
@@ -127,9 +138,9 @@ def test_mjcf_rejects_mesh_collisions(tmp_path):
         '<collision><geometry><mesh filename="phalanx.stl"/></geometry></collision>',
         1,
     )
-    from handmodel.sim import _mjcf
+    from handmodel.sim.mujoco import mjcf as _mjcf
 
-    robot = hm.urdf.load(text, from_string=True)
+    robot = hm.description.load(text, from_string=True)
     with pytest.raises(hm.URDFError, match="primitive"):
         _mjcf.body_tree(robot)
 
@@ -141,7 +152,7 @@ def test_free_closure_matches_the_model_balance(free):
     assert free.speed[-1] < 1e-3
     assert free.equality_error[-1] < 1e-3  # the two halves of each rolling joint agree
     fingers = free.fingers()
-    for s_i, side in enumerate(R.SIDES):
+    for s_i, side in enumerate(SIDES):
         q = free.q[-1, s_i]
         assert np.all(q > 0.1)  # it did close
         residual = (
@@ -157,7 +168,7 @@ def test_free_closure_matches_the_model_balance(free):
 
 
 def test_free_closure_gives_no_estimated_force(free):
-    cmp = R.compare(free)
+    cmp = compare(free)
     assert np.all(cmp.estimated[-1] < 1e-3)
 
 
@@ -168,7 +179,7 @@ def test_grasp_balance_closes_with_true_contact_forces(grasp):
     assert not grasp.limit_active[-1]
     assert grasp.speed[-1] < 0.02
     fingers = grasp.fingers()
-    for s_i, side in enumerate(R.SIDES):
+    for s_i, side in enumerate(SIDES):
         fg = fingers[side]
         q, f = grasp.q[-1, s_i], grasp.f[-1]
         touched = np.flatnonzero(np.linalg.norm(grasp.force[-1, s_i], axis=-1) > 0.1)
@@ -194,7 +205,7 @@ def test_grasp_balance_closes_with_true_contact_forces(grasp):
 
 def test_grasp_equalities_hold_and_forces_push_on_the_object(grasp):
     assert grasp.equality_error[-1] < 1e-3
-    cmp = R.compare(grasp)
+    cmp = compare(grasp)
     # at rest the loaded faces push on the object along their palmar normals (during
     # the closure a knuckle corner may graze it sideways)
     assert cmp.true_normal[-1].min() > -1e-6
@@ -206,7 +217,7 @@ def test_grasp_equalities_hold_and_forces_push_on_the_object(grasp):
 
 
 def test_comparison_is_the_estimator_on_the_recorded_posture(grasp):
-    cmp = R.compare(grasp)
+    cmp = compare(grasp)
     fg = grasp.fingers()["left"]
     est = hm.ContactEstimator(fg, PARAMS.ligament(), PARAMS.r).estimate(
         grasp.q[:, 0], grasp.f, grasp.settings.gravity
@@ -217,8 +228,8 @@ def test_comparison_is_the_estimator_on_the_recorded_posture(grasp):
         cmp.true_normal[:, 0], np.einsum("tkc,tkc->tk", grasp.force[:, 0], normals), atol=1e-12
     )
     true_c, est_c = cmp.in_contact()
-    np.testing.assert_array_equal(true_c, cmp.true_normal[-1] > R.CONTACT_THRESHOLD)
-    np.testing.assert_array_equal(est_c, cmp.estimated[-1] > R.CONTACT_THRESHOLD)
+    np.testing.assert_array_equal(true_c, cmp.true_normal[-1] > CONTACT_THRESHOLD)
+    np.testing.assert_array_equal(est_c, cmp.estimated[-1] > CONTACT_THRESHOLD)
     e = cmp.estimated[-1] - cmp.true_normal[-1]
     np.testing.assert_allclose(
         cmp.relative_error()[0], np.linalg.norm(e[0]) / np.linalg.norm(cmp.true_normal[-1, 0])
@@ -232,9 +243,9 @@ def test_estimate_is_exact_where_the_hypotheses_hold():
     """Frictionless face contacts push along the phalanx normals (H2*); given the true
     contact points instead of the midpoints (H1*), the estimator recovers MuJoCo's forces
     to the balance tolerance. At the midpoints it does not: the error is H1*'s."""
-    obj = dataclasses.replace(R.OBJECTS["rigid30"], friction=0.0)
-    rec = R.run_grasp(obj)
-    cmp = R.compare(rec)
+    obj = dataclasses.replace(OBJECTS["rigid30"], friction=0.0)
+    rec = run_grasp(obj)
+    cmp = compare(rec)
     fg = rec.fingers()["left"]
     q = rec.q[-1, 0]
     assert np.abs(cmp.true_tangential[-1, 0]).max() < 1e-6  # frictionless indeed
@@ -245,7 +256,7 @@ def test_estimate_is_exact_where_the_hypotheses_hold():
         if not np.any(np.isnan(p)):
             contacts[ph.link] = (rotations[0, j].T @ (p - origins[0, j]), ph.normal)
     assert len(contacts) >= 2
-    robot = hm.urdf.load(rec.urdf, from_string=True)
+    robot = hm.description.load(rec.urdf, from_string=True)
     located = hm.Finger.from_description(robot, contacts, chain=list(fg.joints), name="left")
     est = hm.ContactEstimator(located, PARAMS.ligament(), PARAMS.r).estimate(
         q, rec.f[-1], rec.settings.gravity
@@ -264,13 +275,13 @@ def test_reproduce_grasps_command_writes_figures_and_json(tmp_path, capsys):
     for name in ("grasps_forces.png", "grasps_postures.png", "grasps.json"):
         assert (out / name).stat().st_size > 0
     data = json.loads((out / "grasps.json").read_text())
-    assert [o["object"]["name"] for o in data["objects"]] == list(R.OBJECTS)
+    assert [o["object"]["name"] for o in data["objects"]] == list(OBJECTS)
     printed = capsys.readouterr().out
     assert "rel. err" in printed and "soft60" in printed
 
 
 def test_offscreen_image_of_the_settled_grasp():
-    rig = R.GripperRig("rigid60", R.QUICK_SETTINGS)
+    rig = GripperRig("rigid60", QUICK_SETTINGS)
     rig.run()
     try:
         img = rig.render(160, 120)
@@ -282,20 +293,20 @@ def test_offscreen_image_of_the_settled_grasp():
 
 def test_bad_inputs_name_the_culprit():
     with pytest.raises(hm.ParameterError, match="rigid30"):
-        R.grasp_object("sphere")
+        grasp_object("sphere")
     with pytest.raises(hm.ParameterError, match="timestep"):
-        R.SimSettings(timestep=0.0)
+        SimSettings(timestep=0.0)
     with pytest.raises(hm.ParameterError, match="record_every"):
-        R.SimSettings(record_every=1e-5)
+        SimSettings(record_every=1e-5)
     with pytest.raises(hm.ParameterError, match="radius"):
-        R.GraspObject("bad", -0.01, (0.0, 0.02))
+        GraspObject("bad", -0.01, (0.0, 0.02))
     with pytest.raises(hm.ParameterError, match="solimp"):
-        R.GraspObject("bad", 0.01, (0.0, 0.02), solimp=(0.9, 1.2, 0.001))
+        GraspObject("bad", 0.01, (0.0, 0.02), solimp=(0.9, 1.2, 0.001))
     with pytest.raises(hm.InputError, match="side"):
-        R.generalized_balance(None, "middle")
+        generalized_balance(None, "middle")
 
 
 def test_missing_mujoco_raises_optional_dependency_error(monkeypatch):
     monkeypatch.setitem(sys.modules, "mujoco", None)
     with pytest.raises(hm.OptionalDependencyError, match=r"handmodel\[sim\]"):
-        R.GripperRig()
+        GripperRig()

@@ -13,8 +13,10 @@ import pinocchio as pin
 import pytest
 
 import handmodel as hm
-from handmodel import _linalg, _planar, softhand
-from handmodel.streaming import StreamingEstimator
+from handmodel import _linalg
+from handmodel.designs import softhand
+from handmodel.estimation.streaming import StreamingEstimator
+from handmodel.model.backends import planar as _planar
 
 ROOT = Path(__file__).resolve().parent.parent
 P = softhand.DEFAULTS
@@ -130,7 +132,7 @@ def _random_chain_urdf(rng: np.random.Generator, phalanges: int = 3) -> str:
 
 def _random_finger(seed: int, phalanges: int = 3, contacts: bool = False) -> hm.Finger:
     rng = np.random.default_rng(seed)
-    robot = hm.urdf.load(_random_chain_urdf(rng, phalanges), from_string=True)
+    robot = hm.description.load(_random_chain_urdf(rng, phalanges), from_string=True)
     given = None
     if contacts:  # arbitrary contact points and directions in the link frames
         given = {
@@ -259,7 +261,7 @@ def test_axis_off_parallel_falls_back_to_pinocchio(rng):
     text = softhand.finger_urdf(3).replace(
         '<axis xyz="0 -1 0"/>', '<axis xyz="1e-8 -1 0"/>', 3
     )  # the first three revolute joints tilted
-    finger = hm.Finger.from_description(hm.urdf.load(text, from_string=True))
+    finger = hm.Finger.from_description(hm.description.load(text, from_string=True))
     assert finger._planar is None
     assert "not parallel" in finger._planar_reason
     q = rng.uniform(0, 0.7, size=(4, 3))
@@ -433,7 +435,7 @@ def test_streaming_equals_batch_random_chain_and_full_map(rng):
     # a square but not triangular map: each phalanx moved by both coordinates
     names = [f"softhand_finger_phalanx{i}_joint" for i in (1, 2)]
     full = hm.Finger.from_description(
-        hm.urdf.load(softhand.finger_urdf(2), from_string=True),
+        hm.description.load(softhand.finger_urdf(2), from_string=True),
         coupling={f"{names[0]}_mimic": names[1], f"{names[1]}_mimic": names[0]},
     )
     pattern = full._planar.contact_matrices(full._c_point, full._c_dir)["pattern"]
@@ -467,7 +469,7 @@ def test_streaming_substitution_orders(rng):
 
 
 def test_compiled_model_that_disagrees_with_pinocchio_is_not_used(monkeypatch, rng):
-    robot = hm.urdf.load(softhand.finger_urdf(3), from_string=True)
+    robot = hm.description.load(softhand.finger_urdf(3), from_string=True)
     monkeypatch.setattr(_planar, "CHECK_TOL", -1.0)  # nothing can agree
     finger = hm.Finger.from_description(robot)
     assert finger._planar is None and "differ from Pinocchio" in finger._planar_reason

@@ -8,7 +8,7 @@ import pinocchio as pin
 import pytest
 
 import handmodel as hm
-from handmodel import softhand
+from handmodel.designs import softhand
 
 
 def _add_contact_frames(model, finger: hm.Finger) -> list[int]:

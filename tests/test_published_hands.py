@@ -8,7 +8,8 @@ import pytest
 from conftest import HANDS, requires_hands
 
 import handmodel as hm
-from handmodel.hand import Hand, HandEstimator
+from handmodel.estimation.hand import HandEstimator
+from handmodel.model.hand import Hand
 
 pytestmark = requires_hands()
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import handmodel as hm
-from handmodel import softhand
+from handmodel.designs import softhand
 from handmodel.sim import Equilibrium, Loads, QuasiStaticSolver
 
 G = (0.0, 0.0, -9.81)
@@ -192,7 +192,7 @@ def test_bad_input_raises_library_errors(finger, solver):
 
 
 def test_gravity_of_mass_off_the_phalanges_falls_back_to_pinocchio():
-    from handmodel import urdf
+    from handmodel.description import urdf
 
     text = softhand.finger_urdf(3)
     virt = '<link name="softhand_finger_middle_virtual_link"/>'

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import handmodel as hm
+from handmodel.designs.softhand import DEFAULTS
 from handmodel.sensing import filters, imu, mahony, synthetic
-from handmodel.softhand import DEFAULTS
 
 G = (0.0, 0.0, -9.81)
 RATE = 200.0  # [Hz]

@@ -1,4 +1,4 @@
-"""Covariance of the force estimate by linearisation (handmodel.uncertainty)."""
+"""Covariance of the force estimate by linearisation (handmodel.estimation.uncertainty)."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import handmodel as hm
-from handmodel import softhand
-from handmodel.uncertainty import Noise
+from handmodel.designs import softhand
+from handmodel.estimation.uncertainty import Noise
 
 P = softhand.DEFAULTS
 #: A posture and tendon force where every paper force is positive (checked below).

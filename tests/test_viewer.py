@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 import handmodel as hm
-from handmodel import softhand
 from handmodel.cli import main as cli_main
+from handmodel.designs import softhand
 from handmodel.viz import ArrowStyle, ForceViewer, MeshcatServer, SceneRecord, ViewerWarning
 from handmodel.viz.arrows import arrow_matrix, hex_color, ramp
 from handmodel.viz.viewer import ROOT
@@ -372,7 +372,7 @@ def _two_finger_robot():
     etree.SubElement(j, "parent", link="a_base")
     etree.SubElement(j, "child", link="b_base")
     etree.SubElement(j, "origin", xyz="0 0.03 0", rpy="0 0 0")
-    robot = hm.urdf.load(etree.tostring(a, encoding="unicode"), from_string=True)
+    robot = hm.description.load(etree.tostring(a, encoding="unicode"), from_string=True)
     chain = [j for j in robot.movable_joints]
     fa = hm.Finger.from_description(
         robot, chain=[j for j in chain if j.startswith("a_")], name="a"
@@ -571,7 +571,7 @@ def test_bad_host_is_a_viewer_error_naming_it():
 
 
 def test_the_hand_class_is_drawn_with_its_own_configuration():
-    hand_mod = pytest.importorskip("handmodel.hand")
+    hand_mod = pytest.importorskip("handmodel.model.hand")
     urdf = REPO / "urdf" / "softhand_gripper.urdf"
     if not urdf.is_file():
         pytest.skip(f"{urdf} not found")
@@ -589,7 +589,7 @@ def test_the_hand_class_is_drawn_with_its_own_configuration():
 
 
 def test_demo_page_serves_live_then_stops(tmp_path):
-    from handmodel import demo
+    from handmodel.paper import demo
     from handmodel.viz import demo_page
 
     page, url = demo_page(demo.run(), tmp_path / "demo.html")

@@ -52,7 +52,7 @@ def measurements(
     Args:
         finger: The finger.
         log: A :class:`~handmodel.sensing.logs.Log`.
-        motor: :class:`~handmodel.transmission.Motor` for logs with current only.
+        motor: :class:`~handmodel.terms.transmission.Motor` for logs with current only.
         g_base: Gravity in the base frame [m/s^2] when the log has neither ``g_*``
             columns nor a base IMU.
         filter: Orientation filter (``"vqf"``, ``"mahony"``, ``"ahrs"``).

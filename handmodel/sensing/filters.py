@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._arrays import check_finite
+from .._validation import check_finite
 from ..exceptions import InputError, OptionalDependencyError, ParameterError
 from .mahony import MahonyFilter, gravity_quat
 

@@ -13,7 +13,7 @@ orientation of link ``j`` in the base frame::
     Rot(a, theta_j) = R_{j-1}(0) M_{j-1} A_{j-1}^T A_j M_j^T R_j(0)^T
 
 where ``theta_j`` is the relative angle of phalanx ``j``
-(:meth:`~handmodel.finger.Finger.relative_angles`) and the base has ``R_0 = I``. The
+(:meth:`~handmodel.model.finger.Finger.relative_angles`) and the base has ``R_0 = I``. The
 angle is the *twist* of that rotation about ``a``: the part of the rotation about the
 joint axis from the URDF, insensitive to small errors about the other axes.
 
@@ -115,7 +115,7 @@ def joint_angles(
     """Relative phalanx angles, coordinates and gravity direction from IMU orientations.
 
     Args:
-        finger: The :class:`~handmodel.finger.Finger`.
+        finger: The :class:`~handmodel.model.finger.Finger`.
         orientations: (N, K, 4) quaternions, IMU frame to inertial (z up), one IMU per
             phalanx, plus first the base IMU if ``base`` (K = m + 1), else K = m.
         base: Whether ``orientations[:, 0]`` is a base IMU. Without one the base is

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._arrays import check_finite
+from .._validation import check_finite
 from ..exceptions import InputError, ParameterError
 
 

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._arrays import as_batch, as_samples
+from .._validation import as_batch, as_samples
 from ..exceptions import InputError, SolverError
 from .imu import base_orientation
 from .mahony import matrix_to_quat, quat_conjugate, quat_log, quat_multiply
@@ -65,7 +65,7 @@ def imu_readings(
     """IMU readings for a joint trajectory.
 
     Args:
-        finger: The :class:`~handmodel.finger.Finger`.
+        finger: The :class:`~handmodel.model.finger.Finger`.
         time: (N,) strictly increasing sample times [s] (N >= 3); the sample rate is
             whatever they say.
         q: (N, n) coordinates [rad] at those times.
@@ -267,7 +267,7 @@ def loaded_trajectory(finger, elastic, transmission, f, forces, g=(0.0, 0.0, -9.
 
     Solves ``r f_i - E(q_i) - G(q_i) = J_r^T(q_i) lambda_i`` per sample (scipy least
     squares, each sample started from the previous posture; see
-    :func:`handmodel.demo.equilibrium`).
+    :func:`handmodel.sim.quasistatic.equilibrium`).
 
     Args:
         f: (N,) tendon force [N].
@@ -281,7 +281,7 @@ def loaded_trajectory(finger, elastic, transmission, f, forces, g=(0.0, 0.0, -9.
     Raises:
         SolverError: No equilibrium within the joint limits at some sample.
     """
-    from ..demo import equilibrium
+    from ..sim.quasistatic import equilibrium
 
     r = np.asarray(getattr(transmission, "r", transmission), float)
     fs = as_samples(f, np.size(f), "f")

@@ -1,13 +1,14 @@
-"""Simulation: the quasi-static forward model and the paper's reproductions.
+"""Simulation: the forward models the estimators are tested against.
 
 :mod:`handmodel.sim.quasistatic` solves the posture a finger settles in under a tendon
-force and known loads, the truth the estimators are tested against;
-:mod:`handmodel.sim.figures` reproduces the paper's Fig. 3 and Fig. 4 with it;
-:mod:`handmodel.sim.mujoco_rig` rebuilds the grasp experiments of Fig. 10-11 in MuJoCo
-(``handmodel[sim]``, imported only when a rig is built).
+force and known loads; :mod:`handmodel.sim.mujoco` rebuilds the paper's two-finger
+gripper in MuJoCo (``handmodel[sim]``, imported only when a rig is built). The paper's
+reproductions built on them are in :mod:`handmodel.paper`.
 """
 
-from .mujoco_rig import GraspObject, GraspRecord, GripperRig, SimSettings, run_grasp
+from .mujoco.objects import GraspObject, SimSettings
+from .mujoco.record import GraspRecord
+from .mujoco.rig import GripperRig, run_grasp
 from .quasistatic import Equilibrium, EquilibriumProblem, Loads, QuasiStaticSolver
 
 __all__ = [

@@ -9,7 +9,7 @@ Balance, in generalised forces on the independent coordinates ``q`` [N m]::
 
 * ``r f``: the tendon (moment arms ``r`` [m] times tendon force ``f`` [N]);
 * ``E(q)``: the springs, positive when they pull the finger open
-  (:mod:`handmodel.elastic`);
+  (:mod:`handmodel.terms.elastic`);
 * ``G(q)``: gravity with Pinocchio's sign (the torque needed to *hold* the posture);
   gravity's own generalised force is ``-G``;
 * ``Q(q)``: the generalised force of the external wrenches ``W_k`` acting **on** the
@@ -44,11 +44,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._arrays import as_batch, as_samples, as_vectors, check_finite
-from ..elastic import ElasticField, field_size
-from ..exceptions import InputError, ParameterError
-from ..finger import Finger
-from ..transmission import Transmission
+from .._validation import as_batch, as_samples, as_vectors, check_finite
+from ..exceptions import InputError, ParameterError, SolverError
+from ..model.finger import Finger
+from ..terms.elastic import ElasticField, field_size
+from ..terms.transmission import Transmission
+
+#: The demo's load: tendon force [N] and true normal force per phalanx [N].
 
 __all__ = ["Equilibrium", "EquilibriumProblem", "Loads", "QuasiStaticSolver"]
 
@@ -719,3 +721,24 @@ def _unbatch(result: Equilibrium) -> Equilibrium:
     for name in ("q", "residual", "reaction", "at_limit", "converged", "iterations"):
         values[name] = getattr(result, name)[0]
     return Equilibrium(**values, tol=result.tol, lower=result.lower, upper=result.upper)
+
+
+def equilibrium(finger, elastic, transmission, f, forces, g, q0=None) -> np.ndarray:
+    """Posture where ``r f - E(q) - G(q) = J_r^T(q) forces`` (contacts at the default
+    points, along the default directions), within the joint limits, by the batched
+    quasi-static solver (:class:`handmodel.sim.QuasiStaticSolver`).
+
+    Raises:
+        SolverError: No equilibrium off the joint stops to 1e-12 N m.
+    """
+
+    forces = np.asarray(forces, float)
+    solver = QuasiStaticSolver(finger, elastic, transmission, tol=1e-12)
+    loads = Loads.from_contact_forces(finger, forces)
+    eq = solver.equilibrium(f, loads, g, q0)
+    if not (eq.converged and eq.interior):
+        raise SolverError(
+            f"no equilibrium off the joint stops for f = {f} N and forces {forces} N "
+            f"(residual {eq.max_residual:.2e} N m, at a stop: {eq.at_limit.tolist()})"
+        )
+    return eq.q

@@ -824,7 +824,7 @@ def _mesh(robot, link: str, mesh):
     import trimesh
     from meshcat.geometry import TriangularMeshGeometry
 
-    from .. import urdf as _urdf
+    from ..description import urdf as _urdf
 
     handler = _urdf._filename_handler(
         robot.package_dirs, None if robot.path is None else robot.path.parent
@@ -905,7 +905,7 @@ def demo_page(result, out: str | os.PathLike = "out/softhand_demo.html", *, serv
     forces and the true ones beside them.
 
     Args:
-        result: A :class:`~handmodel.demo.DemoResult`.
+        result: A :class:`~handmodel.paper.demo.DemoResult`.
         out: The page to write.
         serve: Also start the live server (closed before returning).
 

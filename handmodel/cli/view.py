@@ -1,0 +1,174 @@
+"""Sub-command ``view``: the finger and its forces in the browser, live or as a page."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import InputError, LogFormatError, ModelFileError
+
+#: At most this many animation frames; longer logs are decimated evenly.
+MAX_FRAMES = 2000
+
+
+def register(sub) -> None:
+    """Add ``view`` to ``sub``."""
+    p = sub.add_parser(
+        "view",
+        help="show the finger and its contact forces in the browser (live or as one HTML page)",
+        description="Draw the finger from its URDF visuals with an arrow per phalanx for its "
+        "contact force. With --log, replay the log as an animation: a forces file from "
+        "'handmodel estimate' (theta{j} and lambda{j} columns) is shown as is; a sensor log "
+        "is run through the sensing chain and the model's estimator first. The live server "
+        "listens on 127.0.0.1 unless --host says otherwise.",
+    )
+    p.add_argument("--model", required=True, help="model file (TOML) or URDF")
+    p.add_argument("--log", help="forces file from 'handmodel estimate', or a sensor log")
+    p.add_argument("--out", metavar="HTML", help="write a self-contained page here")
+    p.add_argument("--host", default="127.0.0.1", help="interface to serve on (127.0.0.1)")
+    p.add_argument("--port", type=int, default=None, help="HTTP port (first free from 7000)")
+    p.add_argument(
+        "--no-serve", action="store_true", help="do not start a live server (needs --out)"
+    )
+    p.add_argument(
+        "--hold",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="keep the live server up this long, then exit (default: until Ctrl-C)",
+    )
+    p.add_argument(
+        "--scale", type=float, default=None, help="arrow length per newton [m/N] (0.05)"
+    )
+    p.add_argument(
+        "--package-dir",
+        action="append",
+        default=[],
+        help="folder for package:// paths (meshes); repeatable",
+    )
+    p.set_defaults(func=_view)
+
+
+def load_finger(path: str, package_dirs=()):
+    """A finger and its model file (``None`` for a plain URDF) from ``--model``.
+
+    A ``.toml`` file is read with :mod:`handmodel.modelfile.schema`; anything else is taken as
+    a URDF.
+    """
+    from ..model.finger import Finger
+
+    p = Path(path)
+    if p.suffix.lower() == ".toml":
+        try:
+            from .. import modelfile
+        except ImportError as e:  # pragma: no cover - shipped with the package
+            raise ModelFileError(f"{p}: model files need handmodel.modelfile.schema ({e})") from e
+        model = modelfile.load(p)
+        return model.finger(), model
+    return Finger.from_urdf(p, package_dirs=list(package_dirs) or None), None
+
+
+def trajectory(finger, model, log_path: str):
+    """Time [s], coordinates (T, n) [rad], forces (T, m) [N] from a forces file or log.
+
+    Raises:
+        LogFormatError: The file has neither the forces-file columns nor a sensor log's.
+        ModelFileError: A sensor log needs a model file with elastic parameters.
+    """
+    from ..sensing.logs import UNITS, read_table
+
+    table = read_table(log_path)
+    m = finger.m
+    lam = [f"lambda{j + 1}" for j in range(m)]
+    if all(c in table.names for c in lam):
+        theta_cols = [f"theta{j + 1}" for j in range(m)]
+        for c in [*theta_cols, "time"]:
+            if c not in table.names:
+                raise LogFormatError(
+                    f"a forces file needs {c!r} beside the lambda columns", log_path, c
+                )
+
+        def si(name, kind):
+            unit = table.units[table.names.index(name)]
+            if unit not in UNITS[kind]:
+                raise LogFormatError(
+                    f"unit [{unit}] not accepted; use one of {', '.join(UNITS[kind])}",
+                    log_path,
+                    name,
+                )
+            return table.column(name) * UNITS[kind][unit]
+
+        theta = np.column_stack([si(c, "angle") for c in theta_cols])
+        forces = np.column_stack([table.column(c) for c in lam])
+        return si("time", "time"), finger.from_relative_angles(theta), forces
+    if model is None:
+        raise ModelFileError(
+            f"{log_path} is a sensor log (no lambda{{j}} columns): estimating its forces "
+            "needs a model file (TOML) with [transmission] and [elastic], not a URDF; or "
+            "pass the forces file 'handmodel estimate' writes"
+        )
+    from ..sensing.chain import measurements
+    from ..sensing.logs import read_log
+
+    log = read_log(log_path)
+    meas = measurements(
+        finger, log, motor=None if log.force is not None else model.motor(), g_base=model.gravity
+    )
+    est = model.estimator(finger=finger).estimate(meas.q, meas.f, g=meas.g)
+    return meas.time, meas.q, np.atleast_2d(est.forces)
+
+
+def _view(args) -> int:
+    from ..viz.arrows import ArrowStyle
+    from ..viz.viewer import ForceViewer
+
+    if args.no_serve and not args.out:
+        raise InputError("--no-serve writes nothing without --out PAGE.html", "--out")
+    finger, model = load_finger(args.model, args.package_dir)
+    style = ArrowStyle() if args.scale is None else ArrowStyle(scale=args.scale)
+    traj = None if args.log is None else trajectory(finger, model, args.log)
+    if traj is not None:
+        peak = float(np.max(traj[2])) if traj[2].size else 0.0
+        if peak > 0:
+            style = ArrowStyle(scale=style.scale, max_force=peak)
+    viewer = ForceViewer(finger, args.host, args.port, serve=not args.no_serve, style=style)
+    try:
+        if traj is None:
+            q = np.where(
+                np.isfinite(finger.lower + finger.upper), 0.5 * (finger.lower + finger.upper), 0.0
+            )
+            viewer.show(q, np.zeros(finger.m))
+        else:
+            t, q, forces = traj
+            step = max(1, int(np.ceil(len(t) / MAX_FRAMES)))
+            t, q, forces = t[::step], q[::step], forces[::step]
+            dt = float(np.mean(np.diff(t))) if len(t) > 1 else 1.0
+            viewer.animate(q, forces, dt)
+            print(
+                f"{len(t)} frames, {dt:.4g} s apart ({step}x decimated)"
+                if step > 1
+                else f"{len(t)} frames, {dt:.4g} s apart"
+            )
+        if args.out:
+            print(f"wrote {viewer.save_html(args.out)}")
+        if viewer.url:
+            print(f"live view: {viewer.url}", flush=True)
+            _hold(args.hold)
+    finally:
+        viewer.close()
+    return 0
+
+
+def _hold(seconds: float | None) -> None:
+    """Keep the server up for ``seconds`` (``None``: until Ctrl-C)."""
+    try:
+        if seconds is None:
+            print("press Ctrl-C to stop", file=sys.stderr, flush=True)
+            while True:
+                time.sleep(3600)
+        time.sleep(max(0.0, seconds))
+    except KeyboardInterrupt:
+        pass

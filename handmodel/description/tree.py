@@ -1,0 +1,327 @@
+"""The kinematic tree of a URDF: finger chains, palms, phalanx geometry.
+
+The one place that reads a description's tree: which movable joints form the serial
+chain of a finger (:func:`serial_chain`), which chains leave a palm
+(:func:`find_fingers`), which distal joints flex about parallel axes
+(:func:`flexion_suffix`), how to name the fingers (:func:`finger_names`), and each
+phalanx's extent in its link frame (:func:`measure_phalanges`, :class:`Phalanx`).
+Nothing here evaluates a posture other than the reference one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..exceptions import FingerError, UnknownNameError
+from . import urdf as _urdf
+from .geometry import geometry_points
+
+#: Sine of the largest angle between two joint axes still taken as parallel.
+PARALLEL_TOL = 1e-6
+
+
+# ---------------------------------------------------------------------- finger search
+def _branches(robot, link, skip):
+    out = []
+    for j in robot.child_joints(link):
+        if j.name in skip:
+            continue
+        if (j.type in _urdf.MOVABLE_TYPES) or _movable_below(robot, j.child, skip):
+            out.append(j)
+    return out
+
+
+def _movable_below(robot, link, skip) -> bool:
+    for j in robot.child_joints(link):
+        if j.name in skip:
+            continue
+        if j.type in _urdf.MOVABLE_TYPES or _movable_below(robot, j.child, skip):
+            return True
+    return False
+
+
+def _synergy_branch(robot, joint, synergy) -> bool:
+    """A branch whose movable joints are all synergy joints."""
+    stack, movable = [joint], []
+    while stack:
+        j = stack.pop()
+        if j.type in _urdf.MOVABLE_TYPES:
+            movable.append(j.name)
+        stack.extend(robot.child_joints(j.child))
+    return bool(movable) and all(m in synergy for m in movable)
+
+
+def find_fingers(robot, synergy_joints):
+    """Palms, ``[(palm, chain)]`` and the movable joints above the palms."""
+    synergy = set(synergy_joints)
+    skip = {
+        j.name
+        for j in robot.joints.values()
+        if j.name in synergy or _synergy_branch(robot, j, synergy)
+    }
+    palms: list[str] = []
+    found: list[tuple[str, list[str]]] = []
+    above: list[str] = []
+
+    def descend(link, pending):
+        # walk a serial stretch; returns at a branching link or a leaf
+        while True:
+            br = _branches(robot, link, skip)
+            if len(br) == 0:
+                return link, pending, False
+            if len(br) > 1:
+                return link, pending, True
+            j = br[0]
+            if j.type in _urdf.MOVABLE_TYPES:
+                pending = [*pending, j.name]
+            link = j.child
+
+    def explore(palm):
+        palms.append(palm)
+        for j in _branches(robot, palm, skip):
+            first = [j.name] if j.type in _urdf.MOVABLE_TYPES else []
+            end, chain, branched = descend(j.child, first)
+            if branched:
+                above.extend(chain)
+                explore(end)
+            elif chain:
+                found.append((palm, chain))
+
+    start, pre, branched = descend(robot.root_link, [])
+    if branched:
+        above.extend(pre)
+        explore(start)
+    elif pre:  # a single finger: its own palm is the root
+        found.append((robot.root_link, pre))
+        palms.append(robot.root_link)
+    palms = [p for p in palms if any(q == p for q, _ in found)]
+    return palms, found, above
+
+
+def flexion_suffix(robot, chain: Sequence[str]) -> list[str]:
+    """The distal joints of a chain whose axes are parallel to the last one's."""
+    import pinocchio as pin
+
+    model = robot.model
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.neutral(model) * 0.0)
+    axes = [data.oMi[model.getJointId(j)].rotation @ robot.joint(j).axis for j in chain]
+    ref = axes[-1]
+    k = len(chain) - 1
+    while k > 0 and np.linalg.norm(np.cross(ref, axes[k - 1])) <= PARALLEL_TOL:
+        k -= 1
+    return list(chain[k:])
+
+
+def _common_prefix(names: Sequence[str]) -> str:
+    names = list(names)
+    prefix = names[0] if names else ""
+    for other in names[1:]:
+        k = 0
+        while k < min(len(prefix), len(other)) and prefix[k] == other[k]:
+            k += 1
+        prefix = prefix[:k]
+    cut = prefix.rfind("_")
+    return prefix[: cut + 1] if cut >= 0 else ""
+
+
+def finger_names(chains: Sequence[Sequence[str]]) -> list[str]:
+    """Names from the joints: each chain's common prefix, less the hand's common part."""
+    own = []
+    for chain in chains:
+        p = _common_prefix(chain) if len(chain) > 1 else chain[0].rsplit("_joint", 1)[0] + "_"
+        own.append(p)
+    shared = _common_prefix(own) if len(own) > 1 else ""
+    out = []
+    for i, p in enumerate(own):
+        label = p[len(shared) :].strip("_") or f"finger{i}"
+        out.append(label)
+    seen: dict[str, int] = {}
+    for i, label in enumerate(out):
+        if out.count(label) > 1:
+            seen[label] = seen.get(label, 0) + 1
+            out[i] = f"{label}{seen[label]}"
+    return out
+
+
+@dataclass(frozen=True)
+class Phalanx:
+    """Geometry of one phalanx, in its link frame.
+
+    Attributes:
+        link: Link name.
+        joint: The movable joint that moves it (its parent joint).
+        start: (3,) proximal end: the link frame origin, on the joint axis [m].
+        end: (3,) distal end: the next joint's axis, or the fingertip [m].
+        axis: (3,) unit flexion axis in the link frame.
+        direction: (3,) unit vector along the phalanx, in the flexion plane.
+        normal: (3,) unit palmar normal, ``axis x direction``.
+        length: In-plane distance from ``start`` to ``end`` [m].
+    """
+
+    link: str
+    joint: str
+    start: np.ndarray
+    end: np.ndarray
+    axis: np.ndarray
+    direction: np.ndarray
+    normal: np.ndarray
+    length: float
+
+    @property
+    def midpoint(self) -> np.ndarray:
+        """(3,) midpoint of the phalanx in the link frame [m] (hypothesis H1*)."""
+        return 0.5 * (self.start + self.end)
+
+
+def serial_chain(robot: _urdf.RobotDescription, start: str | None = None) -> list[str]:
+    """The movable joints of the unique serial chain below ``start`` (default: root)."""
+    link = start or robot.root_link
+    chain: list[str] = []
+    while True:
+        branches = [
+            j
+            for j in robot.child_joints(link)
+            if j.type in _urdf.MOVABLE_TYPES or _movable_below(robot, j.child, ())
+        ]
+        if not branches:
+            return chain
+        if len(branches) > 1:
+            raise FingerError(
+                f"the model branches at link {link!r} into joints "
+                f"{', '.join(j.name for j in branches)}: it is not a single finger; load "
+                "it with Hand.from_urdf, or name the finger's joints with chain=[...]",
+                link=link,
+            )
+        j = branches[0]
+        if j.type in _urdf.MOVABLE_TYPES:
+            chain.append(j.name)
+        link = j.child
+
+
+def _has_geometry(link) -> bool:
+    return bool(link.visuals) or bool(link.collisions)
+
+
+def measure_phalanges(
+    robot: _urdf.RobotDescription,
+    joints: Sequence[str],
+    phalanges: Sequence[str] | None,
+    tip,
+) -> list[Phalanx]:
+    """Phalanx geometry from the chain: each phalanx spans its joint to the next."""
+    import pinocchio as pin
+
+    model = robot.model
+    children = [robot.joint(j).child for j in joints]
+    if phalanges is None:
+        links = [robot.link(c) for c in children]
+        if any(_has_geometry(lk) for lk in links):
+            chosen = [c for c, lk in zip(children, links) if _has_geometry(lk)]
+        else:
+            masses = np.array([lk.inertial.mass if lk.inertial else 0.0 for lk in links])
+            keep = masses > 0.01 * masses.max() if masses.max() > 0 else np.ones(len(links), bool)
+            chosen = [c for c, k in zip(children, keep) if k]
+    else:
+        chosen = list(phalanges)
+        for p in chosen:
+            if p not in children:
+                raise UnknownNameError(
+                    "phalanx", p, children, "a phalanx must be the child link of a finger joint"
+                )
+        if [children.index(p) for p in chosen] != sorted(children.index(p) for p in chosen):
+            raise FingerError("phalanges must be listed base to tip: " + ", ".join(children))
+    if not chosen:
+        raise FingerError("no phalanx found: give phalanges=[...] explicitly")
+    parent_joint = {robot.joint(j).child: j for j in joints}
+
+    def placement_in_joint(link: str):
+        fid = model.getFrameId(link, pin.BODY)
+        return model.frames[fid].placement
+
+    out: list[Phalanx] = []
+    for link in chosen:
+        joint = parent_joint[link]
+        jid = model.getJointId(joint)
+        M_link = placement_in_joint(link)
+        axis = M_link.rotation.T @ robot.joint(joint).axis  # joint frame == Pinocchio joint
+        start = np.zeros(3)
+        nxt = joints.index(joint) + 1
+        if nxt < len(joints):
+            # next movable joint's origin, in this link frame
+            njid = model.getJointId(joints[nxt])
+            if model.parents[njid] != jid:
+                raise FingerError(
+                    f"joint {joints[nxt]!r} does not follow {joint!r} directly", joint=joint
+                )
+            end = M_link.actInv(model.jointPlacements[njid]).translation
+        else:
+            end = _tip_point(robot, link, M_link, tip, joints, out)
+        v = end - start
+        v_plane = v - (v @ axis) * axis
+        length = float(np.linalg.norm(v_plane))
+        if length < 1e-9:
+            raise FingerError(
+                f"phalanx {link!r} has zero length in the flexion plane (its next joint or "
+                "tip lies on its own joint axis); fix the joint origin, give tip=..., or "
+                "give its contact explicitly",
+                link=link,
+            )
+        u = v_plane / length
+        out.append(Phalanx(link, joint, start, end, axis, u, np.cross(axis, u), length))
+    return out
+
+
+def _tip_point(robot, link, M_link, tip, joints, previous) -> np.ndarray:
+    import pinocchio as pin
+
+    model = robot.model
+    if tip is not None and not isinstance(tip, str):
+        end = np.asarray(tip, float).reshape(-1)
+        if end.shape != (3,) or not np.all(np.isfinite(end)):
+            raise FingerError(f"tip must be a link name or 3 numbers [m], got {tip!r}")
+        return end
+    if tip is None:
+        fixed = [j.child for j in robot.child_joints(link) if j.type == "fixed"]
+        if len(fixed) > 1:
+            named = [f for f in fixed if "tip" in f.lower()]
+            fixed = named if len(named) == 1 else fixed
+        tip = fixed[0] if len(fixed) == 1 else None
+    if isinstance(tip, str):
+        if tip not in robot.urdf.link_map:
+            raise UnknownNameError("link", tip, robot.urdf.link_map, "tip must name a link")
+        fid = model.getFrameId(tip, pin.BODY)
+        jid = model.getJointId(robot.parent_joint(link).name)
+        if model.frames[fid].parentJoint != jid:
+            raise FingerError(f"tip link {tip!r} is not rigidly attached to {link!r}", link=link)
+        return M_link.actInv(model.frames[fid].placement).translation
+    # geometry: farthest extent along the finger's extended direction
+    pts = geometry_points(robot, link)
+    if len(pts) == 0:
+        raise FingerError(
+            f"cannot find the length of the distal phalanx {link!r}: it has no tip link and "
+            "no usable geometry; add a link fixed to it at the fingertip, or pass tip=...",
+            link=link,
+        )
+    if previous:
+        u = _extended_direction(robot, link, previous[-1])
+    else:
+        centre = pts.mean(axis=0)
+        u = centre / max(np.linalg.norm(centre), 1e-12)
+    along = pts @ u
+    return u * float(along.max())
+
+
+def _extended_direction(robot, link, prev: Phalanx) -> np.ndarray:
+    """The previous phalanx's direction in ``link``'s frame with all joints at zero."""
+    import pinocchio as pin
+
+    model = robot.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, pin.neutral(model))
+    Ra = data.oMf[model.getFrameId(prev.link, pin.BODY)].rotation
+    Rb = data.oMf[model.getFrameId(link, pin.BODY)].rotation
+    return Rb.T @ Ra @ prev.direction

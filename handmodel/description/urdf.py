@@ -1,0 +1,297 @@
+"""URDF to Pinocchio: read, validate, and build a model with every joint independent.
+
+The URDF is parsed and validated with yourdfpy, then handed to Pinocchio *without* its
+mimic support (``mimic=False``): every revolute joint becomes an independent degree of
+freedom, and the couplings written as ``<mimic>`` tags are kept aside as data for
+:mod:`handmodel.model.coupling`. This is deliberate: Pinocchio's own mimic parser rejects real
+SoftHand descriptions (a mimic visited before its master, chained mimics), and some
+couplings in those files are transmissions rather than constraints.
+
+Continuous joints are given to Pinocchio as revolute joints with wide limits, so that
+every joint has exactly one configuration and one velocity coordinate.
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import UnknownNameError, URDFError
+
+_WIDE_LIMIT = 1.0e3  # [rad] stand-in limit for continuous joints
+MOVABLE_TYPES = ("revolute", "continuous")
+
+
+@dataclass(frozen=True)
+class Mimic:
+    """One ``<mimic>`` tag: ``q[joint] = multiplier * q[master] + offset`` [rad]."""
+
+    joint: str
+    master: str
+    multiplier: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class JointInfo:
+    """What the URDF says of one joint.
+
+    Attributes:
+        name: Joint name.
+        type: URDF joint type (``revolute``, ``continuous``, ``fixed``, ...).
+        parent: Parent link.
+        child: Child link.
+        origin: 4x4 placement of the joint frame in the parent link frame [m].
+        axis: Unit axis in the joint frame.
+        lower: Lower limit [rad] (``-inf`` for continuous joints).
+        upper: Upper limit [rad] (``+inf`` for continuous joints).
+    """
+
+    name: str
+    type: str
+    parent: str
+    child: str
+    origin: np.ndarray
+    axis: np.ndarray
+    lower: float
+    upper: float
+
+
+@dataclass(frozen=True)
+class RobotDescription:
+    """A validated URDF and the Pinocchio model built from it.
+
+    Attributes:
+        path: The file read, or ``None`` when built from a string.
+        urdf: The yourdfpy object (for geometry and anything Pinocchio drops).
+        model: Pinocchio model, one coordinate per revolute/continuous joint, fixed base.
+        joints: Every URDF joint by name.
+        mimics: The ``<mimic>`` tags by mimicking joint.
+        package_dirs: Folders searched for ``package://`` mesh paths.
+        xml: The XML handed to Pinocchio.
+    """
+
+    path: Path | None
+    urdf: object
+    model: object
+    joints: dict[str, JointInfo]
+    mimics: dict[str, Mimic]
+    package_dirs: tuple[str, ...] = ()
+    xml: str = field(default="", repr=False)
+
+    @property
+    def root_link(self) -> str:
+        """Name of the root link (the finger's or hand's base frame)."""
+        children = {j.child for j in self.joints.values()}
+        roots = [name for name in self.urdf.link_map if name not in children]
+        return roots[0]
+
+    @property
+    def links(self) -> tuple[str, ...]:
+        """All link names."""
+        return tuple(self.urdf.link_map)
+
+    @property
+    def movable_joints(self) -> tuple[str, ...]:
+        """Revolute and continuous joints, in Pinocchio's order."""
+        return tuple(self.model.names[1:])
+
+    def joint(self, name: str) -> JointInfo:
+        """The joint called ``name``.
+
+        Raises:
+            UnknownNameError: No such joint; the message lists those that exist.
+        """
+        try:
+            return self.joints[name]
+        except KeyError:
+            raise UnknownNameError("joint", name, self.joints) from None
+
+    def link(self, name: str):
+        """The yourdfpy link called ``name``.
+
+        Raises:
+            UnknownNameError: No such link; the message lists those that exist.
+        """
+        try:
+            return self.urdf.link_map[name]
+        except KeyError:
+            raise UnknownNameError("link", name, self.urdf.link_map) from None
+
+    def child_joints(self, link: str) -> list[JointInfo]:
+        """Joints whose parent is ``link``, in file order."""
+        return [j for j in self.joints.values() if j.parent == link]
+
+    def parent_joint(self, link: str) -> JointInfo | None:
+        """The joint whose child is ``link`` (``None`` for the root)."""
+        for j in self.joints.values():
+            if j.child == link:
+                return j
+        return None
+
+
+def _filename_handler(package_dirs: tuple[str, ...], base: Path | None):
+    def handler(fname: str) -> str:
+        if fname.startswith("package://"):
+            rest = fname[len("package://") :]
+            for d in package_dirs:
+                candidate = Path(d) / rest
+                if candidate.exists():
+                    return str(candidate)
+            return rest
+        if fname.startswith("file://"):
+            return fname[len("file://") :]
+        if base is not None and not os.path.isabs(fname):
+            return str(base / fname)
+        return fname
+
+    return handler
+
+
+def load(
+    source: str | os.PathLike,
+    package_dirs: tuple[str, ...] | list[str] | None = None,
+    *,
+    from_string: bool = False,
+) -> RobotDescription:
+    """Read and validate a URDF and build its Pinocchio model, all joints independent.
+
+    Args:
+        source: Path to a ``.urdf`` file, or the XML itself with ``from_string=True``.
+        package_dirs: Folders where ``package://NAME/...`` paths are looked up (the
+            folder that *contains* ``NAME``). Only the viewer needs meshes.
+        from_string: Treat ``source`` as XML text.
+
+    Raises:
+        URDFError: The file is missing, is not XML, is not a valid URDF, has a joint
+            type this library does not model (prismatic, floating, planar), or
+            Pinocchio cannot build it.
+    """
+    import pinocchio as pin
+    import yourdfpy
+    from lxml import etree
+
+    package_dirs = tuple(str(p) for p in (package_dirs or ()))
+    if from_string:
+        path, text = None, str(source)
+        label = "<string>"
+    else:
+        path = Path(source)
+        label = str(path)
+        if not path.is_file():
+            raise URDFError("no such file; give the path to a .urdf file", label)
+        try:
+            text = path.read_text()
+        except (OSError, UnicodeDecodeError) as e:
+            raise URDFError(f"cannot read the file ({e})", label) from e
+
+    try:
+        root = etree.fromstring(text.encode())
+    except etree.XMLSyntaxError as e:
+        raise URDFError(f"not well-formed XML: {e}", label) from e
+    if root.tag != "robot":
+        raise URDFError(f"the root element is <{root.tag}>, a URDF needs <robot>", label)
+
+    # Structural checks yourdfpy would only log.
+    link_names = [e.get("name") for e in root.findall("link")]
+    if not link_names:
+        raise URDFError("the file has no <link>", label)
+    for e in root.findall("joint"):
+        jname, jtype = e.get("name"), e.get("type")
+        if jtype in ("prismatic", "floating", "planar"):
+            raise URDFError(
+                f"joint {jname!r} is of type {jtype!r}; only revolute, continuous and fixed "
+                "joints are modelled (declare it fixed, or remove it)",
+                label,
+            )
+        for tag in ("parent", "child"):
+            el = e.find(tag)
+            lk = None if el is None else el.get("link")
+            if lk not in link_names:
+                raise URDFError(
+                    f"joint {jname!r} names {tag} link {lk!r}, which the file does not define",
+                    label,
+                )
+
+    handler = _filename_handler(package_dirs, None if path is None else path.parent)
+    log = logging.getLogger("yourdfpy")
+    previous = log.level
+    log.setLevel(logging.CRITICAL)
+    try:
+        urdf = yourdfpy.URDF.load(
+            io.StringIO(text) if path is None else str(path),
+            build_scene_graph=False,
+            load_meshes=False,
+            filename_handler=handler,
+        )
+        ok, messages = urdf.validate(validation_fn=None), urdf.errors
+    except Exception as e:  # yourdfpy raises assorted types on malformed input
+        raise URDFError(f"yourdfpy cannot parse it: {e}", label) from e
+    finally:
+        log.setLevel(previous)
+    if not ok:
+        raise URDFError("invalid URDF: " + "; ".join(str(m) for m in messages), label)
+    children = {j.child for j in urdf.robot.joints}
+    roots = [lk.name for lk in urdf.robot.links if lk.name not in children]
+    if len(roots) != 1:
+        raise URDFError(
+            f"a URDF needs exactly one root link (a link that is no joint's child); "
+            f"found {len(roots)}: {roots}",
+            label,
+        )
+
+    joints: dict[str, JointInfo] = {}
+    mimics: dict[str, Mimic] = {}
+    for j in urdf.robot.joints:
+        axis = np.array([1.0, 0.0, 0.0]) if j.axis is None else np.asarray(j.axis, float)
+        norm = np.linalg.norm(axis)
+        if j.type in MOVABLE_TYPES and norm < 1e-12:
+            raise URDFError(f"joint {j.name!r} has a zero axis", label)
+        axis = axis / norm if norm > 0 else axis
+        if j.type == "continuous" or j.limit is None:
+            lower, upper = -np.inf, np.inf
+        else:
+            lower, upper = float(j.limit.lower), float(j.limit.upper)
+            if lower > upper:
+                raise URDFError(
+                    f"joint {j.name!r} has lower limit {lower} above upper limit {upper}",
+                    label,
+                )
+        origin = np.eye(4) if j.origin is None else np.asarray(j.origin, float)
+        joints[j.name] = JointInfo(j.name, j.type, j.parent, j.child, origin, axis, lower, upper)
+        if j.mimic is not None:
+            mult = 1.0 if j.mimic.multiplier is None else float(j.mimic.multiplier)
+            off = 0.0 if j.mimic.offset is None else float(j.mimic.offset)
+            mimics[j.name] = Mimic(j.name, j.mimic.joint, mult, off)
+
+    # Pinocchio: continuous -> revolute with wide limits, so nq == nv == joints.
+    for e in root.findall("joint"):
+        if e.get("type") == "continuous":
+            e.set("type", "revolute")
+            lim = e.find("limit")
+            if lim is None:
+                lim = etree.SubElement(e, "limit", effort="0", velocity="0")
+            lim.set("lower", str(-_WIDE_LIMIT))
+            lim.set("upper", str(_WIDE_LIMIT))
+    xml = etree.tostring(root, encoding="unicode")
+    try:
+        model = pin.buildModelFromXML(xml)
+    except Exception as e:  # Pinocchio raises RuntimeError/ValueError with C++ text
+        raise URDFError(f"Pinocchio cannot build a model from it: {e}", label) from e
+    if model.nq != model.nv:
+        raise URDFError("the model has joints with more than one coordinate", label)
+
+    return RobotDescription(
+        path=path,
+        urdf=urdf,
+        model=model,
+        joints=joints,
+        mimics=mimics,
+        package_dirs=package_dirs,
+        xml=xml,
+    )

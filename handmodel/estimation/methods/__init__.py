@@ -1,0 +1,1 @@
+"""Estimation methods, one module each; see :mod:`handmodel.estimation.registry`."""

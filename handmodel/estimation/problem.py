@@ -1,0 +1,149 @@
+"""What an estimator builds and returns: :class:`EstimationProblem` and :class:`Estimate`.
+
+Arrays carry a leading sample axis ``N``; frames are the finger's base frame; forces
+are those the phalanges exert on the object [N], torques generalised forces on the
+independent coordinates [N m].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class EstimationProblem:
+    """The linear problem ``A lambda = tau`` for N samples, before solving.
+
+    Attributes:
+        q: (N, n) coordinates [rad].
+        f: (N,) tendon force [N].
+        A: (N, n, m) contact map ``J_r^T`` [m].
+        tau: (N, n) generalised force the contacts must explain, ``r f - E - G`` [N m].
+        elastic: (N, n) spring term ``E(q)`` [N m].
+        gravity: (N, n) gravity term ``G(q)`` [N m] (zeros without gravity).
+        points: (N, m, 3) contact points in the base frame [m].
+        directions: (N, m, 3) contact directions in the base frame.
+        condition: (N,) condition number of ``A`` (ratio of extreme singular values).
+        within_limits: (N,) whether every joint is inside its URDF limits.
+        single: The input was one sample; results are returned unbatched.
+    """
+
+    q: np.ndarray
+    f: np.ndarray
+    A: np.ndarray
+    tau: np.ndarray
+    elastic: np.ndarray
+    gravity: np.ndarray
+    points: np.ndarray
+    directions: np.ndarray
+    condition: np.ndarray
+    within_limits: np.ndarray
+    single: bool = False
+
+    @property
+    def size(self) -> int:
+        """Number of samples N."""
+        return len(self.q)
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Estimated contact forces and how far to trust them.
+
+    Arrays have a leading sample axis N, dropped when a single sample was given.
+
+    Attributes:
+        method: The method that produced it.
+        forces: (N, m) normal force of each phalanx on the object [N], >= 0.
+        raw: (N, m) the solution before clipping (``"paper"``), or the normal
+            components of the naive wrenches (``"pinv"``) [N]; may be negative.
+        tau: (N, n) generalised force to explain, ``r f - E - G`` [N m].
+        residual: (N, n) ``A forces - tau`` [N m]: what the forces leave unexplained.
+        condition: (N,) condition number of the contact map.
+        ill_conditioned: (N,) condition above the estimator's ``max_condition``, or a
+            non-square contact map (more or fewer phalanges than coordinates).
+        out_of_limits: (N,) a joint is outside its URDF limits.
+        clipped: (N, m) a component of ``raw`` was negative and set to zero.
+        valid: (N,) well conditioned and within limits.
+        points: (N, m, 3) contact points in the base frame [m].
+        directions: (N, m, 3) contact directions in the base frame.
+        wrenches: (N, m, 3) for ``"pinv"`` only: per phalanx force along the phalanx,
+            force along the normal [N], moment about the flexion axis [N m], at the
+            contact point; ``None`` otherwise.
+        line_offset: (N, m) for ``"pinv"``: signed distance along the phalanx from the
+            contact point to where the wrench's line of action crosses the phalanx
+            axis [m] (``inf`` when the force is parallel to it).
+        off_phalanx: (N, m) for ``"pinv"``: that crossing lies outside the phalanx.
+        tangential: (N, m) for ``"friction_cone"`` and ``"located"``: tangential force
+            of each phalanx on the object along ``tangents`` [N], within
+            ``|tangential| <= mu forces``; ``None`` otherwise.
+        tangents: (N, m, 3) unit tangents of the palmar surfaces in the base frame.
+        location: (N, m) for ``"friction_cone"`` and ``"located"``: contact position
+            ``u`` in [0, 1] along each phalanx's palmar segment (NaN without force);
+            ``points`` are then on that surface.
+        levels: (N, m) for ``"located"``: the chosen relaxation of each phalanx
+            (``"fixed"``, ``"located"``, ``"friction"``, ``"free"``; ``""``: no contact).
+        covariance: (N, m, m) covariance of ``forces`` [N^2] by linearisation, when
+            requested (:mod:`handmodel.estimation.uncertainty`); ``None`` otherwise.
+    """
+
+    method: str
+    forces: np.ndarray
+    raw: np.ndarray
+    tau: np.ndarray
+    residual: np.ndarray
+    condition: np.ndarray
+    ill_conditioned: np.ndarray
+    out_of_limits: np.ndarray
+    clipped: np.ndarray
+    valid: np.ndarray
+    points: np.ndarray
+    directions: np.ndarray
+    wrenches: np.ndarray | None = None
+    line_offset: np.ndarray | None = None
+    off_phalanx: np.ndarray | None = None
+    tangential: np.ndarray | None = None
+    tangents: np.ndarray | None = None
+    location: np.ndarray | None = None
+    levels: np.ndarray | None = None
+    covariance: np.ndarray | None = None
+
+    @property
+    def residual_norm(self) -> np.ndarray:
+        """Euclidean norm of the residual per sample [N m]."""
+        return np.linalg.norm(self.residual, axis=-1)
+
+    @property
+    def vectors(self) -> np.ndarray:
+        """(N, m, 3) force of each phalanx on the object, in the base frame [N]."""
+        out = self.forces[..., None] * self.directions
+        if self.tangential is not None and self.tangents is not None:
+            out = out + self.tangential[..., None] * self.tangents
+        return out
+
+    @property
+    def std(self) -> np.ndarray | None:
+        """(N, m) standard deviation of ``forces`` [N], if a covariance was computed."""
+        if self.covariance is None:
+            return None
+        return np.sqrt(np.maximum(np.diagonal(self.covariance, axis1=-2, axis2=-1), 0.0))
+
+    @property
+    def in_contact(self) -> np.ndarray:
+        """(N, m) phalanges with a positive estimated force."""
+        return self.forces > 0
+
+    def is_consistent(self, tol: float = 1e-9) -> np.ndarray:
+        """Samples whose forces explain ``tau``: ``|residual| <= tol max(|tau|, 1 N m)``."""
+        scale = np.maximum(np.linalg.norm(self.tau, axis=-1), 1.0)
+        return self.residual_norm <= tol * scale
+
+
+def unbatch(result: Estimate) -> Estimate:
+    values = {}
+    for f in fields(result):
+        v = getattr(result, f.name)
+        values[f.name] = v[0] if isinstance(v, np.ndarray) else v
+    return Estimate(**values)

@@ -1,0 +1,290 @@
+"""Reproductions of the paper's simulation figures: Fig. 3 and Fig. 4.
+
+* **Fig. 3** (why the pseudo-inverse fails): a 3-DoF finger of equal phalanges with pin
+  joints wraps a sphere, touching it at the middle of every phalanx; the medial and
+  distal phalanges push on it with equal normal forces ``F``. The naive estimate (eq. 6,
+  minimum-norm full planar wrenches) is compared with the paper's (eq. 19).
+* **Fig. 4** (sensitivity to H1*, H2*): the Sec. V protocol on a 3-phalanx SoftHand
+  finger. One phalanx at a time pushes on the object with ``F (n + sin(gamma) u)`` (the
+  paper's ``f_ext = [1, sin(gamma)] F`` in normal and tangential components) and a
+  moment ``M``; the quasi-static solver finds the posture; the paper's estimator runs on
+  ``(q, f)``; the error index is eq. (21).
+
+Everything here is SI; the paper's mm / N mm values are converted where they are read.
+Plotting needs matplotlib (``handmodel[plot]``), progress bars tqdm
+(``handmodel[progress]``); both are imported only when used.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .._optional import pyplot, save_figure
+from ..designs import softhand
+from ..estimation.estimator import ContactEstimator
+from ..exceptions import ParameterError
+from ..model.finger import Finger
+from ..terms.elastic import LinearSpring
+from ._common import PHALANX_NAMES, write_outputs
+
+
+# ====================================================================== Fig. 3
+@dataclass(frozen=True)
+class Fig3Result:
+    """The Fig. 3 case and both estimates.
+
+    Attributes:
+        finger: The 3-DoF pin-joint finger.
+        L: Phalanx length [m].
+        F: Normal force of the medial and distal phalanges on the sphere [N].
+        q: (3,) joint angles [rad] (pin joints: the relative angles).
+        centre: (3,) sphere centre in the base frame [m]; radius: its radius [m].
+        true_forces: (3,) normal force of each phalanx on the sphere [N].
+        tau: (3,) generalised force ``r f - E(q)`` the contacts explain [N m].
+        paper: (3,) the paper's estimate (eq. 19) [N].
+        pinv_wrenches: (3, 3) naive estimate per phalanx: force along the phalanx,
+            along the normal [N], moment about the flexion axis at the midpoint [N m].
+        pinv_offset: (3,) where each naive force's line of action crosses the phalanx
+            axis, from the midpoint toward the tip [m].
+        pinv_off_phalanx: (3,) that crossing is outside the phalanx.
+        paper_torque_case: The same finger with the torque the paper prints,
+            ``[0, L F/2, L F/2]`` (as a check; see :func:`fig3_case`).
+    """
+
+    finger: Finger
+    L: float
+    F: float
+    q: np.ndarray
+    centre: np.ndarray
+    radius: float
+    true_forces: np.ndarray
+    tau: np.ndarray
+    paper: np.ndarray
+    pinv_wrenches: np.ndarray
+    pinv_offset: np.ndarray
+    pinv_off_phalanx: np.ndarray
+    paper_torque_case: dict = field(default_factory=dict)
+
+    @property
+    def pinv_magnitudes(self) -> np.ndarray:
+        """(3,) magnitude of each naive force [N]."""
+        return np.hypot(self.pinv_wrenches[:, 0], self.pinv_wrenches[:, 1])
+
+    def to_dict(self) -> dict:
+        """The numbers, JSON-ready, in SI units."""
+        return {
+            "setup": {
+                "finger": "softhand.finger_urdf(3, L, rolling=False): pin joints, equal phalanges",
+                "L_m": self.L,
+                "F_N": self.F,
+                "q_rad": self.q,
+                "sphere_centre_m": self.centre,
+                "sphere_radius_m": self.radius,
+                "convention": "forces the phalanges exert on the sphere; moments about the "
+                "flexion axis; offsets along the phalanx from its midpoint toward the tip",
+            },
+            "true_normal_forces_N": self.true_forces,
+            "tau_Nm": self.tau,
+            "paper_estimate_N": self.paper,
+            "pinv": {
+                "force_along_phalanx_N": self.pinv_wrenches[:, 0],
+                "force_normal_N": self.pinv_wrenches[:, 1],
+                "moment_at_midpoint_Nm": self.pinv_wrenches[:, 2],
+                "magnitude_N": self.pinv_magnitudes,
+                "line_of_action_offset_m": self.pinv_offset,
+                "off_phalanx": self.pinv_off_phalanx,
+            },
+            "paper_printed_torque_case": self.paper_torque_case,
+        }
+
+
+def _fig3_finger(L: float) -> Finger:
+    from ..description import urdf as _urdf
+
+    text = softhand.finger_urdf(3, L=L, rolling=False, name="fig3_finger")
+    return Finger.from_description(_urdf.load(text, from_string=True), name="fig3_finger")
+
+
+def _pinv_estimate(finger: Finger, q: np.ndarray, tau: np.ndarray):
+    """Naive and paper estimates for a posture and a target ``tau``: the springs are
+    linear, at rest at ``q = 0``, with stiffness such that ``r f - k q = tau``."""
+    r = np.full(finger.n, 0.02)
+    f = 10.0
+    k = (r * f - tau) / q
+    if np.any(k < 0):  # pragma: no cover - the defaults keep k positive
+        raise ParameterError(f"the Fig. 3 tendon is too weak for tau = {tau}")
+    spring = LinearSpring(k)
+    naive = ContactEstimator(finger, spring, r, method="pinv").estimate(q, f)
+    paper = ContactEstimator(finger, spring, r, method="paper").estimate(q, f)
+    return naive, paper, spring, r, f
+
+
+def fig3_case(L: float = 0.04, F: float = 1.0, angle: float = math.pi / 4) -> Fig3Result:
+    """The Fig. 3 grasp.
+
+    Every joint is bent by ``angle``, so the three phalanx midpoints lie on one circle
+    (the sphere's section): its centre is on the palmar normals through the midpoints,
+    at the radius ``(L/2) / tan(angle/2)``. The medial and distal phalanges push on the
+    sphere with ``F``, the proximal one touches it without force. The finger's springs
+    are linear (rest at 0) with stiffness chosen so that the posture is the equilibrium
+    under a 10 N tendon with 20 mm moment arms: ``r f - k q = J_r^T [0, F, F]``.
+
+    The paper prints the generalised force of this case as ``[0, -L F/2, -L F/2]``, which
+    no sphere grasp of three equal phalanges produces (the distal force also loads the
+    first two joints); the naive estimate for that torque at the same posture is
+    reported too (``paper_torque_case``).
+
+    Args:
+        L: Phalanx length [m].
+        F: Force of the medial and distal phalanges on the sphere [N].
+        angle: Joint angle [rad], in (0, pi/2].
+    """
+    if not (0 < angle <= math.pi / 2) or not (L > 0) or not (F > 0):
+        raise ParameterError("fig3_case needs L > 0 [m], F > 0 [N] and 0 < angle <= pi/2")
+    finger = _fig3_finger(L)
+    q = np.full(3, angle)
+    true = np.array([0.0, F, F])
+    tau = finger.reduced_jacobian(q) @ true
+    points = finger.contact_points(q)
+    dirs = finger.contact_directions(q)
+    radius = (L / 2) / math.tan(angle / 2)
+    centre = points[0] + radius * dirs[0]
+    naive, paper, *_ = _pinv_estimate(finger, q, tau)
+    printed = np.array([0.0, L * F / 2, L * F / 2])
+    naive_p, paper_p, *_ = _pinv_estimate(finger, q, printed)
+    printed_case = {
+        "tau_Nm": printed,
+        "pinv_magnitude_N": np.hypot(naive_p.wrenches[:, 0], naive_p.wrenches[:, 1]),
+        "pinv_line_of_action_offset_m": naive_p.line_offset,
+        "pinv_off_phalanx": naive_p.off_phalanx,
+        "paper_estimate_raw_N": paper_p.raw,
+    }
+    return Fig3Result(
+        finger=finger,
+        L=L,
+        F=F,
+        q=q,
+        centre=centre,
+        radius=radius,
+        true_forces=true,
+        tau=tau,
+        paper=paper.forces,
+        pinv_wrenches=naive.wrenches,
+        pinv_offset=naive.line_offset,
+        pinv_off_phalanx=naive.off_phalanx,
+        paper_torque_case=printed_case,
+    )
+
+
+def _finger_polyline(finger: Finger, q) -> tuple[np.ndarray, np.ndarray]:
+    """Joint and tip positions in the flexion plane (x, z) [m], and the in-plane unit
+    vectors along each phalanx."""
+    origins, rot, _ = finger.kinematics(q)
+    ends = np.array([p.end for p in finger.phalanx_info])
+    tips = origins[0] + np.einsum("kij,kj->ki", rot[0], ends)
+    joints = np.vstack([origins[0], tips[-1:]])
+    u = np.einsum("kij,kj->ki", rot[0], np.array([p.direction for p in finger.phalanx_info]))
+    return joints[:, [0, 2]], u[:, [0, 2]]
+
+
+def plot_fig3(result: Fig3Result, path) -> Path:
+    """Draw the finger, the sphere, the true forces and the naive ones along their lines
+    of action (PNG)."""
+    plt = pyplot("plotting the figures")
+    fg, q = result.finger, result.q
+    xy, u = _finger_polyline(fg, q)
+    pts = fg.contact_points(q)[:, [0, 2]]
+    n = fg.contact_directions(q)[:, [0, 2]]
+    scale = 0.8 * result.L / max(result.F, result.pinv_magnitudes.max())
+    fig, axes = plt.subplots(1, 2, figsize=(10, 5), sharex=True, sharey=True)
+    titles = (
+        "(a) true forces = paper's estimate (eq. 19)",
+        "(b) naive pseudo-inverse (eq. 6)",
+    )
+    for ax, title in zip(axes, titles):
+        c = result.centre[[0, 2]]
+        ax.add_patch(plt.Circle(c, result.radius, color="0.85", zorder=0))
+        ax.plot(xy[:, 0], xy[:, 1], "-", color="0.2", lw=6, solid_capstyle="round", zorder=1)
+        ax.plot(xy[:-1, 0], xy[:-1, 1], "o", color="white", mec="0.2", ms=7, zorder=2)
+        ax.set_title(title, fontsize=10)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [m]")
+    axes[0].set_ylabel("z [m]")
+    for k in range(3):
+        lam = result.true_forces[k]
+        if lam > 0:
+            axes[0].annotate(
+                "",
+                xy=pts[k] + scale * lam * n[k],
+                xytext=pts[k],
+                arrowprops={"arrowstyle": "-|>", "color": "tab:blue", "lw": 2},
+            )
+        est = result.paper[k]
+        axes[0].plot(*pts[k], "x", color="tab:green" if est > 0 else "0.5", ms=8)
+    crossings = []
+    for k in range(3):
+        Fu, Fn, _ = result.pinv_wrenches[k]
+        vec = Fu * u[k] + Fn * n[k]
+        base = pts[k] + result.pinv_offset[k] * u[k]
+        if not np.all(np.isfinite(base)) or np.linalg.norm(vec) == 0:
+            continue
+        crossings.append(base)
+        # the phalanx axis, extended to the crossing (thin), and the line of action
+        ext = np.array([xy[k], base])
+        axes[1].plot(ext[:, 0], ext[:, 1], "-", color="0.6", lw=0.8, zorder=0)
+        d = vec / np.linalg.norm(vec)
+        line = np.array([base - 2 * result.L * d, base + 2 * result.L * d])
+        axes[1].plot(line[:, 0], line[:, 1], ":", color="tab:red", lw=1)
+        axes[1].annotate(
+            "",
+            xy=base + scale * vec,
+            xytext=base,
+            arrowprops={"arrowstyle": "-|>", "color": "tab:red", "lw": 2},
+        )
+        axes[1].plot(*base, ".", color="tab:red")
+        axes[1].annotate(
+            f"{PHALANX_NAMES[k]}: {np.hypot(Fu, Fn):.2f} N"
+            + (", off the phalanx" if result.pinv_off_phalanx[k] else ""),
+            base,
+            xytext=(4, -10),
+            textcoords="offset points",
+            fontsize=8,
+            color="tab:red",
+        )
+    axes[0].annotate(f"F = {result.F:g} N", pts[2] + scale * result.F * n[2], fontsize=8)
+    axes[0].text(
+        0.02,
+        0.02,
+        "true:  " + ", ".join(f"{v:.2f}" for v in result.true_forces) + " N\n"
+        "eq. 19: " + ", ".join(f"{v:.2f}" for v in result.paper) + " N",
+        transform=axes[0].transAxes,
+        fontsize=8,
+        family="monospace",
+    )
+    every = np.vstack([xy, *crossings]) if crossings else xy
+    c = result.centre[[0, 2]]
+    lo = np.minimum(every.min(0), c - result.radius) - 0.4 * result.L
+    hi = np.maximum(every.max(0), c + result.radius) + 0.4 * result.L
+    axes[0].set_xlim(lo[0], hi[0])
+    axes[0].set_ylim(lo[1], hi[1])
+    fig.suptitle(
+        "Fig. 3: forces of the phalanges on the sphere; naive forces drawn on their lines "
+        "of action (dotted)",
+        fontsize=10,
+    )
+    return save_figure(fig, path)
+
+
+def write_fig3(result: Fig3Result, out) -> list[Path]:
+    """Write ``fig3.png`` and ``fig3.json`` for a case under ``out``; returns the paths."""
+    return write_outputs(out, "fig3", result.to_dict(), lambda path: plot_fig3(result, path))
+
+
+def reproduce_fig3(out, *, quick: bool = False, progress: bool | None = None) -> list[Path]:
+    """Write ``fig3.png`` and ``fig3.json`` under ``out`` (``quick`` and ``progress`` are
+    accepted for the common signature; the case is a single posture); returns the paths."""
+    return write_fig3(fig3_case(), out)

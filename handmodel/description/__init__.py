@@ -4,11 +4,11 @@
   :class:`RobotDescription` (the parsed URDF and its Pinocchio model, every joint
   independent, the ``<mimic>`` tags as :class:`Mimic`);
 * :mod:`handmodel.description.tree`: finger chains, palms, phalanx extents;
-* :mod:`handmodel.description.geometry`: points on a link's collision or visual
-  geometry.
+* :mod:`handmodel.description.geometry`: a link's visual and collision shapes, mesh
+  files and points on them.
 """
 
-from .geometry import geometry_points, mesh_vertices
+from .geometry import Shape, geometry_points, load_mesh, resolve_uri, shape_points, shapes
 from .tree import (
     PARALLEL_TOL,
     Phalanx,
@@ -27,12 +27,16 @@ __all__ = [
     "Mimic",
     "Phalanx",
     "RobotDescription",
+    "Shape",
     "find_fingers",
     "finger_names",
     "flexion_suffix",
     "geometry_points",
     "load",
+    "load_mesh",
     "measure_phalanges",
-    "mesh_vertices",
+    "resolve_uri",
     "serial_chain",
+    "shape_points",
+    "shapes",
 ]

@@ -68,3 +68,18 @@ def check_finite(arr: np.ndarray, name: str) -> None:
             "remove or repair that sample",
             name,
         )
+
+
+def unbatch(result, keep: tuple[str, ...] = ()):
+    """A frozen dataclass of batched results with its leading sample axis dropped.
+
+    Every array field becomes its first row, except the fields named in ``keep`` (arrays
+    that are not per sample, e.g. limits); other values are copied as they are.
+    """
+    import dataclasses
+
+    values = {}
+    for f in dataclasses.fields(result):
+        v = getattr(result, f.name)
+        values[f.name] = v[0] if isinstance(v, np.ndarray) and f.name not in keep else v
+    return dataclasses.replace(result, **values)

@@ -111,6 +111,21 @@ class InputError(HandModelError, ValueError):
         super().__init__(message)
 
 
+class OutputError(HandModelError, OSError):
+    """An output file cannot be written (a directory, a read-only folder, ...).
+
+    Attributes:
+        path: The destination that could not be written.
+    """
+
+    def __init__(self, message: str, path: str | None = None) -> None:
+        self.path = path
+        super().__init__(message)
+
+    def __str__(self) -> str:  # OSError would otherwise format its own arguments
+        return str(self.args[0])
+
+
 class ParameterError(HandModelError, ValueError):
     """A model parameter (stiffness, moment arm, ...) is out of its valid range."""
 

@@ -26,12 +26,12 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _linalg
-from .._validation import as_batch, as_samples, as_vectors
+from .._validation import as_batch, as_samples, as_vectors, unbatch
 from ..exceptions import InputError, ParameterError
 from ..model.finger import Finger
 from ..terms.elastic import ElasticField, field_size
 from ..terms.transmission import Transmission
-from .problem import Estimate, EstimationProblem, unbatch
+from .problem import Estimate, EstimationProblem
 
 #: Estimation methods; ``friction_cone`` and ``located`` relax H2* and H1*
 #: (:mod:`handmodel.estimation.friction`, :mod:`handmodel.estimation.located`).

@@ -7,7 +7,7 @@ independent coordinates [N m].
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -139,11 +139,3 @@ class Estimate:
         """Samples whose forces explain ``tau``: ``|residual| <= tol max(|tau|, 1 N m)``."""
         scale = np.maximum(np.linalg.norm(self.tau, axis=-1), 1.0)
         return self.residual_norm <= tol * scale
-
-
-def unbatch(result: Estimate) -> Estimate:
-    values = {}
-    for f in fields(result):
-        v = getattr(result, f.name)
-        values[f.name] = v[0] if isinstance(v, np.ndarray) else v
-    return Estimate(**values)

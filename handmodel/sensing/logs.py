@@ -37,13 +37,13 @@ from __future__ import annotations
 import io
 import os
 import re
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from .._io import atomic_write
 from ..exceptions import LogFormatError
 
 _G0 = 9.80665
@@ -202,19 +202,6 @@ def _read_npz(p: Path) -> Table:
     )
 
 
-def _atomic(path: Path, write) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
 def write_table(
     path: str | os.PathLike,
     header: Sequence[str],
@@ -246,7 +233,7 @@ def write_table(
             np.savetxt(txt, arr, delimiter=",", fmt=fmt)
             fh.write(txt.getvalue().encode("utf-8"))
 
-    return _atomic(p, write)
+    return atomic_write(p, write)
 
 
 # ---------------------------------------------------------------------- sensor logs

@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import as_batch, as_samples, as_vectors, check_finite
+from .._validation import as_batch, as_samples, as_vectors, check_finite, unbatch
 from ..exceptions import InputError, ParameterError, SolverError
 from ..model.finger import Finger
 from ..terms.elastic import ElasticField, field_size
@@ -554,7 +554,7 @@ class QuasiStaticSolver:
             lower=self.lower,
             upper=self.upper,
         )
-        return _unbatch(result) if problem.single else result
+        return unbatch(result, keep=("lower", "upper")) if problem.single else result
 
     def equilibrium(self, f, loads: Loads | None = None, g=None, q0=None) -> Equilibrium:
         """Build and solve in one call (see :meth:`build`)."""
@@ -714,13 +714,6 @@ def _phalanx_bodies(finger: Finger) -> tuple[np.ndarray, np.ndarray]:
         mass.append(float(inertia.mass))
         com.append(placement.actInv(np.asarray(inertia.lever, float)))
     return np.array(mass), np.array(com)
-
-
-def _unbatch(result: Equilibrium) -> Equilibrium:
-    values = {}
-    for name in ("q", "residual", "reaction", "at_limit", "converged", "iterations"):
-        values[name] = getattr(result, name)[0]
-    return Equilibrium(**values, tol=result.tol, lower=result.lower, upper=result.upper)
 
 
 def equilibrium(finger, elastic, transmission, f, forces, g, q0=None) -> np.ndarray:

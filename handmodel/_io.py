@@ -1,0 +1,95 @@
+"""Output files: every file the library writes goes through :func:`atomic_write`.
+
+A write goes to a hidden temporary file in the destination's folder, is flushed to disk,
+then renamed over the destination: a failure or a kill leaves either the old file or
+none, never a partial one. The new file gets the mode any other tool would give it
+(``0666`` less the umask, or the mode of the file it replaces). Temporary files left by
+a killed write (``.<name>.*.tmp``) are removed on the next write to the same name.
+"""
+
+from __future__ import annotations
+
+import os
+import stat
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import IO
+
+from .exceptions import OutputError
+
+_TMP_SUFFIX = ".tmp"
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _target_mode(path: Path) -> int:
+    try:
+        return stat.S_IMODE(path.stat().st_mode)
+    except FileNotFoundError:
+        return 0o666 & ~_umask()
+
+
+def _remove_stale(path: Path) -> None:
+    """Remove temporaries of earlier, killed writes to ``path``."""
+    for tmp in path.parent.glob(f".{path.name}.*{_TMP_SUFFIX}"):
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+
+
+def atomic_write(
+    path: str | os.PathLike, write: Callable[[IO[bytes]], object], *, what: str = "output"
+) -> Path:
+    """Write a file atomically through ``write(binary_file_object)``.
+
+    Args:
+        path: The destination; its folder is created if missing.
+        write: Writes the content to the binary file object it is given.
+        what: What the file is, for error messages (e.g. ``"--out"``).
+
+    Returns:
+        The destination path.
+
+    Raises:
+        OutputError: The destination cannot be written (a directory, a read-only or
+            missing folder, a path under a regular file); nothing is left behind.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"{what}: {path} is a directory; give a file name", str(path))
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        _remove_stale(path)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=_TMP_SUFFIX, dir=path.parent)
+    except OSError as e:
+        raise OutputError(f"{what}: cannot write {path}: {e.strerror or e}", str(path)) from e
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, _target_mode(path))
+        os.replace(tmp, path)
+    except BaseException as e:
+        Path(tmp).unlink(missing_ok=True)
+        if isinstance(e, OSError):
+            raise OutputError(f"{what}: cannot write {path}: {e.strerror or e}", str(path)) from e
+        raise
+    return path
+
+
+def atomic_write_text(path: str | os.PathLike, text: str, *, what: str = "output") -> Path:
+    """Write UTF-8 text atomically (see :func:`atomic_write`)."""
+    data = text.encode("utf-8")
+    return atomic_write(path, lambda fh: fh.write(data), what=what)
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes, *, what: str = "output") -> Path:
+    """Write bytes atomically (see :func:`atomic_write`)."""
+    return atomic_write(path, lambda fh: fh.write(data), what=what)

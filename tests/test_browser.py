@@ -47,6 +47,8 @@ def result():
 
 #: Chromium's own background services, seen in its network log whatever the page.
 BROWSER_HOSTS = {"clients2.google.com", "update.googleapis.com", "accounts.google.com"}
+#: URL prefixes of Chromium's own background fetches (not made by the page).
+BROWSER_URLS = ("https://www.google.com/async/folae",)
 
 
 def screenshot(url: str, tmp_path: Path, name: str, netlog: Path | None = None) -> np.ndarray:
@@ -73,7 +75,12 @@ def page_requests(netlog: Path) -> set[str]:
     from urllib.parse import urlsplit
 
     urls = set(re.findall(r'"url":"((?:https?|wss?)://[^"]*)"', netlog.read_text()))
-    return {u for u in urls if urlsplit(u).hostname not in BROWSER_HOSTS | {"127.0.0.1"}}
+    return {
+        u
+        for u in urls
+        if urlsplit(u).hostname not in BROWSER_HOSTS | {"127.0.0.1"}
+        and not u.startswith(BROWSER_URLS)
+    }
 
 
 def project(viewer: ForceViewer, points) -> np.ndarray:

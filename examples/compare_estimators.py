@@ -18,7 +18,7 @@ import numpy as np
 
 import handmodel as hm
 from handmodel.designs import softhand
-from handmodel.sim.quasistatic import Loads, QuasiStaticSolver
+from handmodel.sim import Loads, QuasiStaticSolver
 
 MU = 0.5
 finger = softhand.finger()

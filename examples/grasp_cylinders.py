@@ -19,8 +19,7 @@ import argparse
 import numpy as np
 
 from handmodel.paper.grasps import reproduce_grasps
-from handmodel.sim.mujoco.objects import SimSettings
-from handmodel.sim.mujoco.rig import run_grasp
+from handmodel.sim import SimSettings, run_grasp
 
 
 def main() -> None:

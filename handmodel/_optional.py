@@ -58,13 +58,17 @@ def progress(
     return tqdm(iterable, total=total, desc=desc, unit=unit, leave=False)
 
 
-def save_figure(fig, path, dpi: int = 110):
-    """Lay out, write and close a pyplot figure; returns the path as a ``Path``."""
+def save_figure(fig, path, dpi: int = 110, rect=None):
+    """Lay out, write and close a pyplot figure; returns the path as a ``Path``.
+
+    ``rect``: the ``(left, bottom, right, top)`` part of the figure, in figure
+    coordinates, the axes are laid out in (room for a figure legend); default all of it.
+    """
     from pathlib import Path
 
     import matplotlib.pyplot as plt
 
-    fig.tight_layout()
+    fig.tight_layout(rect=rect)
     path = Path(path)
     fig.savefig(path, dpi=dpi)
     plt.close(fig)

@@ -58,3 +58,25 @@ def test_relaxed_cases_respect_their_constraints():
     assert np.all((cases.location[on] >= 0) & (cases.location[on] <= 1))
     tangential = np.sqrt(np.maximum(np.sum(cases.vectors**2, axis=-1) - cases.normal**2, 0))
     assert np.all(tangential <= cases.mu * cases.normal + 1e-12)
+
+
+def test_single_relaxed_cases_keep_as_many_cases_per_phalanx():
+    from handmodel.paper import cases as paper_cases
+
+    assert compare.quasistatic_cases is paper_cases.quasistatic_cases
+    cases = paper_cases.quasistatic_cases("single_relaxed", 30, np.random.default_rng(1))
+    touched = np.argmax(np.isfinite(cases.location), axis=1)
+    counts = np.bincount(touched, minlength=cases.finger.m)
+    assert cases.size > 0 and np.all(counts == counts[0])
+
+
+def test_reproduction_json_writer_takes_numpy_values(tmp_path):
+    from handmodel.paper._common import phalanx_axes, write_json, write_text
+
+    path = write_json(tmp_path / "out" / "x.json", {"a": np.arange(3), "b": np.float64(0.5)})
+    assert json.loads(path.read_text()) == {"a": [0, 1, 2], "b": 0.5}
+    assert write_text(tmp_path / "t.md", "# t\n").read_text() == "# t\n"
+    from handmodel.designs import softhand
+
+    normals, along = phalanx_axes(softhand.finger())
+    np.testing.assert_allclose(np.einsum("kc,kc->k", normals, along), 0.0, atol=1e-12)

@@ -27,7 +27,11 @@ from handmodel.sim.mujoco.objects import (  # noqa: E402
     SimSettings,
     grasp_object,
 )
-from handmodel.sim.mujoco.record import GraspRecord, generalized_balance  # noqa: E402
+from handmodel.sim.mujoco.record import (  # noqa: E402
+    GraspRecord,
+    generalized_balance,
+    gripper_fingers,
+)
 from handmodel.sim.mujoco.rig import GripperRig, run_grasp  # noqa: E402
 
 ROOT = GRIPPER_URDF.parents[1]
@@ -79,6 +83,34 @@ def test_gripper_fingers_face_each_other():
         np.testing.assert_allclose(
             fg.reduced_jacobian(q), single.reduced_jacobian(q), rtol=1e-12, atol=1e-15
         )
+
+
+def test_rig_fingers_are_the_hand_fingers_on_the_gripper_chains():
+    """The rig takes its fingers from the description layer (Hand): the same chains as
+    the gripper's own finger chains, the same kinematics as fingers built on them."""
+    robot = hm.description.load(GRIPPER_URDF)
+    hand = hm.Hand.from_description(robot)
+    fingers = gripper_fingers(robot)
+    assert tuple(fingers) == SIDES
+    q = np.array([[0.3, 0.5, 0.7], [0.1, 0.2, 0.6]])
+    for side in SIDES:
+        chain = softhand.gripper_finger_chain(robot, side)
+        assert list(hand.chains[side]) == chain
+        own = hm.Finger.from_description(robot, chain=chain, name=side)
+        fg = fingers[side]
+        assert fg.phalanges == own.phalanges
+        assert fg.coordinate_names == own.coordinate_names
+        for a, b in zip(fg.kinematics(q), own.kinematics(q)):
+            np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(fg.gravity(q, (0, 0, -9.81)), own.gravity(q, (0, 0, -9.81)))
+    assert {side: fg.phalanges for side, fg in GripperRig(None).fingers.items()} == {
+        side: fg.phalanges for side, fg in fingers.items()
+    }
+
+
+def test_gripper_fingers_rejects_a_single_finger():
+    with pytest.raises(hm.ParameterError, match="left, right"):
+        gripper_fingers(hm.description.load(softhand.finger_urdf(), from_string=True))
 
 
 def test_gripper_urdf_rejects_bad_geometry():

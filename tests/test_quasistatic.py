@@ -241,3 +241,29 @@ def test_hard_random_loads_converge_or_say_so(finger, solver):
     assert np.abs(np.where(eq.at_limit[ok] == 0, R, 0.0)).max() < 1e-10
     assert np.all(np.where(eq.at_limit[ok] < 0, R, -1.0) <= 1e-12)
     assert np.all(np.where(eq.at_limit[ok] > 0, R, 1.0) >= -1e-12)
+
+
+def test_the_simulation_modules_export_one_object_each():
+    """Loads, the problem types and the solver live in their own modules; the package
+    and the solver's module give the same objects."""
+    from handmodel import sim
+    from handmodel.sim import loads, problem, quasistatic
+
+    assert sim.Loads is loads.Loads is quasistatic.Loads
+    assert sim.Equilibrium is problem.Equilibrium is quasistatic.Equilibrium
+    assert sim.EquilibriumProblem is problem.EquilibriumProblem
+    assert sim.QuasiStaticSolver is quasistatic.QuasiStaticSolver
+    assert callable(quasistatic.equilibrium)
+
+
+def test_the_demo_equilibrium_helper_balances_the_contact_forces(finger):
+    """``equilibrium()`` returns a posture where ``r f - E - G = J_r^T lambda``
+    (``reduced_jacobian(q) @ lambda``)."""
+    from handmodel.sim.quasistatic import equilibrium
+
+    params = softhand.DEFAULTS
+    lam = np.array([0.5, 0.0, 0.3])
+    g = (0.0, 0.0, -9.81)
+    q = equilibrium(finger, params.ligament(), params.r, 8.0, lam, g)
+    tau = np.asarray(params.r) * 8.0 - params.ligament().torque(q) - finger.gravity(q, g)
+    np.testing.assert_allclose(tau, finger.reduced_jacobian(q) @ lam, atol=1e-10)

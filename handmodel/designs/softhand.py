@@ -27,6 +27,7 @@ import numpy as np
 
 from .._data import bundled
 from .._validation import as_batch
+from ..description.tree import serial_chain
 from ..exceptions import ParameterError
 from ..model.finger import Finger
 from ..terms.elastic import SoftHandLigament
@@ -307,11 +308,4 @@ def gripper_finger_chain(robot, side: str) -> list[str]:
     """
     if side not in ("left", "right"):
         raise ParameterError(f"side must be 'left' or 'right', got {side!r}")
-    chain = []
-    link = f"{side}_base"
-    while True:
-        nxt = [j for j in robot.child_joints(link) if j.type != "fixed"]
-        if not nxt:
-            return chain
-        chain.append(nxt[0].name)
-        link = nxt[0].child
+    return serial_chain(robot, f"{side}_base")

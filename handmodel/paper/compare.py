@@ -48,23 +48,25 @@ Metrics (per family and estimator):
 
 from __future__ import annotations
 
-import json
-import math
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .._optional import pyplot
+from .._optional import pyplot, save_figure
 from ..designs import softhand
 from ..estimation.estimator import ContactEstimator
 from ..estimation.relaxed import phalanx_surfaces
 from ..exceptions import OptionalDependencyError
 from ..model.finger import Finger
+from ..sim.mujoco.objects import CONTACT_THRESHOLD
+from ._common import phalanx_axes, write_json, write_text
+from .cases import FAMILIES, MU, Cases, grasp_cases, quasistatic_cases
 
 __all__ = [
     "CONTACT_THRESHOLD",
+    "FAMILIES",
+    "MU",
     "Cases",
     "estimator_specs",
     "evaluate",
@@ -73,12 +75,6 @@ __all__ = [
     "reproduce_compare",
     "run_comparison",
 ]
-
-#: A phalanx is in contact when its normal force exceeds this [N].
-CONTACT_THRESHOLD = 0.05
-#: Friction coefficient of the quasi-static cases.
-MU = 0.5
-FAMILIES = ("paper_hypotheses", "single_relaxed", "multi_relaxed")
 
 
 def estimator_specs(mu: float) -> dict[str, dict]:
@@ -93,193 +89,9 @@ def estimator_specs(mu: float) -> dict[str, dict]:
     }
 
 
-@dataclass(frozen=True)
-class Cases:
-    """Truth cases for one finger.
-
-    Attributes:
-        name: Family name.
-        finger: The finger.
-        params: The model the estimators use.
-        mu: Friction coefficient the forces respect.
-        q: (N, n) postures [rad]; f: (N,) tendon forces [N]; g: (3,) gravity [m/s^2].
-        vectors: (N, m, 3) true in-plane force of each phalanx on the object, base frame.
-        normal: (N, m) its component along the palmar normal [N].
-        location: (N, m) position on the palmar face, NaN without contact.
-        tolerance: ``fit_tolerance`` for ``located`` (relative torque residual a
-            contact model may leave: the torques of simulated grasps are consistent to
-            about 1e-3 only).
-    """
-
-    name: str
-    finger: Finger
-    params: softhand.SoftHandParameters
-    mu: float
-    q: np.ndarray
-    f: np.ndarray
-    g: np.ndarray
-    vectors: np.ndarray
-    normal: np.ndarray
-    location: np.ndarray
-    tolerance: float = 1e-6
-
-    @property
-    def size(self) -> int:
-        return len(self.q)
-
-
-def quasistatic_cases(
-    kind: str, N: int, rng: np.random.Generator, mu: float = MU, finger: Finger | None = None
-) -> Cases:
-    """Random loads, equilibrium postures by the quasi-static solver.
-
-    Args:
-        kind: One of :data:`FAMILIES`.
-        N: Cases to draw (fewer are returned: those on a joint stop are dropped). For
-            ``single_relaxed``, ``2 N`` are drawn and an equal number of kept cases per
-            touched phalanx returned (at most ``N / m`` each): a distal load often
-            pushes the proximal joint onto its stop, and dropping those would otherwise
-            leave mostly proximal contacts.
-        rng: Random generator.
-        mu: Friction coefficient bounding the inclination.
-        finger: Default: the bundled SoftHand finger.
-    """
-    from ..sim.quasistatic import Loads, QuasiStaticSolver
-
-    finger = finger or softhand.finger()
-    params = softhand.DEFAULTS
-    m = finger.m
-    surfaces = phalanx_surfaces(finger)
-    target = N
-    if kind == "single_relaxed":
-        N = 2 * N
-        touching = np.zeros((N, m), bool)
-        touching[np.arange(N), rng.integers(m, size=N)] = True
-    else:
-        touching = rng.random((N, m)) < 0.6
-        empty = ~touching.any(axis=1)
-        touching[empty, rng.integers(m, size=int(empty.sum()))] = True
-    F = rng.uniform(0.25, 0.75, (N, m)) * touching
-    if kind == "paper_hypotheses":
-        u = np.tile([s.anchor for s in surfaces], (N, 1))
-        gamma = np.zeros((N, m))
-    else:
-        u = rng.uniform(0.0, 1.0, (N, m))
-        gamma = rng.uniform(-math.atan(mu), math.atan(mu), (N, m))
-    normal, tangential = F * np.cos(gamma), F * np.sin(gamma)
-    points = np.stack([s.point(u[:, k]) for k, s in enumerate(surfaces)], axis=1)
-    f = rng.uniform(4.0, 10.0, N)
-    g = np.array([0.0, 0.0, -9.81])
-    loads = Loads.from_contact_forces(finger, normal, tangential, point=points)
-    solver = QuasiStaticSolver(finger, params.ligament(), params.r)
-    eq = solver.equilibrium(f, loads, g)
-    keep = np.asarray(eq.converged) & np.asarray(eq.interior)
-    if kind == "single_relaxed":
-        which = np.argmax(touching, axis=1)
-        per = [np.flatnonzero(keep & (which == k)) for k in range(m)]
-        count = min(min(len(i) for i in per), target // m)
-        keep = np.zeros(N, bool)
-        keep[np.concatenate([i[:count] for i in per])] = True
-    q = np.asarray(eq.q)[keep]
-    _, rotations, _ = finger.kinematics(q)
-    n_loc = np.array([c.direction for c in finger.contacts])
-    t_loc = np.array([p.direction for p in finger.phalanx_info])
-    vec = normal[keep, :, None] * np.einsum("nkij,kj->nki", rotations, n_loc)
-    vec = vec + tangential[keep, :, None] * np.einsum("nkij,kj->nki", rotations, t_loc)
-    return Cases(
-        kind,
-        finger,
-        params,
-        mu,
-        q,
-        f[keep],
-        g,
-        vec,
-        normal[keep],
-        np.where(touching[keep], u[keep], np.nan),
-    )
-
-
-def grasp_cases(
-    objects=("rigid30", "rigid60", "soft60"), every: int = 10, tolerance: float = 1e-2
-) -> list[Cases]:
-    """Samples of the MuJoCo cylinder grasps, one :class:`Cases` per finger.
-
-    Every ``every``-th recorded sample with tendon force above 1 N whose recorded
-    balance closes (``|r f - E - G - sum J^T F_true| <= tolerance |r f|``: the motion
-    is slow enough to be quasi-static), for the three objects.
-
-    Raises:
-        OptionalDependencyError: MuJoCo is not installed.
-    """
-    from ..sim.mujoco.objects import SIDES
-    from ..sim.mujoco.record import generalized_balance
-    from ..sim.mujoco.rig import run_grasp
-
-    params = softhand.DEFAULTS
-    per_side: dict[str, dict[str, list]] = {side: {} for side in SIDES}
-    fingers = None
-    g = None
-    for obj in objects:
-        rec = run_grasp(obj)
-        fingers = fingers or rec.fingers()
-        g = np.asarray(rec.settings.gravity, float)
-        for s_i, side in enumerate(SIDES):
-            fg = fingers[side]
-            surfaces = phalanx_surfaces(fg)
-            axis = fg.flexion_axis
-            rf = np.linalg.norm(params.r)
-            for t in range(0, len(rec), every):
-                if rec.f[t] < 1.0:
-                    continue
-                bal = generalized_balance(rec, side, params, fg, sample=t)
-                if np.linalg.norm(bal) > tolerance * rf * rec.f[t]:
-                    continue
-                q = rec.q[t, s_i]
-                origins, rotations, _ = fg.kinematics(q)
-                F = rec.force[t, s_i]
-                F = F - np.outer(F @ axis, axis)  # in-plane part
-                nrm = np.einsum("kij,kj->ki", rotations[0], np.array([s.normal for s in surfaces]))
-                u = np.full(fg.m, np.nan)
-                for k, srf in enumerate(surfaces):
-                    p = rec.point[t, s_i, k]
-                    if np.all(np.isfinite(p)) and F[k] @ nrm[k] > CONTACT_THRESHOLD:
-                        local = rotations[0, k].T @ (p - origins[0, k])
-                        u[k] = float(np.clip((local - srf.start) @ srf.tangent / srf.length, 0, 1))
-                rows = per_side[side]
-                for key, v in (
-                    ("q", q),
-                    ("f", rec.f[t]),
-                    ("vec", F),
-                    ("n", np.einsum("kc,kc->k", F, nrm)),
-                    ("u", u),
-                ):
-                    rows.setdefault(key, []).append(v)
-    out = []
-    for side, rows in per_side.items():
-        if not rows:
-            continue
-        out.append(
-            Cases(
-                "mujoco_grasps",
-                fingers[side],
-                params,
-                1.0,
-                np.array(rows["q"]),
-                np.array(rows["f"]),
-                g,
-                np.array(rows["vec"]),
-                np.array(rows["n"]),
-                np.array(rows["u"]),
-                tolerance,
-            )
-        )
-    return out
-
-
 def _pinv_vectors(finger: Finger, q: np.ndarray, res) -> np.ndarray:
     _, rotations, _ = finger.kinematics(q)
-    u = np.einsum("nkij,kj->nki", rotations, np.array([p.direction for p in finger.phalanx_info]))
+    u = np.einsum("nkij,kj->nki", rotations, phalanx_axes(finger)[1])
     w = np.atleast_3d(res.wrenches).reshape(len(q), finger.m, 3)
     return w[..., 0, None] * u + w[..., 1, None] * res.directions
 
@@ -328,28 +140,32 @@ def evaluate(cases, specs: dict[str, dict]) -> dict[str, dict]:
     """
     group = [cases] if isinstance(cases, Cases) else list(cases)
     total = sum(c.size for c in group)
-    out = {}
-    for label, kw in specs.items():
-        parts = [_per_case(c, label, kw) for c in group]
-        rel, per, match, loc, tm, which = (
-            np.concatenate([p[k] for p in parts])
-            for k in ("rel", "per", "match", "loc", "time", "which")
-        )
-        out[label] = {
-            "relative_error_median": float(np.median(rel)),
-            "relative_error_mean": float(np.mean(rel)),
-            "relative_error_p90": float(np.percentile(rel, 90)),
-            "relative_error_max": float(np.max(rel)),
-            "rms_force_error_N": float(np.sqrt(np.mean(per**2))),
-            "detection_accuracy": float(np.mean(match)),
-            "location_error_median": float(np.median(loc)) if loc.size else None,
-            "time_per_sample_ms": 1e3 * float(tm.sum()) / total,
-        }
-        if np.all(which >= 0):  # one contact per case: where the torques can see it
-            out[label]["relative_error_median_by_phalanx"] = [
-                float(np.median(rel[which == k])) if np.any(which == k) else None
-                for k in range(group[0].finger.m)
-            ]
+    return {
+        label: _metrics([_per_case(c, label, kw) for c in group], total, group[0].finger.m)
+        for label, kw in specs.items()
+    }
+
+
+def _metrics(parts: list[dict[str, np.ndarray]], total: int, m: int) -> dict:
+    """One estimator's metrics from its :func:`_per_case` parts over ``total`` cases."""
+    rel, per, match, loc, tm, which = (
+        np.concatenate([p[k] for p in parts])
+        for k in ("rel", "per", "match", "loc", "time", "which")
+    )
+    out = {
+        "relative_error_median": float(np.median(rel)),
+        "relative_error_mean": float(np.mean(rel)),
+        "relative_error_p90": float(np.percentile(rel, 90)),
+        "relative_error_max": float(np.max(rel)),
+        "rms_force_error_N": float(np.sqrt(np.mean(per**2))),
+        "detection_accuracy": float(np.mean(match)),
+        "location_error_median": float(np.median(loc)) if loc.size else None,
+        "time_per_sample_ms": 1e3 * float(tm.sum()) / total,
+    }
+    if np.all(which >= 0):  # one contact per case: where the torques can see it
+        out["relative_error_median_by_phalanx"] = [
+            float(np.median(rel[which == k])) if np.any(which == k) else None for k in range(m)
+        ]
     return out
 
 
@@ -397,10 +213,7 @@ def _plot(results: dict[str, dict], path: Path) -> Path:
     axes[1].set_ylim(0, 1.05)
     handles, names = axes[0].get_legend_handles_labels()
     fig.legend(handles, names, loc="lower center", ncol=len(labels), fontsize=8)
-    fig.tight_layout(rect=(0, 0.08, 1, 1))
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=90, rect=(0, 0.08, 1, 1))
 
 
 def run_comparison(
@@ -432,6 +245,29 @@ def run_comparison(
     specs = estimator_specs(MU)
     results = {name: evaluate(group, specs) for name, group in families.items()}
     sizes = {name: sum(c.size for c in group) for name, group in families.items()}
+    goal = _goal(results)
+    data = {
+        "description": __doc__.split("\n\n")[0],
+        "setup": _setup(seed, n_cases, sizes),
+        "notes": notes,
+        "results": results,
+        "goal": goal,
+    }
+    write_json(out / "compare.json", data)
+    md = "# Estimator comparison\n\n" + _table(results, sizes)
+    write_text(out / "compare.md", md)
+    _plot(results, out / "compare.png")
+    if verbose:
+        print(md)
+        for k, v in goal.items():
+            print(k, v)
+        print(f"wrote {out / 'compare.json'}, {out / 'compare.md'}, {out / 'compare.png'}")
+    return data
+
+
+def _goal(results: dict[str, dict]) -> dict:
+    """Per relaxed family, the best estimator and its median error over the paper's;
+    the largest error of each estimator where the paper's hypotheses hold."""
     goal = {}
     for fam in ("single_relaxed", "multi_relaxed", "mujoco_grasps"):
         if fam not in results:
@@ -446,37 +282,26 @@ def run_comparison(
     goal["paper_hypotheses_max_relative_error"] = {
         k: v["relative_error_max"] for k, v in results["paper_hypotheses"].items()
     }
-    data = {
-        "description": __doc__.split("\n\n")[0],
-        "setup": {
-            "finger": "bundled SoftHand finger (softhand.finger()), palm up, g = (0, 0, -9.81)",
-            "friction_coefficient": MU,
-            "force_magnitude_N": [0.25, 0.75],
-            "tendon_force_N": [4.0, 10.0],
-            "contact_threshold_N": CONTACT_THRESHOLD,
-            "seed": seed,
-            "cases_drawn_per_family": n_cases,
-            "single_relaxed_sampling": "2 x cases drawn, equal kept cases per touched phalanx",
-            "cases_kept": sizes,
-            "truth": "quasi-static equilibria (handmodel.sim.quasistatic), interior only; "
-            "MuJoCo grasps: every 10th settled sample (balance closes to 1e-2 |r f|) of "
-            "each cylinder grasp, both fingers, friction 1, located fit_tolerance 1e-2",
-            "timing": "wall-clock build + solve per family divided by its size, this run",
-        },
-        "notes": notes,
-        "results": results,
-        "goal": goal,
+    return goal
+
+
+def _setup(seed: int, n_cases: int, sizes: dict[str, int]) -> dict:
+    """The comparison's setup, for the JSON."""
+    return {
+        "finger": "bundled SoftHand finger (softhand.finger()), palm up, g = (0, 0, -9.81)",
+        "friction_coefficient": MU,
+        "force_magnitude_N": [0.25, 0.75],
+        "tendon_force_N": [4.0, 10.0],
+        "contact_threshold_N": CONTACT_THRESHOLD,
+        "seed": seed,
+        "cases_drawn_per_family": n_cases,
+        "single_relaxed_sampling": "2 x cases drawn, equal kept cases per touched phalanx",
+        "cases_kept": sizes,
+        "truth": "quasi-static equilibria (handmodel.sim.quasistatic), interior only; "
+        "MuJoCo grasps: every 10th settled sample (balance closes to 1e-2 |r f|) of "
+        "each cylinder grasp, both fingers, friction 1, located fit_tolerance 1e-2",
+        "timing": "wall-clock build + solve per family divided by its size, this run",
     }
-    (out / "compare.json").write_text(json.dumps(data, indent=2))
-    md = "# Estimator comparison\n\n" + _table(results, sizes)
-    (out / "compare.md").write_text(md)
-    _plot(results, out / "compare.png")
-    if verbose:
-        print(md)
-        for k, v in goal.items():
-            print(k, v)
-        print(f"wrote {out / 'compare.json'}, {out / 'compare.md'}, {out / 'compare.png'}")
-    return data
 
 
 def reproduce_compare(out, *, quick: bool = False, progress: bool | None = None) -> list[Path]:

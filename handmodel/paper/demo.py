@@ -17,11 +17,11 @@ from ..estimation.estimator import ContactEstimator, Estimate
 from ..model.finger import Finger
 from ..sim.quasistatic import equilibrium
 
-#: The demo's load: tendon force [N] and true normal force per phalanx [N].
-
-
+#: The demo's tendon force [N].
 TENDON_FORCE = 8.0
+#: The demo's true normal force per phalanx [N] (on the object, at the midpoints).
 TRUE_FORCES = (0.5, 0.0, 0.3)
+#: Gravity in the base frame [m/s^2]: palm up.
 GRAVITY = (0.0, 0.0, -9.81)
 
 

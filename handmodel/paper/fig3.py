@@ -1,18 +1,12 @@
-"""Reproductions of the paper's simulation figures: Fig. 3 and Fig. 4.
+"""Fig. 3 of the paper: why the naive pseudo-inverse puts forces off the finger.
 
-* **Fig. 3** (why the pseudo-inverse fails): a 3-DoF finger of equal phalanges with pin
-  joints wraps a sphere, touching it at the middle of every phalanx; the medial and
-  distal phalanges push on it with equal normal forces ``F``. The naive estimate (eq. 6,
-  minimum-norm full planar wrenches) is compared with the paper's (eq. 19).
-* **Fig. 4** (sensitivity to H1*, H2*): the Sec. V protocol on a 3-phalanx SoftHand
-  finger. One phalanx at a time pushes on the object with ``F (n + sin(gamma) u)`` (the
-  paper's ``f_ext = [1, sin(gamma)] F`` in normal and tangential components) and a
-  moment ``M``; the quasi-static solver finds the posture; the paper's estimator runs on
-  ``(q, f)``; the error index is eq. (21).
-
-Everything here is SI; the paper's mm / N mm values are converted where they are read.
-Plotting needs matplotlib (``handmodel[plot]``), progress bars tqdm
-(``handmodel[progress]``); both are imported only when used.
+A 3-DoF finger of equal phalanges with pin joints wraps a sphere, touching it at the
+middle of every phalanx; the medial and distal phalanges push on it with equal normal
+forces ``F``. The naive estimate (eq. 6, minimum-norm full planar wrenches) is compared
+with the paper's (eq. 19): the naive forces' lines of action cross the phalanx axes
+outside the phalanges, the paper's estimate returns the true forces. Everything is SI
+(the paper's mm / N mm values are converted where they are read); plotting needs
+matplotlib (``handmodel[plot]``), imported only when used.
 """
 
 from __future__ import annotations
@@ -29,10 +23,9 @@ from ..estimation.estimator import ContactEstimator
 from ..exceptions import ParameterError
 from ..model.finger import Finger
 from ..terms.elastic import LinearSpring
-from ._common import PHALANX_NAMES, write_outputs
+from ._common import PHALANX_NAMES, phalanx_axes, write_outputs
 
 
-# ====================================================================== Fig. 3
 @dataclass(frozen=True)
 class Fig3Result:
     """The Fig. 3 case and both estimates.
@@ -187,7 +180,7 @@ def _finger_polyline(finger: Finger, q) -> tuple[np.ndarray, np.ndarray]:
     ends = np.array([p.end for p in finger.phalanx_info])
     tips = origins[0] + np.einsum("kij,kj->ki", rot[0], ends)
     joints = np.vstack([origins[0], tips[-1:]])
-    u = np.einsum("kij,kj->ki", rot[0], np.array([p.direction for p in finger.phalanx_info]))
+    u = np.einsum("kij,kj->ki", rot[0], phalanx_axes(finger)[1])
     return joints[:, [0, 2]], u[:, [0, 2]]
 
 
@@ -214,57 +207,8 @@ def plot_fig3(result: Fig3Result, path) -> Path:
         ax.set_aspect("equal")
         ax.set_xlabel("x [m]")
     axes[0].set_ylabel("z [m]")
-    for k in range(3):
-        lam = result.true_forces[k]
-        if lam > 0:
-            axes[0].annotate(
-                "",
-                xy=pts[k] + scale * lam * n[k],
-                xytext=pts[k],
-                arrowprops={"arrowstyle": "-|>", "color": "tab:blue", "lw": 2},
-            )
-        est = result.paper[k]
-        axes[0].plot(*pts[k], "x", color="tab:green" if est > 0 else "0.5", ms=8)
-    crossings = []
-    for k in range(3):
-        Fu, Fn, _ = result.pinv_wrenches[k]
-        vec = Fu * u[k] + Fn * n[k]
-        base = pts[k] + result.pinv_offset[k] * u[k]
-        if not np.all(np.isfinite(base)) or np.linalg.norm(vec) == 0:
-            continue
-        crossings.append(base)
-        # the phalanx axis, extended to the crossing (thin), and the line of action
-        ext = np.array([xy[k], base])
-        axes[1].plot(ext[:, 0], ext[:, 1], "-", color="0.6", lw=0.8, zorder=0)
-        d = vec / np.linalg.norm(vec)
-        line = np.array([base - 2 * result.L * d, base + 2 * result.L * d])
-        axes[1].plot(line[:, 0], line[:, 1], ":", color="tab:red", lw=1)
-        axes[1].annotate(
-            "",
-            xy=base + scale * vec,
-            xytext=base,
-            arrowprops={"arrowstyle": "-|>", "color": "tab:red", "lw": 2},
-        )
-        axes[1].plot(*base, ".", color="tab:red")
-        axes[1].annotate(
-            f"{PHALANX_NAMES[k]}: {np.hypot(Fu, Fn):.2f} N"
-            + (", off the phalanx" if result.pinv_off_phalanx[k] else ""),
-            base,
-            xytext=(4, -10),
-            textcoords="offset points",
-            fontsize=8,
-            color="tab:red",
-        )
-    axes[0].annotate(f"F = {result.F:g} N", pts[2] + scale * result.F * n[2], fontsize=8)
-    axes[0].text(
-        0.02,
-        0.02,
-        "true:  " + ", ".join(f"{v:.2f}" for v in result.true_forces) + " N\n"
-        "eq. 19: " + ", ".join(f"{v:.2f}" for v in result.paper) + " N",
-        transform=axes[0].transAxes,
-        fontsize=8,
-        family="monospace",
-    )
+    _draw_true(axes[0], result, pts, n, scale)
+    crossings = _draw_naive(axes[1], result, xy, u, pts, n, scale)
     every = np.vstack([xy, *crossings]) if crossings else xy
     c = result.centre[[0, 2]]
     lo = np.minimum(every.min(0), c - result.radius) - 0.4 * result.L
@@ -277,6 +221,67 @@ def plot_fig3(result: Fig3Result, path) -> Path:
         fontsize=10,
     )
     return save_figure(fig, path)
+
+
+def _draw_true(ax, result: Fig3Result, pts, n, scale: float) -> None:
+    """Panel (a): the true forces as arrows, the paper's estimate as crosses."""
+    for k in range(3):
+        lam = result.true_forces[k]
+        if lam > 0:
+            ax.annotate(
+                "",
+                xy=pts[k] + scale * lam * n[k],
+                xytext=pts[k],
+                arrowprops={"arrowstyle": "-|>", "color": "tab:blue", "lw": 2},
+            )
+        est = result.paper[k]
+        ax.plot(*pts[k], "x", color="tab:green" if est > 0 else "0.5", ms=8)
+    ax.annotate(f"F = {result.F:g} N", pts[2] + scale * result.F * n[2], fontsize=8)
+    ax.text(
+        0.02,
+        0.02,
+        "true:  " + ", ".join(f"{v:.2f}" for v in result.true_forces) + " N\n"
+        "eq. 19: " + ", ".join(f"{v:.2f}" for v in result.paper) + " N",
+        transform=ax.transAxes,
+        fontsize=8,
+        family="monospace",
+    )
+
+
+def _draw_naive(ax, result: Fig3Result, xy, u, pts, n, scale: float) -> list[np.ndarray]:
+    """Panel (b): each naive force on its line of action, from where that line crosses
+    the phalanx axis; returns those crossings (x, z) [m]."""
+    crossings = []
+    for k in range(3):
+        Fu, Fn, _ = result.pinv_wrenches[k]
+        vec = Fu * u[k] + Fn * n[k]
+        base = pts[k] + result.pinv_offset[k] * u[k]
+        if not np.all(np.isfinite(base)) or np.linalg.norm(vec) == 0:
+            continue
+        crossings.append(base)
+        # the phalanx axis, extended to the crossing (thin), and the line of action
+        ext = np.array([xy[k], base])
+        ax.plot(ext[:, 0], ext[:, 1], "-", color="0.6", lw=0.8, zorder=0)
+        d = vec / np.linalg.norm(vec)
+        line = np.array([base - 2 * result.L * d, base + 2 * result.L * d])
+        ax.plot(line[:, 0], line[:, 1], ":", color="tab:red", lw=1)
+        ax.annotate(
+            "",
+            xy=base + scale * vec,
+            xytext=base,
+            arrowprops={"arrowstyle": "-|>", "color": "tab:red", "lw": 2},
+        )
+        ax.plot(*base, ".", color="tab:red")
+        ax.annotate(
+            f"{PHALANX_NAMES[k]}: {np.hypot(Fu, Fn):.2f} N"
+            + (", off the phalanx" if result.pinv_off_phalanx[k] else ""),
+            base,
+            xytext=(4, -10),
+            textcoords="offset points",
+            fontsize=8,
+            color="tab:red",
+        )
+    return crossings
 
 
 def write_fig3(result: Fig3Result, out) -> list[Path]:

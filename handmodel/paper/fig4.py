@@ -32,7 +32,6 @@ PAPER_FIG4 = {
 }
 
 
-# ====================================================================== Fig. 4
 @dataclass(frozen=True)
 class Fig4Setup:
     """Our reading of the Sec. V parameters, SI units.

@@ -7,7 +7,6 @@ palmar normal, and writes the table and figures.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -17,6 +16,7 @@ import numpy as np
 from .._optional import progress as progress_bar
 from .._optional import pyplot, save_figure
 from ..description import urdf
+from ..description.geometry import shapes
 from ..designs import softhand
 from ..estimation.estimator import ContactEstimator
 from ..exceptions import ViewerError
@@ -27,8 +27,9 @@ from ..sim.mujoco.objects import (
     GraspObject,
     SimSettings,
 )
-from ..sim.mujoco.record import GraspRecord, _fingers
+from ..sim.mujoco.record import GraspRecord, gripper_fingers
 from ..sim.mujoco.rig import GripperRig
+from ._common import phalanx_axes, write_json
 
 
 # ---------------------------------------------------------------------- estimation
@@ -147,12 +148,9 @@ def compare(
         est[:, s_i] = res.forces
         valid[:, s_i] = res.valid
         _, rotations, _ = finger.kinematics(q)
-        normal = np.einsum(
-            "tkij,kj->tki", rotations, np.array([c.direction for c in finger.contacts])
-        )
-        along = np.einsum(
-            "tkij,kj->tki", rotations, np.array([p.direction for p in finger.phalanx_info])
-        )
+        n_loc, u_loc = phalanx_axes(finger)
+        normal = np.einsum("tkij,kj->tki", rotations, n_loc)
+        along = np.einsum("tkij,kj->tki", rotations, u_loc)
         tn[:, s_i] = np.einsum("tkc,tkc->tk", record.force[:, s_i], normal)
         tt[:, s_i] = np.einsum("tkc,tkc->tk", record.force[:, s_i], along)
     return GraspComparison(record, method, est, tn, tt, valid, float(threshold))
@@ -194,62 +192,21 @@ def plot_postures(comparisons: Sequence[GraspComparison], path: str | Path):
     true contact forces (black) and the estimated normal forces at the midpoints (red),
     in the flexion plane (x right, z up, palm frame). Writes a PNG."""
     plt = pyplot("Grasp figures")
-    from matplotlib.patches import Circle, Polygon
+    from matplotlib.patches import Circle
 
     fig, axes = plt.subplots(1, len(comparisons), figsize=(3.2 * len(comparisons), 3.0))
     axes = np.atleast_1d(axes)
-    scale = 0.01  # [m/N] arrow length per newton
     for ax, cmp in zip(axes, comparisons):
         rec = cmp.record
         robot = urdf.load(rec.urdf, from_string=True)
-        fingers = _fingers(robot)
+        fingers = gripper_fingers(robot)
         if rec.object is not None:
             o = rec.object
             ax.add_patch(
-                Circle(
-                    o.center,
-                    o.radius,
-                    fc="#e8c49a" if o.soft else "#b8bcc8",
-                    ec="k",
-                    lw=0.8,
-                )
+                Circle(o.center, o.radius, fc="#e8c49a" if o.soft else "#b8bcc8", ec="k", lw=0.8)
             )
         for s_i, side in enumerate(SIDES):
-            fg = fingers[side]
-            q = rec.q[-1, s_i]
-            origins, rotations, _ = fg.kinematics(q)
-            for j, ph in enumerate(fg.phalanx_info):
-                link = robot.link(ph.link)
-                for col in link.collisions:
-                    if col.geometry.box is None:
-                        continue
-                    T = np.eye(4) if col.origin is None else np.asarray(col.origin)
-                    hx, _, hz = np.asarray(col.geometry.box.size) / 2
-                    corners = np.array([[-hx, 0, -hz], [hx, 0, -hz], [hx, 0, hz], [-hx, 0, hz]])
-                    local = corners @ T[:3, :3].T + T[:3, 3]
-                    world = local @ rotations[0, j].T + origins[0, j]
-                    ax.add_patch(
-                        Polygon(world[:, [0, 2]], closed=True, fc="#9ab7d3", ec="k", lw=0.6)
-                    )
-                F = rec.force[-1, s_i, j]
-                if np.linalg.norm(F) > 1e-6:
-                    p = rec.point[-1, s_i, j]
-                    ax.annotate(
-                        "",
-                        xy=(p[0] + scale * F[0], p[2] + scale * F[2]),
-                        xytext=(p[0], p[2]),
-                        arrowprops={"arrowstyle": "->", "color": "k", "lw": 1.2},
-                    )
-                lam = cmp.estimated[-1, s_i, j]
-                if lam > 1e-6:
-                    pts, dirs, _ = fg.contact_frames(q)
-                    p, dvec = pts[0, j], dirs[0, j]
-                    ax.annotate(
-                        "",
-                        xy=(p[0] + scale * lam * dvec[0], p[2] + scale * lam * dvec[2]),
-                        xytext=(p[0], p[2]),
-                        arrowprops={"arrowstyle": "->", "color": "r", "lw": 1.2, "ls": "--"},
-                    )
+            _draw_finger(ax, robot, fingers[side], cmp, s_i)
         ax.set_aspect("equal")
         ax.set_xlim(-0.055, 0.055)
         ax.set_ylim(-0.005, 0.075)
@@ -259,10 +216,48 @@ def plot_postures(comparisons: Sequence[GraspComparison], path: str | Path):
     axes[0].set_ylabel("z [m]")
     fig.suptitle(
         f"final postures (fingers staggered in y); force on the object: true (black), "
-        f"estimated (red), {scale * 1e3:.0f} mm/N",
+        f"estimated (red), {_ARROW_SCALE * 1e3:.0f} mm/N",
         fontsize=9,
     )
     return save_figure(fig, path, dpi=80)
+
+
+#: Arrow length per newton in :func:`plot_postures` [m/N].
+_ARROW_SCALE = 0.01
+
+
+def _draw_finger(ax, robot, fg, cmp: GraspComparison, s_i: int) -> None:
+    """One finger's final posture: its collision boxes cut by the flexion plane, the
+    true force on each phalanx (black) and the estimated normal force (red, dashed)."""
+    from matplotlib.patches import Polygon
+
+    rec, scale = cmp.record, _ARROW_SCALE
+    q = rec.q[-1, s_i]
+    origins, rotations, _ = fg.kinematics(q)
+    for j, ph in enumerate(fg.phalanx_info):
+        for box in (sh for sh in shapes(robot, ph.link, "collision") if sh.kind == "box"):
+            hx, _, hz = np.asarray(box.size) / 2
+            corners = np.array([[-hx, 0, -hz], [hx, 0, -hz], [hx, 0, hz], [-hx, 0, hz]])
+            T = box.transform
+            world = (corners @ T[:3, :3].T + T[:3, 3]) @ rotations[0, j].T + origins[0, j]
+            ax.add_patch(Polygon(world[:, [0, 2]], closed=True, fc="#9ab7d3", ec="k", lw=0.6))
+        F = rec.force[-1, s_i, j]
+        if np.linalg.norm(F) > 1e-6:
+            _arrow(ax, rec.point[-1, s_i, j], scale * F, {"color": "k"})
+        lam = cmp.estimated[-1, s_i, j]
+        if lam > 1e-6:
+            pts, dirs, _ = fg.contact_frames(q)
+            _arrow(ax, pts[0, j], scale * lam * dirs[0, j], {"color": "r", "ls": "--"})
+
+
+def _arrow(ax, start: np.ndarray, vector: np.ndarray, style: dict) -> None:
+    """An arrow in the flexion plane (x, z) from ``start`` along ``vector`` [m]."""
+    ax.annotate(
+        "",
+        xy=(start[0] + vector[0], start[2] + vector[2]),
+        xytext=(start[0], start[2]),
+        arrowprops={"arrowstyle": "->", "lw": 1.2, **style},
+    )
 
 
 # ---------------------------------------------------------------------- reproduction
@@ -353,7 +348,7 @@ def reproduce_grasps(
         "images": render_note,
         "objects": summaries,
     }
-    (out / "grasps.json").write_text(json.dumps(result, indent=2))
+    write_json(out / "grasps.json", result)
     if verbose:
         print(table(summaries))
         print(render_note)

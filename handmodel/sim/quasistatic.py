@@ -40,268 +40,18 @@ the step.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from .._validation import as_batch, as_samples, as_vectors, check_finite, unbatch
+from .._validation import as_batch, as_samples, as_vectors, unbatch
 from ..exceptions import InputError, ParameterError, SolverError
 from ..model.finger import Finger
 from ..terms.elastic import ElasticField, field_size
 from ..terms.transmission import Transmission
+from ._batched import cross, generalise, rotate, solve_batched
+from .loads import Loads
+from .problem import Equilibrium, EquilibriumProblem
 
-#: The demo's load: tendon force [N] and true normal force per phalanx [N].
-
-__all__ = ["Equilibrium", "EquilibriumProblem", "Loads", "QuasiStaticSolver"]
-
-
-def _per_phalanx(x, N: int, m: int, width: int | None, name: str) -> np.ndarray:
-    """Broadcast a load array to (N, m, width) or (N, m), naming the argument on error."""
-    shape = (N, m) if width is None else (N, m, width)
-    try:
-        arr = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as e:
-        raise InputError(f"{name} must be numeric", name) from e
-    try:
-        out = np.array(np.broadcast_to(arr, shape))
-    except ValueError:
-        single = "(m,)" if width is None else f"(m, {width})"
-        raise InputError(
-            f"{name} has shape {arr.shape}; give {single} for all cases or "
-            f"{shape[:1] + shape[1:]} per case (m = {m} phalanges)",
-            name,
-        ) from None
-    check_finite(out, name)
-    out.setflags(write=False)
-    return out
-
-
-@dataclass(frozen=True)
-class Loads:
-    """External loads **on** the phalanges of a finger, for N cases.
-
-    Every phalanx ``k`` carries one force at one point plus one pure moment (zero by
-    default). The force is split into a part fixed in the phalanx frame (a follower
-    load, as a contact force normal or tangential to the phalanx) and a part fixed in
-    the base frame (a dead load, as a weight).
-
-    Attributes:
-        force: (N, m, 3) force on each phalanx in its link frame [N] (follower).
-        point: (N, m, 3) point of application in the link frame [m].
-        moment: (N, m) pure moment on each phalanx about the finger's flexion axis
-            ``finger.flexion_axis`` [N m]; positive in the sense that flexes the finger.
-        base_force: (N, m, 3) force on each phalanx in the base frame [N] (dead load),
-            applied at the same point.
-    """
-
-    force: np.ndarray
-    point: np.ndarray
-    moment: np.ndarray
-    base_force: np.ndarray
-
-    def __post_init__(self) -> None:
-        f = np.asarray(self.force, dtype=float)
-        if f.ndim != 3 or f.shape[2] != 3:
-            raise InputError(f"force must have shape (N, m, 3), got {f.shape}", "force")
-        N, m = f.shape[:2]
-        for name, width in (("force", 3), ("point", 3), ("moment", None), ("base_force", 3)):
-            object.__setattr__(self, name, _per_phalanx(getattr(self, name), N, m, width, name))
-
-    @property
-    def size(self) -> int:
-        """Number of cases N."""
-        return self.force.shape[0]
-
-    @property
-    def m(self) -> int:
-        """Number of phalanges."""
-        return self.force.shape[1]
-
-    @classmethod
-    def zeros(cls, finger: Finger, N: int = 1) -> Loads:
-        """No load on any phalanx (points at the default contact points)."""
-        pts = np.array([c.point for c in finger.contacts])
-        return cls(np.zeros((N, finger.m, 3)), pts, np.zeros((N, finger.m)), 0.0)
-
-    @classmethod
-    def create(
-        cls,
-        finger: Finger,
-        force=0.0,
-        point=None,
-        moment=0.0,
-        base_force=0.0,
-        N: int | None = None,
-    ) -> Loads:
-        """Loads from arrays that broadcast to one row per phalanx (see the attributes).
-
-        Args:
-            finger: The finger (for its phalanges and default contact points).
-            force: (m, 3) or (N, m, 3) follower force on each phalanx, link frame [N].
-            point: (m, 3) or (N, m, 3) points, link frame [m]; default: the finger's
-                contact points (the phalanx midpoints unless configured otherwise).
-            moment: (m,) or (N, m) moments about the flexion axis [N m].
-            base_force: (m, 3) or (N, m, 3) dead forces, base frame [N].
-            N: Number of cases; default: inferred from the arrays.
-        """
-        m = finger.m
-        if point is None:
-            point = np.array([c.point for c in finger.contacts])
-        arrays = [np.asarray(a, dtype=float) for a in (force, point, moment, base_force)]
-        if N is None:
-            cand = [a.shape[0] for a in arrays[:2] + arrays[3:] if a.ndim == 3]
-            cand += [arrays[2].shape[0]] if arrays[2].ndim == 2 else []
-            N = max(cand) if cand else 1
-        return cls(
-            _per_phalanx(arrays[0], N, m, 3, "force"),
-            _per_phalanx(arrays[1], N, m, 3, "point"),
-            _per_phalanx(arrays[2], N, m, None, "moment"),
-            _per_phalanx(arrays[3], N, m, 3, "base_force"),
-        )
-
-    @classmethod
-    def from_contact_forces(
-        cls, finger: Finger, normal, tangential=0.0, moment=0.0, point=None
-    ) -> Loads:
-        """Loads from the forces the phalanges exert **on the object** (the estimators'
-        and the paper's ``f_ext`` convention), converted to the reactions on the finger.
-
-        Phalanx ``k`` pushes on the object with ``normal_k n_k + tangential_k u_k`` (``n_k``
-        its contact direction, ``u_k`` the unit vector along it toward the tip), and with
-        a moment ``moment_k`` about the flexion axis; the finger feels the opposite.
-
-        Args:
-            finger: The finger.
-            normal: (m,) or (N, m) normal force on the object [N] (``lambda``).
-            tangential: (m,) or (N, m) tangential force on the object, toward the tip [N].
-            moment: (m,) or (N, m) moment on the object about the flexion axis [N m].
-            point: (m, 3) or (N, m, 3) contact points, link frame [m]; default: the
-                finger's contact points.
-        """
-        lam = np.asarray(normal, dtype=float)
-        t = np.asarray(tangential, dtype=float)
-        M = np.asarray(moment, dtype=float)
-        N = max([a.shape[0] for a in (lam, t, M) if a.ndim == 2] or [1])
-        m = finger.m
-        lam = _per_phalanx(lam, N, m, None, "normal")
-        t = _per_phalanx(t, N, m, None, "tangential")
-        M = _per_phalanx(M, N, m, None, "moment")
-        n_loc = np.array([c.direction for c in finger.contacts])
-        u_loc = np.array([p.direction for p in finger.phalanx_info])
-        on_object = lam[..., None] * n_loc + t[..., None] * u_loc
-        return cls.create(finger, -on_object, point, -M, 0.0, N=N)
-
-    def take(self, index) -> Loads:
-        """The loads of a subset of cases (already validated: no checks repeated)."""
-        out = object.__new__(Loads)
-        for name in ("force", "point", "moment", "base_force"):
-            object.__setattr__(out, name, getattr(self, name)[index])
-        return out
-
-    def on_object(self, finger: Finger) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The follower loads as forces the phalanges exert on the object, split along
-        each contact normal and the phalanx direction: ``(normal, tangential, moment)``,
-        each (N, m) [N, N, N m] (the inverse of :meth:`from_contact_forces`; dead loads
-        are not included)."""
-        n_loc = np.array([c.direction for c in finger.contacts])
-        u_loc = np.array([p.direction for p in finger.phalanx_info])
-        F = -self.force
-        return (
-            np.einsum("nkc,kc->nk", F, n_loc),
-            np.einsum("nkc,kc->nk", F, u_loc),
-            -self.moment,
-        )
-
-
-@dataclass(frozen=True)
-class EquilibriumProblem:
-    """The equilibrium to solve for N cases, before solving.
-
-    Attributes:
-        f: (N,) tendon force [N].
-        loads: External loads on the phalanges.
-        g: (N, 3) gravity in the base frame [m/s^2], or ``None`` (no gravity).
-        q0: (N, n) initial guess [rad], inside the joint limits.
-        single: The input was one case; results are returned unbatched.
-    """
-
-    f: np.ndarray
-    loads: Loads
-    g: np.ndarray | None
-    q0: np.ndarray
-    single: bool = False
-
-    @property
-    def size(self) -> int:
-        """Number of cases N."""
-        return len(self.f)
-
-
-@dataclass(frozen=True)
-class Equilibrium:
-    """Equilibrium postures, with what it takes to check them.
-
-    Arrays have a leading case axis N, dropped when a single case was given.
-
-    Attributes:
-        q: (N, n) posture [rad], inside the joint limits.
-        residual: (N, n) net generalised force on the finger ``R(q) = r f - E - G + Q``
-            [N m], stops excluded. Zero on free coordinates at equilibrium; at a stop it
-            pushes into the stop.
-        reaction: (N, n) generalised force of the joint stops, ``-R`` on coordinates at a
-            stop and 0 elsewhere [N m] (>= 0 at a lower limit, <= 0 at an upper one).
-        at_limit: (N, n) -1 at the lower limit carrying a reaction, +1 at the upper, 0 free.
-        converged: (N,) the case meets the tolerance (see :meth:`check`).
-        iterations: (N,) Newton iterations used.
-        tol: Tolerance the solve was run with [N m].
-    """
-
-    q: np.ndarray
-    residual: np.ndarray
-    reaction: np.ndarray
-    at_limit: np.ndarray
-    converged: np.ndarray
-    iterations: np.ndarray
-    tol: float
-    lower: np.ndarray = field(repr=False, default=None)
-    upper: np.ndarray = field(repr=False, default=None)
-
-    @property
-    def stationarity(self) -> np.ndarray:
-        """(N, n) ``R + reaction`` [N m]: zero at an equilibrium with stops."""
-        return self.residual + self.reaction
-
-    @property
-    def max_residual(self) -> np.ndarray:
-        """(N,) largest ``|R + reaction|`` [N m]."""
-        return np.max(np.abs(self.stationarity), axis=-1)
-
-    @property
-    def interior(self) -> np.ndarray:
-        """(N,) no coordinate rests on a stop: the balance ``R(q) = 0`` holds as is."""
-        return ~np.any(self.at_limit != 0, axis=-1)
-
-    def check(self, tol: float | None = None) -> np.ndarray:
-        """Recheck every case from the stored arrays.
-
-        A case passes when ``|R + reaction| <= tol`` on every coordinate, the reaction
-        is zero on free coordinates and has the sign of its stop (>= 0 at a lower limit,
-        <= 0 at an upper one), and ``q`` is inside the limits.
-
-        Returns:
-            (N,) bools (a bool for a single case).
-        """
-        tol = self.tol if tol is None else float(tol)
-        q = np.atleast_2d(self.q)
-        rho = np.atleast_2d(self.reaction)
-        lim = np.atleast_2d(self.at_limit)
-        ok = np.max(np.abs(np.atleast_2d(self.stationarity)), axis=-1) <= tol
-        ok &= np.all(np.where(lim == 0, np.abs(rho) <= tol, True), axis=-1)
-        ok &= np.all(np.where(lim < 0, rho >= -tol, True), axis=-1)
-        ok &= np.all(np.where(lim > 0, rho <= tol, True), axis=-1)
-        if self.lower is not None:
-            ok &= np.all((q >= self.lower - 1e-12) & (q <= self.upper + 1e-12), axis=-1)
-        return bool(ok[0]) if np.ndim(self.q) == 1 else ok
+__all__ = ["Equilibrium", "EquilibriumProblem", "Loads", "QuasiStaticSolver", "equilibrium"]
 
 
 class QuasiStaticSolver:
@@ -379,14 +129,14 @@ class QuasiStaticSolver:
         """Generalised force of the weights on the phalanges [N m] (that is ``-G``)."""
         _, rot, jac = self.finger.kinematics(q)
         F, mom = self._weight_wrench(rot, g)
-        return _generalise(F, mom, jac)
+        return generalise(F, mom, jac)
 
     def _weight_wrench(self, rot, g):
         """Weights as forces (N, m, 3) and moments about the link origins (N, m, 3)."""
         mass, com = self._bodies
         F = mass[None, :, None] * g[:, None, :]
-        r = _rotate(rot, np.broadcast_to(com, F.shape))
-        return F, _cross(r, F)
+        r = rotate(rot, np.broadcast_to(com, F.shape))
+        return F, cross(r, F)
 
     def _external(self, q, loads: Loads, g) -> np.ndarray:
         """``Q(q) - G(q)``: loads plus gravity, generalised [N m].
@@ -405,11 +155,11 @@ class QuasiStaticSolver:
             cols.append(np.broadcast_to(com, loads.point.shape))
         V = rot @ np.stack(cols, axis=-1)
         r, F = V[..., 0], V[..., 1] + loads.base_force
-        mom = _cross(r, F) + loads.moment[..., None] * fg.flexion_axis
+        mom = cross(r, F) + loads.moment[..., None] * fg.flexion_axis
         if weights:
             Fw = mass[None, :, None] * g[:, None, :]
-            F, mom = F + Fw, mom + _cross(V[..., 2], Fw)
-        out = _generalise(F, mom, jac)
+            F, mom = F + Fw, mom + cross(V[..., 2], Fw)
+        out = generalise(F, mom, jac)
         if g is not None and not self._gravity_from_bodies:
             out = out - fg.gravity(q, g)
         return out
@@ -502,24 +252,19 @@ class QuasiStaticSolver:
         Raises:
             InputError: Inconsistent sizes, or NaN/inf in an input.
         """
-        sizes = [np.size(f)] if np.ndim(f) else []
-        if loads is not None and isinstance(loads, Loads):
-            sizes.append(loads.size)
-        if g is not None and np.ndim(g) == 2:
-            sizes.append(np.shape(g)[0])
-        if q0 is not None and np.ndim(q0) == 2:
-            sizes.append(np.shape(q0)[0])
-        N = max(sizes) if sizes else 1
-        single = not sizes or (N == 1 and np.ndim(f) == 0 and (q0 is None or np.ndim(q0) == 1))
+        N, single = _case_count(f, loads, g, q0)
         f_arr, loads, g_arr = self._inputs(N, f, loads, g)
+        return EquilibriumProblem(f_arr, loads, g_arr, self._start(q0, N), single)
+
+    def _start(self, q0, N: int) -> np.ndarray:
+        """(N, n) initial guesses inside the limits: ``q0``, else mid-range [rad]."""
         if q0 is None:
             lo = np.where(np.isfinite(self.lower), self.lower, -np.pi)
             hi = np.where(np.isfinite(self.upper), self.upper, np.pi)
             start = np.tile((lo + hi) / 2, (N, 1))
         else:
             start = as_vectors(q0, N, "q0", self.finger.n)
-        start = np.clip(start, self.lower, self.upper)
-        return EquilibriumProblem(f_arr, loads, g_arr, start, single)
+        return np.clip(start, self.lower, self.upper)
 
     def solve(self, problem: EquilibriumProblem) -> Equilibrium:
         """Solve the equilibria by active-set projected Newton with a backtracking line
@@ -608,7 +353,7 @@ class QuasiStaticSolver:
             size = np.abs(M).max(axis=(1, 2))
             M = M + (mu[todo] * np.where(size > 0, size, 1.0))[:, None, None] * eye
             A = np.where(act[:, :, None] | act[:, None, :], 0.0, M) + act[:, :, None] * eye
-            dq = _solve_batched(A, np.where(act, 0.0, Ra))
+            dq = solve_batched(A, np.where(act, 0.0, Ra))
             v0 = self._violation(qa, Ra)
             step = np.ones(len(todo))
             q_new = np.clip(qa + dq, self.lower, self.upper)
@@ -673,32 +418,20 @@ class QuasiStaticSolver:
         return q, R, iters
 
 
-def _rotate(rot: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """(N, m, 3, 3) rotations applied to (N, m, 3) vectors."""
-    return (rot @ v[..., None])[..., 0]
+def _case_count(f, loads, g, q0) -> tuple[int, bool]:
+    """The number of cases N the inputs of :meth:`QuasiStaticSolver.build` describe,
+    and whether they describe one unbatched case."""
+    sizes = _batch_sizes(f, loads, g, q0)
+    N = max(sizes) if sizes else 1
+    unbatched = np.ndim(f) == 0 and (q0 is None or np.ndim(q0) == 1)
+    return N, not sizes or (N == 1 and unbatched)
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    return out
-
-
-def _generalise(F: np.ndarray, mom: np.ndarray, jac: np.ndarray) -> np.ndarray:
-    """``sum_k J_lin,k^T F_k + J_ang,k^T mom_k`` for (N, m, 6, n) link Jacobians."""
-    N, m, _, n = jac.shape
-    w = np.concatenate([F, mom], axis=-1).reshape(N, 1, 6 * m)
-    return (w @ jac.reshape(N, 6 * m, n))[:, 0, :]
-
-
-def _solve_batched(A: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Solve each ``A[s] x = b[s]``; singular systems get the least-squares step."""
-    try:
-        return np.linalg.solve(A, b[..., None])[..., 0]
-    except np.linalg.LinAlgError:
-        return np.einsum("nij,nj->ni", np.linalg.pinv(A), b)
+def _batch_sizes(f, loads, g, q0) -> list[int]:
+    """The case counts of the batched inputs (none for scalars and single vectors)."""
+    sizes = [np.size(f)] if np.ndim(f) else []
+    sizes += [loads.size] if isinstance(loads, Loads) else []
+    return sizes + [np.shape(x)[0] for x in (g, q0) if x is not None and np.ndim(x) == 2]
 
 
 def _phalanx_bodies(finger: Finger) -> tuple[np.ndarray, np.ndarray]:

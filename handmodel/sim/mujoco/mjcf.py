@@ -20,6 +20,7 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
+from ...description.geometry import Shape, shapes
 from ...description.urdf import RobotDescription
 from ...exceptions import URDFError
 
@@ -77,93 +78,105 @@ def body_tree(
     Raises:
         URDFError: A collision mesh (only boxes, cylinders and spheres are converted).
     """
-    urdf = robot.urdf
-    label = str(robot.path) if robot.path is not None else "<string>"
 
-    def make_body(
-        link_name: str, parent: ET.Element | None, T=None, moving: bool = False
-    ) -> ET.Element:
+    def make_body(link_name: str, parent: ET.Element | None, T=None, moving=False):
         body = ET.Element("body") if parent is None else ET.SubElement(parent, "body")
         body.set("name", link_name)
         if T is not None:
             _place(body, T)
-        link = urdf.link_map[link_name]
-        inertial = link.inertial
-        if inertial is not None and inertial.mass is not None and inertial.mass > 0:
-            el = ET.SubElement(body, "inertial")
-            To = np.eye(4) if inertial.origin is None else np.asarray(inertial.origin, float)
-            I_link = To[:3, :3] @ np.asarray(inertial.inertia, float) @ To[:3, :3].T
-            el.set("pos", _fmt(To[:3, 3]))
-            el.set("mass", repr(float(inertial.mass)))
-            el.set(
-                "fullinertia",
-                _fmt(
-                    [
-                        I_link[0, 0],
-                        I_link[1, 1],
-                        I_link[2, 2],
-                        I_link[0, 1],
-                        I_link[0, 2],
-                        I_link[1, 2],
-                    ]
-                ),
-            )
-        elif moving:
-            el = ET.SubElement(body, "inertial")
-            el.set("pos", "0 0 0")
-            el.set("mass", repr(float(min_mass)))
-            el.set("diaginertia", _fmt([1e-3 * min_mass] * 3))
+        _add_inertial(body, robot.urdf.link_map[link_name].inertial, moving, min_mass)
         extra = dict(geom_attributes(link_name)) if geom_attributes else {}
-        for k, col in enumerate(link.collisions):
-            geo = col.geometry
-            g = ET.SubElement(body, "geom")
-            g.set("name", f"{link_name}_collision{k}")
-            _place(g, np.eye(4) if col.origin is None else col.origin)
-            if geo.box is not None:
-                g.set("type", "box")
-                g.set("size", _fmt(np.asarray(geo.box.size, float) / 2))
-            elif geo.cylinder is not None:
-                g.set("type", "cylinder")
-                g.set("size", _fmt([geo.cylinder.radius, geo.cylinder.length / 2]))
-            elif geo.sphere is not None:
-                g.set("type", "sphere")
-                g.set("size", _fmt([geo.sphere.radius]))
-            else:
-                raise URDFError(
-                    f"link {link_name!r} has a collision geometry that is not a box, cylinder "
-                    "or sphere; only primitives are converted to MuJoCo (replace the mesh by "
-                    "a primitive in a copy of the URDF)",
-                    label,
-                )
-            g.set("mass", "0")
-            for a, v in extra.items():
-                g.set(a, str(v))
+        _add_collisions(body, robot, link_name, extra)
         for j in robot.child_joints(link_name):
-            child = make_body(j.child, body, j.origin, j.type in ("revolute", "continuous"))
-            if j.type in ("revolute", "continuous"):
-                h = ET.Element("joint")
-                h.set("name", j.name)
-                h.set("type", "hinge")
-                h.set("pos", "0 0 0")
-                h.set("axis", _fmt(j.axis))
-                if np.isfinite(j.lower) and np.isfinite(j.upper):
-                    h.set("limited", "true")
-                    h.set("range", _fmt([j.lower, j.upper]))
-                for a, v in (joint_attributes or {}).items():
-                    h.set(a, str(v))
-                child.insert(0, h)
+            hinge = j.type in ("revolute", "continuous")
+            child = make_body(j.child, body, j.origin, hinge)
+            if hinge:
+                child.insert(0, _hinge(j, joint_attributes or {}))
         return body
 
     root = make_body(robot.root_link, None)
-    equalities = []
-    for mimic in robot.mimics.values():
-        e = ET.Element("joint")
-        e.set("name", f"{mimic.joint}_equality")
-        e.set("joint1", mimic.joint)
-        e.set("joint2", mimic.master)
-        e.set("polycoef", _fmt([mimic.offset, mimic.multiplier, 0, 0, 0]))
-        equalities.append(e)
-    return root, equalities
+    return root, [_mimic_equality(mimic) for mimic in robot.mimics.values()]
+
+
+def _add_inertial(body: ET.Element, inertial, moving: bool, min_mass: float) -> None:
+    """The link's mass, centre and full inertia tensor (in the link frame); a token mass
+    ``min_mass`` [kg] for a massless link a joint moves; nothing for a fixed massless one."""
+    if inertial is not None and inertial.mass is not None and inertial.mass > 0:
+        el = ET.SubElement(body, "inertial")
+        To = np.eye(4) if inertial.origin is None else np.asarray(inertial.origin, float)
+        I_link = To[:3, :3] @ np.asarray(inertial.inertia, float) @ To[:3, :3].T
+        el.set("pos", _fmt(To[:3, 3]))
+        el.set("mass", repr(float(inertial.mass)))
+        el.set("fullinertia", _fmt([I_link[i, j] for i, j in _INERTIA_ENTRIES]))
+    elif moving:
+        el = ET.SubElement(body, "inertial")
+        el.set("pos", "0 0 0")
+        el.set("mass", repr(float(min_mass)))
+        el.set("diaginertia", _fmt([1e-3 * min_mass] * 3))
+
+
+#: MuJoCo's ``fullinertia`` order: Ixx, Iyy, Izz, Ixy, Ixz, Iyz.
+_INERTIA_ENTRIES = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+
+
+def _add_collisions(
+    body: ET.Element, robot: RobotDescription, link_name: str, extra: Mapping[str, str]
+) -> None:
+    """One massless geom per collision shape of the link (boxes, cylinders, spheres)."""
+    for k, shape in enumerate(shapes(robot, link_name, "collision")):
+        g = ET.SubElement(body, "geom")
+        g.set("name", f"{link_name}_collision{k}")
+        _place(g, shape.transform)
+        g.set("type", shape.kind)
+        g.set("size", _fmt(_geom_size(robot, shape)))
+        g.set("mass", "0")
+        for a, v in extra.items():
+            g.set(a, str(v))
+
+
+def _geom_size(robot: RobotDescription, shape: Shape) -> list[float]:
+    """MuJoCo's ``size`` of a primitive: half edges, (radius, half length), (radius,) [m].
+
+    Raises:
+        URDFError: The shape is a mesh.
+    """
+    if shape.kind == "box":
+        return list(np.asarray(shape.size) / 2)
+    if shape.kind == "cylinder":
+        return [shape.size[0], shape.size[1] / 2]
+    if shape.kind == "sphere":
+        return [shape.size[0]]
+    raise URDFError(
+        f"link {shape.link!r} has a collision geometry that is not a box, cylinder "
+        "or sphere; only primitives are converted to MuJoCo (replace the mesh by "
+        "a primitive in a copy of the URDF)",
+        str(robot.path) if robot.path is not None else "<string>",
+    )
+
+
+def _hinge(joint, attributes: Mapping[str, str]) -> ET.Element:
+    """A hinge at the child body's origin about the URDF axis, limited as in the URDF."""
+    h = ET.Element("joint")
+    h.set("name", joint.name)
+    h.set("type", "hinge")
+    h.set("pos", "0 0 0")
+    h.set("axis", _fmt(joint.axis))
+    if np.isfinite(joint.lower) and np.isfinite(joint.upper):
+        h.set("limited", "true")
+        h.set("range", _fmt([joint.lower, joint.upper]))
+    for a, v in attributes.items():
+        h.set(a, str(v))
+    return h
+
+
+def _mimic_equality(mimic) -> ET.Element:
+    """The joint equality ``q_mimic = offset + multiplier q_master``."""
+    e = ET.Element("joint")
+    e.set("name", f"{mimic.joint}_equality")
+    e.set("joint1", mimic.joint)
+    e.set("joint2", mimic.master)
+    e.set("polycoef", _fmt([mimic.offset, mimic.multiplier, 0, 0, 0]))
+    return e
 
 
 def to_string(el: ET.Element) -> str:

@@ -25,6 +25,20 @@ def _mujoco():
     return mujoco
 
 
+def _require(ok: bool, message: str) -> None:
+    """Raise :class:`ParameterError` with ``message`` unless ``ok``."""
+    if not ok:
+        raise ParameterError(message)
+
+
+def _positive(v) -> bool:
+    return bool(np.isfinite(v) and v > 0)
+
+
+def _non_negative(v) -> bool:
+    return bool(np.isfinite(v) and v >= 0)
+
+
 # ---------------------------------------------------------------------- objects
 @dataclass(frozen=True)
 class GraspObject:
@@ -54,39 +68,32 @@ class GraspObject:
     spacing: float | None = None
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.radius) and self.radius > 0):
-            raise ParameterError(
-                f"object {self.name!r}: radius must be > 0 [m], got {self.radius}"
-            )
+        who = f"object {self.name!r}"
+        _require(_positive(self.radius), f"{who}: radius must be > 0 [m], got {self.radius}")
         c = np.asarray(self.center, float)
-        if c.shape != (2,) or not np.all(np.isfinite(c)):
-            raise ParameterError(
-                f"object {self.name!r}: center must be (x, z) [m], got {self.center}"
-            )
+        _require(
+            c.shape == (2,) and bool(np.all(np.isfinite(c))),
+            f"{who}: center must be (x, z) [m], got {self.center}",
+        )
         object.__setattr__(self, "center", (float(c[0]), float(c[1])))
-        if not (np.isfinite(self.friction) and self.friction >= 0):
-            raise ParameterError(
-                f"object {self.name!r}: friction must be >= 0, got {self.friction}"
-            )
-        if len(self.solref) != 2 or self.solref[0] <= 0 or self.solref[1] <= 0:
-            raise ParameterError(
-                f"object {self.name!r}: solref must be (timeconst > 0, dampratio > 0), "
-                f"got {self.solref}"
-            )
+        _require(
+            _non_negative(self.friction), f"{who}: friction must be >= 0, got {self.friction}"
+        )
+        _require(
+            len(self.solref) == 2 and not (self.solref[0] <= 0 or self.solref[1] <= 0),
+            f"{who}: solref must be (timeconst > 0, dampratio > 0), got {self.solref}",
+        )
         lo, hi, width = (float(v) for v in self.solimp)
-        if not (0 < lo <= hi < 1 and width > 0):
-            raise ParameterError(
-                f"object {self.name!r}: solimp must be (dmin, dmax, width) with "
-                f"0 < dmin <= dmax < 1 and width > 0 [m], got {self.solimp}"
-            )
-        if not (np.isfinite(self.length) and self.length > 0):
-            raise ParameterError(
-                f"object {self.name!r}: length must be > 0 [m], got {self.length}"
-            )
-        if self.spacing is not None and not (np.isfinite(self.spacing) and self.spacing > 0):
-            raise ParameterError(
-                f"object {self.name!r}: spacing must be > 0 [m] or None, got {self.spacing}"
-            )
+        _require(
+            0 < lo <= hi < 1 and width > 0,
+            f"{who}: solimp must be (dmin, dmax, width) with 0 < dmin <= dmax < 1 and "
+            f"width > 0 [m], got {self.solimp}",
+        )
+        _require(_positive(self.length), f"{who}: length must be > 0 [m], got {self.length}")
+        _require(
+            self.spacing is None or _positive(self.spacing),
+            f"{who}: spacing must be > 0 [m] or None, got {self.spacing}",
+        )
 
     @property
     def diameter(self) -> float:
@@ -154,22 +161,20 @@ class SimSettings:
     def __post_init__(self) -> None:
         for name in ("f_final", "settle_time", "damping", "armature"):
             v = getattr(self, name)
-            if not (np.isfinite(v) and v >= 0):
-                raise ParameterError(f"SimSettings.{name} must be >= 0, got {v}")
+            _require(_non_negative(v), f"SimSettings.{name} must be >= 0, got {v}")
         for name in ("ramp_time", "timestep", "record_every"):
             v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise ParameterError(f"SimSettings.{name} must be > 0 [s], got {v}")
-        if self.record_every < self.timestep:
-            raise ParameterError(
-                f"SimSettings.record_every ({self.record_every} s) must be >= the timestep "
-                f"({self.timestep} s)"
-            )
+            _require(_positive(v), f"SimSettings.{name} must be > 0 [s], got {v}")
+        _require(
+            self.record_every >= self.timestep,
+            f"SimSettings.record_every ({self.record_every} s) must be >= the timestep "
+            f"({self.timestep} s)",
+        )
         g = np.asarray(self.gravity, float)
-        if g.shape != (3,) or not np.all(np.isfinite(g)):
-            raise ParameterError(
-                f"SimSettings.gravity must be 3 numbers [m/s^2], got {self.gravity}"
-            )
+        _require(
+            g.shape == (3,) and bool(np.all(np.isfinite(g))),
+            f"SimSettings.gravity must be 3 numbers [m/s^2], got {self.gravity}",
+        )
         object.__setattr__(self, "gravity", tuple(float(v) for v in g))
 
     @property

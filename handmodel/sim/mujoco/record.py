@@ -8,8 +8,9 @@ import numpy as np
 
 from ...description import urdf
 from ...designs import softhand
-from ...exceptions import InputError
+from ...exceptions import InputError, ParameterError
 from ...model.finger import Finger
+from ...model.hand import Hand
 from .objects import SIDES, GraspObject, SimSettings
 
 
@@ -75,7 +76,7 @@ class GraspRecord:
 
     def fingers(self) -> dict[str, Finger]:
         """``{side: Finger}`` built from the record's URDF (palm as base frame)."""
-        return _fingers(urdf.load(self.urdf, from_string=True))
+        return gripper_fingers(urdf.load(self.urdf, from_string=True))
 
     def balance(self, side: str, sample: int = -1) -> np.ndarray:
         """The library's balance with the true contact forces, (n,) [N m]; see
@@ -91,13 +92,21 @@ class GraspRecord:
         )
 
 
-def _fingers(robot) -> dict[str, Finger]:
-    return {
-        side: Finger.from_description(
-            robot, chain=softhand.gripper_finger_chain(robot, side), name=side
+def gripper_fingers(robot: urdf.RobotDescription) -> dict[str, Finger]:
+    """``{side: Finger}`` of a gripper URDF, in :data:`SIDES` order, each with the palm
+    as base frame: the fingers :class:`~handmodel.Hand` finds leaving the palm.
+
+    Raises:
+        ParameterError: The URDF's fingers are not exactly ``left`` and ``right``.
+    """
+    fingers = Hand.from_description(robot).fingers
+    if sorted(fingers) != sorted(SIDES):
+        raise ParameterError(
+            f"the gripper must have the fingers {', '.join(SIDES)} leaving its palm, found "
+            f"{', '.join(fingers) or 'none'}; name each finger's joints <side>_<phalanx>_joint "
+            "(as softhand.gripper_urdf does)"
         )
-        for side in SIDES
-    }
+    return {side: fingers[side] for side in SIDES}
 
 
 # ---------------------------------------------------------------------- model checks

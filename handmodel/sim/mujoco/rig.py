@@ -57,7 +57,7 @@ from ...exceptions import ParameterError, ViewerError
 from ...model.finger import Finger
 from . import mjcf as _mjcf
 from .objects import GRIPPER_URDF, SIDES, GraspObject, SimSettings, _mujoco, grasp_object
-from .record import GraspRecord, _fingers
+from .record import GraspRecord, gripper_fingers
 
 
 # ---------------------------------------------------------------------- the rig
@@ -105,7 +105,7 @@ class GripperRig:
         else:
             self.robot = urdf.load(GRIPPER_URDF)
             self.urdf_text = GRIPPER_URDF.read_text()
-        self.fingers = _fingers(self.robot)
+        self.fingers = gripper_fingers(self.robot)
         self.ligament = self.params.ligament()
         self.r = np.asarray(self.params.r, float)
         n = self.fingers[SIDES[0]].n
@@ -256,45 +256,52 @@ class GripperRig:
         return [master, *mimics]
 
     def _index(self) -> None:
-        mujoco = _mujoco()
+        """MuJoCo addresses of the halves, phalanx bodies, equalities and object."""
         m = self.model
         self.joint_names = tuple(m.joint(i).name for i in range(m.njnt))
         # per side: (n, 2) qpos addresses of the two halves, (n, 2) dof addresses
         self._qadr, self._dadr, self._body = {}, {}, {}
         for side in SIDES:
             fg = self.fingers[side]
-            q, d = [], []
-            for master in fg.coordinate_names:
-                halves = self._halves(fg, master)
-                if len(halves) != 2:
-                    raise ParameterError(
-                        f"coordinate {master!r} drives {len(halves)} joints; the rig models "
-                        "rolling joints of exactly two halves"
-                    )
-                ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in halves]
-                q.append([m.jnt_qposadr[i] for i in ids])
-                d.append([m.jnt_dofadr[i] for i in ids])
-            self._qadr[side], self._dadr[side] = np.array(q), np.array(d)
-            self._body[side] = np.array(
-                [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, lk) for lk in fg.phalanges]
-            )
-        self._eq_pairs = np.array(
+            halves = np.array([self._two_halves(fg, master) for master in fg.coordinate_names])
+            self._qadr[side], self._dadr[side] = m.jnt_qposadr[halves], m.jnt_dofadr[halves]
+            self._body[side] = np.array([self._id("BODY", lk) for lk in fg.phalanges])
+        self._eq_pairs = self._equality_pairs()
+        self._object_geom = self._id("GEOM", "object") if self.object else -1
+        self._body_slot = {
+            int(b): (s_i, j)
+            for s_i, side in enumerate(SIDES)
+            for j, b in enumerate(self._body[side])
+        }
+
+    def _equality_pairs(self) -> np.ndarray:
+        """(E, 2) qpos addresses ``(mimic, master)`` of every ``<mimic>`` equality."""
+        adr = self.model.jnt_qposadr
+        return np.array(
             [
-                [
-                    m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, mm.joint)],
-                    m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, mm.master)],
-                ]
+                [adr[self._id("JOINT", mm.joint)], adr[self._id("JOINT", mm.master)]]
                 for mm in self.robot.mimics.values()
             ]
         )
-        self._object_geom = (
-            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "object") if self.object else -1
-        )
-        body_slot = {}
-        for s_i, side in enumerate(SIDES):
-            for j, b in enumerate(self._body[side]):
-                body_slot[int(b)] = (s_i, j)
-        self._body_slot = body_slot
+
+    def _id(self, kind: str, name: str) -> int:
+        """MuJoCo's id of a named ``BODY``, ``JOINT`` or ``GEOM``."""
+        mujoco = _mujoco()
+        return mujoco.mj_name2id(self.model, getattr(mujoco.mjtObj, f"mjOBJ_{kind}"), name)
+
+    def _two_halves(self, fg: Finger, master: str) -> list[int]:
+        """Joint ids of the two halves of a rolling joint (master first).
+
+        Raises:
+            ParameterError: The coordinate does not drive exactly two joints.
+        """
+        halves = self._halves(fg, master)
+        if len(halves) != 2:
+            raise ParameterError(
+                f"coordinate {master!r} drives {len(halves)} joints; the rig models "
+                "rolling joints of exactly two halves"
+            )
+        return [self._id("JOINT", j) for j in halves]
 
     # ------------------------------------------------------------------ state
     def half_angles(self) -> np.ndarray:
@@ -320,41 +327,46 @@ class GripperRig:
             (NaN without contact); moment (2, m, 3) about ``point`` [N m]; count (2, m);
             the deepest penetration [m].
         """
-        mujoco = _mujoco()
-        m, d = self.model, self.data
         mm = self.fingers[SIDES[0]].m
         F = np.zeros((2, mm, 3))
         count = np.zeros((2, mm), int)
-        items: list[tuple[int, int, np.ndarray, np.ndarray]] = []
+        items, depth = self._phalanx_contacts()
+        for slot, force, _ in items:
+            F[slot] += force
+            count[slot] += 1
+        P = np.full((2, mm, 3), np.nan)
+        M = np.zeros((2, mm, 3))
+        for slot in {slot for slot, _, _ in items}:
+            mine = [(f, p) for (s, f, p) in items if s == slot]
+            w = np.array([max(np.linalg.norm(f), 1e-300) for f, _ in mine])
+            P[slot] = sum(wk * p for wk, (_, p) in zip(w, mine)) / w.sum()
+            M[slot] = sum(np.cross(p - P[slot], f) for f, p in mine)
+        return F, P, M, count, depth
+
+    def _phalanx_contacts(
+        self,
+    ) -> tuple[list[tuple[tuple[int, int], np.ndarray, np.ndarray]], float]:
+        """``[((side index, phalanx), force by the phalanx [N], point [m])]`` for every
+        MuJoCo contact touching a phalanx (twice for phalanx on phalanx), and the deepest
+        penetration [m]."""
+        mujoco = _mujoco()
+        m, d = self.model, self.data
+        items = []
         depth = 0.0
         out = np.zeros(6)
         for i in range(d.ncon):
             c = d.contact[i]
-            g1, g2 = int(c.geom1), int(c.geom2)
-            slots = [self._body_slot.get(int(m.geom_bodyid[g])) for g in (g1, g2)]
+            slots = [self._body_slot.get(int(m.geom_bodyid[g])) for g in (c.geom1, c.geom2)]
             if slots == [None, None]:
                 continue
             mujoco.mj_contactForce(m, d, i, out)
             frame = np.asarray(c.frame).reshape(3, 3)  # rows: normal (geom1 -> geom2), t1, t2
             on_geom2 = frame.T @ out[:3]  # force geom1 exerts on geom2 [N]
             for slot, by_this in zip(slots, (on_geom2, -on_geom2)):
-                if slot is None:
-                    continue
-                items.append((*slot, by_this, np.array(c.pos)))
-                F[slot] += by_this
-                count[slot] += 1
+                if slot is not None:
+                    items.append((slot, by_this, np.array(c.pos)))
             depth = max(depth, -float(c.dist))
-        P = np.full((2, mm, 3), np.nan)
-        M = np.zeros((2, mm, 3))
-        for s_i in range(2):
-            for j in range(mm):
-                mine = [(f, p) for (a, b, f, p) in items if (a, b) == (s_i, j)]
-                if not mine:
-                    continue
-                w = np.array([max(np.linalg.norm(f), 1e-300) for f, _ in mine])
-                P[s_i, j] = sum(wk * p for wk, (_, p) in zip(w, mine)) / w.sum()
-                M[s_i, j] = sum(np.cross(p - P[s_i, j], f) for f, p in mine)
-        return F, P, M, count, depth
+        return items, depth
 
     # ------------------------------------------------------------------ run
     def run(self, progress=None) -> GraspRecord:

@@ -383,9 +383,23 @@ def _two_finger_robot():
     return fa, fb
 
 
+def _hand_with(hand, fingers):
+    """``hand`` with other fingers (the constructor takes any)."""
+    return hm.Hand(
+        hand.robot,
+        fingers,
+        hand.chains,
+        hand.coupling,
+        hand.split,
+        hand.locked,
+        hand.inputs,
+        hand.palms,
+    )
+
+
 def test_a_hand_draws_every_finger_from_one_model():
     fa, fb = _two_finger_robot()
-    hand = SimpleNamespace(fingers={"a": fa, "b": fb})
+    hand = hm.Hand.from_description(fa.robot)  # fingers "a" and "b", as fa and fb
     v = ForceViewer(hand, serve=False)
     qa, qb = Q, np.array([0.3, 0.6])
     v.show({"a": qa, "b": qb}, {"a": FORCES, "b": [0.0, 0.2]})
@@ -404,7 +418,7 @@ def test_a_hand_draws_every_finger_from_one_model():
     v.close()
     other = hm.softhand.finger()
     with pytest.raises(hm.ViewerError, match="share"):
-        ForceViewer(SimpleNamespace(fingers={"a": fa, "x": other}), serve=False)
+        ForceViewer(_hand_with(hand, {"a": fa, "x": other}), serve=False)
 
 
 # ---------------------------------------------------------------------- server
@@ -677,3 +691,102 @@ def test_show_after_animate_removes_the_animation(offline, softhand_finger):
         if prop(offline, f"{ROOT}/forces/{name}/{k}/estimated/level{lv}", "visible")
     }
     assert shown == {(1, 7)}
+
+
+# ---------------------------------------------------------------------- typed input
+def test_only_a_finger_or_a_hand_is_drawn(softhand_finger):
+    for wrong in (object(), SimpleNamespace(fingers={"a": softhand_finger}), [softhand_finger]):
+        with pytest.raises(hm.ViewerError, match=r"handmodel\.Finger or a handmodel\.Hand"):
+            ForceViewer(wrong, serve=False)
+
+
+def test_a_located_estimate_is_drawn_where_it_says(offline, softhand_finger, monkeypatch):
+    est = hm.ContactEstimator(
+        softhand_finger, softhand.DEFAULTS.ligament(), softhand.DEFAULTS.r, "located", friction=0.5
+    ).estimate(Q, 8.0, g=(0, 0, -9.81))
+    moved = np.linalg.norm(est.points - softhand_finger.contact_points(Q), axis=-1)
+    tangential = np.linalg.norm(est.vectors - est.forces[:, None] * est.directions, axis=-1)
+    assert moved.max() > 1e-3 and tangential.max() > 1e-6  # not the finger's own contacts
+
+    def recomputed(*args, **kwargs):
+        raise AssertionError("the viewer re-evaluated the contacts an Estimate carries")
+
+    monkeypatch.setattr(softhand_finger, "contact_frames", recomputed)
+    offline.show(Q, est)
+    s = offline.style
+    for k in np.flatnonzero(est.forces > 0):
+        T = transform(offline, f"{ROOT}/forces/{softhand_finger.name}/{k}/estimated")
+        np.testing.assert_allclose(T @ [0, 0, 0, 1], [*est.points[k], 1], atol=1e-12)
+        tip = est.points[k] + s.scale * est.vectors[k]
+        np.testing.assert_allclose(T @ [0, 1, 0, 1], [*tip, 1], atol=1e-12)
+
+
+def test_a_hand_estimate_is_drawn_per_finger():
+    fa, _ = _two_finger_robot()
+    hand = hm.Hand.from_description(fa.robot)
+    q = np.r_[Q, 0.3, 0.6]
+    lam = {"a": np.array([0.4, 0.1, 0.3]), "b": np.array([0.2, 0.5])}
+    tr = hand.transmission(0.004)
+    A, qs = hand.reduced_jacobians(q), hand.split_q(q)
+    need = {k: A[k] @ lam[k] for k in hand.fingers}
+    f = 2.0 * max(np.max(need[k] / tr[k].r) for k in hand.fingers)
+    springs = {k: hm.LinearSpring((tr[k].r * f - need[k]) / qs[k]) for k in hand.fingers}
+    est = hm.HandEstimator(hand, springs, tr).estimate(q, f)
+    v = ForceViewer(hand, serve=False)
+    v.show(q, est)
+    for name, k in (("a", 2), ("b", 1)):
+        e = est[name]
+        T = transform(v, f"{ROOT}/forces/{name}/{k}/estimated")
+        tip = e.points[k] + v.style.scale * e.vectors[k]
+        np.testing.assert_allclose(T @ [0, 1, 0, 1], [*tip, 1], atol=1e-12)
+    with pytest.raises(hm.InputError, match="HandEstimate"):
+        v.show(q, est["a"])  # one finger's Estimate for a whole hand
+    v.close()
+
+
+def test_force_frame_normalises_vectors_and_validates():
+    from handmodel.viz.forces import ForceFrame
+
+    pts = np.zeros((2, 3))
+    normals = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+    fr = ForceFrame.from_vectors(pts, normals, [[0.0, 3.0, 4.0], [0.0, 0.0, 0.0]], std=[0.1, 0])
+    np.testing.assert_allclose(fr.forces, [5.0, 0.0])
+    np.testing.assert_allclose(fr.directions, [[0.0, 0.6, 0.8], [1.0, 0.0, 0.0]])
+    np.testing.assert_allclose(fr.vectors, [[0.0, 3.0, 4.0], [0.0, 0.0, 0.0]])
+    assert fr.m == 2 and fr.true is None
+    with pytest.raises(hm.InputError, match="std"):
+        ForceFrame(pts, normals, [1.0, 2.0], normals, std=[0.1, -0.1])
+    with pytest.raises(hm.InputError, match="points"):
+        ForceFrame(np.zeros((3, 3)), normals, [1.0, 2.0], normals)
+    with pytest.raises(hm.InputError, match="forces"):
+        ForceFrame(pts, normals, [1.0, np.inf], normals)
+
+
+def test_one_arrow_state_for_the_live_view_and_animations():
+    from handmodel.viz.arrows import ArrowState
+
+    s = ArrowStyle(max_force=1.0, levels=4)
+    p, d = np.zeros(3), np.array([0.0, 0.0, 1.0])
+    live = ArrowState(s)  # everything starts hidden: only what becomes visible changes
+    changes = live.update("x", p, d, 0.6)
+    assert [(c.node, c.visible) for c in changes if c.visible is not None] == [
+        ("estimated/level2", True)
+    ]
+    (arrow,) = [c for c in changes if c.node == "estimated"]
+    np.testing.assert_allclose(arrow.matrix(), arrow_matrix(p, d, s.length(0.6)))
+    assert [c.node for c in live.update("x", p, d, 0.6)] == ["estimated"]  # moved only
+    replay = ArrowState(s, level=None, true=None, error=None)  # unknown: all set at once
+    vis = {c.node: c.visible for c in replay.update("x", p, d, 0.0) if c.visible is not None}
+    assert vis == {
+        **{f"estimated/level{k}": False for k in range(4)},
+        "error": False,
+        "true": False,
+    }
+
+
+def test_save_html_writes_atomically(offline, tmp_path):
+    offline.show(Q, FORCES)
+    (tmp_path / "page.html").mkdir()
+    with pytest.raises(hm.OutputError, match="directory"):
+        offline.save_html(tmp_path / "page.html")
+    assert "MeshCat.Viewer" in offline.save_html(tmp_path / "ok.html").read_text()

@@ -78,32 +78,11 @@ def trajectory(finger, model, log_path: str):
         LogFormatError: The file has neither the forces-file columns nor a sensor log's.
         ModelFileError: A sensor log needs a model file with elastic parameters.
     """
-    from ..sensing.logs import UNITS, read_table
+    from ..sensing.logs import read_table
 
     table = read_table(log_path)
-    m = finger.m
-    lam = [f"lambda{j + 1}" for j in range(m)]
-    if all(c in table.names for c in lam):
-        theta_cols = [f"theta{j + 1}" for j in range(m)]
-        for c in [*theta_cols, "time"]:
-            if c not in table.names:
-                raise LogFormatError(
-                    f"a forces file needs {c!r} beside the lambda columns", log_path, c
-                )
-
-        def si(name, kind):
-            unit = table.units[table.names.index(name)]
-            if unit not in UNITS[kind]:
-                raise LogFormatError(
-                    f"unit [{unit}] not accepted; use one of {', '.join(UNITS[kind])}",
-                    log_path,
-                    name,
-                )
-            return table.column(name) * UNITS[kind][unit]
-
-        theta = np.column_stack([si(c, "angle") for c in theta_cols])
-        forces = np.column_stack([table.column(c) for c in lam])
-        return si("time", "time"), finger.from_relative_angles(theta), forces
+    if all(f"lambda{j + 1}" in table.names for j in range(finger.m)):
+        return _forces_file(finger, table, log_path)
     if model is None:
         raise ModelFileError(
             f"{log_path} is a sensor log (no lambda{{j}} columns): estimating its forces "
@@ -121,19 +100,41 @@ def trajectory(finger, model, log_path: str):
     return meas.time, meas.q, np.atleast_2d(est.forces)
 
 
+def _forces_file(finger, table, log_path: str):
+    """Time [s], coordinates [rad], forces [N] of a forces file (its columns in SI)."""
+    from ..sensing.logs import UNITS
+
+    m = finger.m
+    theta_cols = [f"theta{j + 1}" for j in range(m)]
+    for c in [*theta_cols, "time"]:
+        if c not in table.names:
+            raise LogFormatError(
+                f"a forces file needs {c!r} beside the lambda columns", log_path, c
+            )
+
+    def si(name, kind):
+        unit = table.units[table.names.index(name)]
+        if unit not in UNITS[kind]:
+            raise LogFormatError(
+                f"unit [{unit}] not accepted; use one of {', '.join(UNITS[kind])}",
+                log_path,
+                name,
+            )
+        return table.column(name) * UNITS[kind][unit]
+
+    theta = np.column_stack([si(c, "angle") for c in theta_cols])
+    forces = np.column_stack([table.column(f"lambda{j + 1}") for j in range(m)])
+    return si("time", "time"), finger.from_relative_angles(theta), forces
+
+
 def _view(args) -> int:
-    from ..viz.arrows import ArrowStyle
     from ..viz.viewer import ForceViewer
 
     if args.no_serve and not args.out:
         raise InputError("--no-serve writes nothing without --out PAGE.html", "--out")
     finger, model = load_finger(args.model, args.package_dir)
-    style = ArrowStyle() if args.scale is None else ArrowStyle(scale=args.scale)
     traj = None if args.log is None else trajectory(finger, model, args.log)
-    if traj is not None:
-        peak = float(np.max(traj[2])) if traj[2].size else 0.0
-        if peak > 0:
-            style = ArrowStyle(scale=style.scale, max_force=peak)
+    style = _style(args.scale, None if traj is None else traj[2])
     viewer = ForceViewer(finger, args.host, args.port, serve=not args.no_serve, style=style)
     try:
         if traj is None:
@@ -142,16 +143,7 @@ def _view(args) -> int:
             )
             viewer.show(q, np.zeros(finger.m))
         else:
-            t, q, forces = traj
-            step = max(1, int(np.ceil(len(t) / MAX_FRAMES)))
-            t, q, forces = t[::step], q[::step], forces[::step]
-            dt = float(np.mean(np.diff(t))) if len(t) > 1 else 1.0
-            viewer.animate(q, forces, dt)
-            print(
-                f"{len(t)} frames, {dt:.4g} s apart ({step}x decimated)"
-                if step > 1
-                else f"{len(t)} frames, {dt:.4g} s apart"
-            )
+            _replay(viewer, *traj)
         if args.out:
             print(f"wrote {viewer.save_html(args.out)}")
         if viewer.url:
@@ -160,6 +152,25 @@ def _view(args) -> int:
     finally:
         viewer.close()
     return 0
+
+
+def _style(scale: float | None, forces: np.ndarray | None):
+    """The arrow style: ``--scale`` [m/N], colours up to the largest force [N] replayed."""
+    from ..viz.arrows import ArrowStyle
+
+    style = ArrowStyle() if scale is None else ArrowStyle(scale=scale)
+    peak = float(np.max(forces)) if forces is not None and forces.size else 0.0
+    return ArrowStyle(scale=style.scale, max_force=peak) if peak > 0 else style
+
+
+def _replay(viewer, t: np.ndarray, q: np.ndarray, forces: np.ndarray) -> None:
+    """Animate a trajectory, decimated to at most :data:`MAX_FRAMES` frames."""
+    step = max(1, int(np.ceil(len(t) / MAX_FRAMES)))
+    t, q, forces = t[::step], q[::step], forces[::step]
+    dt = float(np.mean(np.diff(t))) if len(t) > 1 else 1.0
+    viewer.animate(q, forces, dt)
+    decimated = f" ({step}x decimated)" if step > 1 else ""
+    print(f"{len(t)} frames, {dt:.4g} s apart{decimated}")
 
 
 def _hold(seconds: float | None) -> None:

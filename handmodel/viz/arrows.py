@@ -16,10 +16,17 @@ arrow's axis, from ``scale * (|F| - s)`` to ``scale * (|F| + s)`` beyond the tai
 reaches behind the tail when ``s > |F|``), a thin cylinder ending in two discs across the
 arrow, in :attr:`ArrowStyle.error_color` (:func:`unit_error_bar_parts`,
 :func:`error_bar_offsets`).
+
+Each phalanx has three arrow nodes (:func:`arrow_objects`): ``estimated`` (one child per
+colour step, ``level<k>``, at most one visible), ``true`` and ``error``. One
+:class:`ArrowState` per drawing target (the live scene, or one animation) knows what each
+node shows and turns the next instant into the :class:`Change` values that take it
+there; the live view sends them as meshcat commands, an animation as key frames.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -201,3 +208,169 @@ def error_bar_offsets(length: float, half: float) -> dict[str, np.ndarray]:
         T[1, 3] = y
         out[name] = T
     return out
+
+
+def arrow_objects(style: ArrowStyle) -> Iterator[tuple[str, object, np.ndarray | None]]:
+    """The meshcat objects of one phalanx's arrows, all hidden until an update shows them.
+
+    Yields:
+        ``(node, mesh, offset)``: the node below the phalanx's arrow root
+        (``"estimated/level3/head"``, ``"true/shaft"``, ``"error/bar"``, ...), its
+        meshcat mesh, and its fixed 4x4 offset in the node's frame (``None`` for the error
+        bar's parts, which :class:`ArrowState` places).
+    """
+    from meshcat.geometry import Mesh, MeshPhongMaterial
+
+    parts = unit_arrow_parts(style)
+    for level in range(style.levels):
+        mat = MeshPhongMaterial(color=hex_color(style.level_color(level)))
+        for name, geo, T in parts:
+            yield f"estimated/level{level}/{name}", Mesh(geo, mat), T
+    mat = MeshPhongMaterial(color=hex_color(style.true_color))
+    for name, geo, T in parts:
+        yield f"true/{name}", Mesh(geo, mat), T
+    mat = MeshPhongMaterial(color=hex_color(style.error_color))
+    for name, geo in unit_error_bar_parts(style):
+        yield f"error/{name}", Mesh(geo, mat), None
+
+
+def hidden_nodes(style: ArrowStyle) -> list[str]:
+    """The arrow nodes hidden while no force is drawn: every colour step, ``true``,
+    ``error``."""
+    return [*(f"estimated/level{lv}" for lv in range(style.levels)), "true", "error"]
+
+
+@dataclass(frozen=True, eq=False)
+class Change:
+    """One update of an arrow node: a visibility, or a placement.
+
+    A placement puts the node's origin at ``position`` [m] with the rotation
+    ``rotation`` (``None``: unrotated) and stretches it by ``stretch`` along its local
+    ``y`` (the arrow's axis).
+
+    Attributes:
+        node: Path below the phalanx's arrow root (``"estimated"``, ``"error/high"``, ...).
+        visible: The new visibility, or ``None`` for a placement.
+        position: (3,) origin in the parent frame [m] (placements only).
+        rotation: (3, 3) rotation in the parent frame, or ``None``.
+        stretch: Scale along the local ``y`` axis.
+    """
+
+    node: str
+    visible: bool | None = None
+    position: np.ndarray | None = None
+    rotation: np.ndarray | None = None
+    stretch: float = 1.0
+
+    def matrix(self) -> np.ndarray:
+        """The placement as one 4x4 matrix (the ``y`` column stretched)."""
+        T = np.eye(4)
+        if self.rotation is not None:
+            T[:3, :3] = self.rotation
+        T[:3, 1] *= self.stretch
+        if self.position is not None:
+            T[:3, 3] = self.position
+        return T
+
+
+class ArrowState:
+    """What every phalanx's arrows show, and the changes to the next instant.
+
+    Args:
+        style: How forces become arrows.
+        level: Colour step every estimated arrow starts at (``-1``: hidden); ``None``:
+            unknown, the first update sets every step's visibility.
+        true: Whether every true-force arrow starts visible; ``None``: unknown.
+        error: Whether every error bar starts visible; ``None``: unknown.
+
+    The live scene starts with every arrow hidden (the defaults); an animation starts
+    unknown, so that its first frame sets what it replays from.
+    """
+
+    def __init__(
+        self,
+        style: ArrowStyle,
+        *,
+        level: int | None = -1,
+        true: bool | None = False,
+        error: bool | None = False,
+    ) -> None:
+        self.style = style
+        self._start = (level, true, error)
+        self._levels: dict[str, int | None] = {}
+        self._true: dict[str, bool | None] = {}
+        self._error: dict[str, bool | None] = {}
+
+    def clear(self) -> None:
+        """Back to the starting state (after the scene was reset to it)."""
+        self._levels.clear()
+        self._true.clear()
+        self._error.clear()
+
+    def update(
+        self,
+        key: str,
+        point,
+        direction,
+        force: float,
+        *,
+        std: float | None = None,
+        true: float | None = None,
+        true_point=None,
+        true_direction=None,
+    ) -> list[Change]:
+        """The changes that draw one phalanx's forces at the next instant.
+
+        Args:
+            key: The phalanx's arrow root (one per phalanx).
+            point: (3,) tail of the estimated force's arrow [m].
+            direction: (3,) unit direction of a positive ``force``.
+            force: The estimated force [N]; a negative one points the other way.
+            std: Its standard deviation [N], or ``None``: an error bar when positive.
+            true: The true or measured force [N], or ``None``.
+            true_point: (3,) tail of its arrow [m].
+            true_direction: (3,) unit direction of a positive ``true``.
+        """
+        s = self.style
+        out: list[Change] = []
+        level = int(s.level(abs(force)))
+        rotation = frame_with_y(np.sign(force) * direction) if level >= 0 else None
+        bar = bool(level >= 0 and std is not None and std > 0)
+        if bar:
+            out.append(Change("error", position=point, rotation=rotation))
+            for name, M in error_bar_offsets(s.length(force), s.scale * std).items():
+                out.append(Change(f"error/{name}", position=M[:3, 3], stretch=float(M[1, 1])))
+        out += self._visibility(self._error, key, "error", bar, self._start[2])
+        if level >= 0:
+            out.append(
+                Change(
+                    "estimated", position=point, rotation=rotation, stretch=float(s.length(force))
+                )
+            )
+        out += self._level_changes(key, level)
+        shown = bool(true is not None and abs(true) > s.min_force)
+        if shown:
+            R = frame_with_y(np.sign(true) * np.asarray(true_direction, float))
+            out.append(
+                Change("true", position=true_point, rotation=R, stretch=float(s.length(true)))
+            )
+        out += self._visibility(self._true, key, "true", shown, self._start[1])
+        return out
+
+    @staticmethod
+    def _visibility(known: dict, key: str, node: str, visible: bool, start) -> list[Change]:
+        if known.get(key, start) == visible:
+            return []
+        known[key] = visible
+        return [Change(node, visible=visible)]
+
+    def _level_changes(self, key: str, level: int) -> list[Change]:
+        previous = self._levels.get(key, self._start[0])
+        if previous == level:
+            return []
+        self._levels[key] = level
+        return [
+            Change(f"estimated/level{lv}", visible=lv == level)
+            for lv in range(self.style.levels)
+            if previous is None or lv in (previous, level)
+        ]

@@ -217,46 +217,61 @@ class MeshcatServer:
         self._lines: queue.Queue[str | None] = queue.Queue()
         threading.Thread(target=self._drain, daemon=True).start()
         atexit.register(self.close)
-        info: dict[str, str] = {}
         try:
-            while "web_url" not in info:
-                try:
-                    line = self._lines.get(timeout=timeout)
-                except queue.Empty:
-                    raise ViewerError(
-                        f"the meshcat server did not start within {timeout} s on {self.host}; "
-                        "check that the host is an address of this machine"
-                    ) from None
-                if line is None:
-                    raise ViewerError(
-                        f"the meshcat server exited at start (status {self.process.wait()}); "
-                        f"check that {self.host!r} is an address of this machine"
-                    )
-                key, _, value = line.partition("=")
-                if key == "error" and value.startswith("bad-host"):
-                    raise ViewerError(
-                        f"cannot listen on host {self.host!r} ({value.split(':', 1)[1]}); "
-                        "give an address of this machine (default 127.0.0.1)"
-                    )
-                if key == "error" and value.startswith("no-port"):
-                    span = value.split(":")[1]
-                    raise ViewerError(
-                        f"no free port in {span} on {self.host}; pass a free port=... (--port)"
-                    )
-                if key == "error" and value.startswith("port-busy"):
-                    busy = value.split(":")[1]
-                    raise ViewerError(
-                        f"port {busy} on {self.host} is already in use; pass another "
-                        f"port=... (--port), or port=None to take the first free one, or "
-                        f"stop the program listening there (ss -ltnp 'sport = :{busy}')"
-                    )
-                info[key] = value
+            info = self._started(timeout)
         except ViewerError:
             self.close()
             raise
         self.zmq_url = info["zmq_url"]
         self.web_url = info["web_url"]
         self.port = int(self.web_url.rsplit(":", 1)[1].split("/")[0])
+
+    def _started(self, timeout: float) -> dict[str, str]:
+        """The child's ``key=value`` start-up lines, up to its ``web_url``.
+
+        Raises:
+            ViewerError: It reported an error, exited, or said nothing within ``timeout``.
+        """
+        info: dict[str, str] = {}
+        while "web_url" not in info:
+            try:
+                line = self._lines.get(timeout=timeout)
+            except queue.Empty:
+                raise ViewerError(
+                    f"the meshcat server did not start within {timeout} s on {self.host}; "
+                    "check that the host is an address of this machine"
+                ) from None
+            if line is None:
+                raise ViewerError(
+                    f"the meshcat server exited at start (status {self.process.wait()}); "
+                    f"check that {self.host!r} is an address of this machine"
+                )
+            key, _, value = line.partition("=")
+            if key == "error":
+                raise self._start_error(value)
+            info[key] = value
+        return info
+
+    def _start_error(self, value: str) -> ViewerError:
+        """The error the child reported as ``error=<value>``, with its fix."""
+        if value.startswith("bad-host"):
+            return ViewerError(
+                f"cannot listen on host {self.host!r} ({value.split(':', 1)[1]}); "
+                "give an address of this machine (default 127.0.0.1)"
+            )
+        if value.startswith("no-port"):
+            span = value.split(":")[1]
+            return ViewerError(
+                f"no free port in {span} on {self.host}; pass a free port=... (--port)"
+            )
+        if value.startswith("port-busy"):
+            busy = value.split(":")[1]
+            return ViewerError(
+                f"port {busy} on {self.host} is already in use; pass another "
+                f"port=... (--port), or port=None to take the first free one, or "
+                f"stop the program listening there (ss -ltnp 'sport = :{busy}')"
+            )
+        return ViewerError(f"the meshcat server failed to start ({value})")
 
     def _drain(self) -> None:
         for raw in self.process.stdout:

@@ -47,16 +47,17 @@ def main(argv=None) -> int:
         )
         qs.append(q)
         truth.append(true)
-        estimates.append(est.estimate(q, s * demo.TENDON_FORCE, g=demo.GRAVITY).forces)
-    qs, truth, estimates = np.array(qs), np.array(truth), np.array(estimates)
+        estimates.append(est.estimate(q, s * demo.TENDON_FORCE, g=demo.GRAVITY))
+    qs, truth = np.array(qs), np.array(truth)
+    forces = np.array([e.forces for e in estimates])
 
     style = hm.viz.ArrowStyle(max_force=float(truth.max()))
     with ForceViewer(finger, style=style) as viewer:
         print(f"live view: {viewer.url}", flush=True)
-        for q, f, t in zip(qs, estimates, truth):
-            viewer.show(q, f, true_forces=t)
+        for q, e, t in zip(qs, estimates, truth):
+            viewer.show(q, e, true_forces=t)  # drawn at the estimate's own contact points
             time.sleep(1 / 60)
-        viewer.animate(qs, estimates, dt=0.05, true_forces=truth)
+        viewer.animate(qs, forces, dt=0.05, true_forces=truth)
         page = viewer.save_html(Path(a.out) / "view_forces.html")
         print(f"wrote {page} ({len(qs)} frames, 0.05 s apart)")
         time.sleep(max(0.0, a.hold))

@@ -18,6 +18,7 @@ import numpy as np
 
 import handmodel as hm
 from handmodel.designs import softhand
+from handmodel.estimation import RelaxedDetails
 from handmodel.sim.quasistatic import Loads, QuasiStaticSolver
 
 MU = 0.5
@@ -49,8 +50,9 @@ print(f"{'estimator':27s} {'normal [N] per phalanx':>26s} {'distal t [N]':>13s} 
 for label, kw in methods.items():
     est = hm.ContactEstimator(finger, params.ligament(), params.r, **kw)
     res = est.estimate(q, 8.0, g)
-    t = "-" if res.tangential is None else f"{res.tangential[2]:.4f}"
-    u = "-" if res.location is None else f"{res.location[2]:.3f}"
+    relaxed = res.details if isinstance(res.details, RelaxedDetails) else None
+    t = "-" if relaxed is None else f"{relaxed.tangential[2]:.4f}"
+    u = "-" if relaxed is None else f"{relaxed.location[2]:.3f}"
     print(f"{label:27s} {np.array2string(res.forces, precision=4):>26s} {t:>13s} {u:>6s}")
 
 noise = hm.Noise(q=math.radians(0.5) / 2, f=0.1, parameters={"k": 0.05 * np.asarray(params.k)})

@@ -105,20 +105,22 @@ def test_fig3_naive_pseudo_inverse_fails(rng):
 
     naive = hm.ContactEstimator(finger, transmission=np.ones(3), method="pinv")
     res = naive.solve(_problem_with_tau(naive, q, tau))
-    force = np.hypot(res.wrenches[:, 0], res.wrenches[:, 1])
+    force = np.hypot(res.details.wrenches[:, 0], res.details.wrenches[:, 1])
     # the wrenches do explain the torques (minimum norm is a solution) ...
     W_tau = np.zeros(3)
     _, rot, jac = finger.kinematics(q)
     _, dirs, Jp = finger.contact_frames(q)
     u = np.einsum("kij,kj->ki", rot[0], [p.direction for p in finger.phalanx_info])
     for j in range(3):
-        Fvec = res.wrenches[j, 0] * u[j] + res.wrenches[j, 1] * dirs[0, j]
-        W_tau += Jp[0, j].T @ Fvec + jac[0, j, 3:].T @ (res.wrenches[j, 2] * finger.flexion_axis)
+        Fvec = res.details.wrenches[j, 0] * u[j] + res.details.wrenches[j, 1] * dirs[0, j]
+        W_tau += Jp[0, j].T @ Fvec + jac[0, j, 3:].T @ (
+            res.details.wrenches[j, 2] * finger.flexion_axis
+        )
     np.testing.assert_allclose(W_tau, tau, atol=1e-12)
     # ... but not as the two normal forces that produced them
     assert np.argmax(force) == 2
-    assert res.off_phalanx[2]
-    assert abs(res.line_offset[2]) > finger.phalanx_info[2].length / 2
+    assert res.details.off_phalanx[2]
+    assert abs(res.details.line_offset[2]) > finger.phalanx_info[2].length / 2
     assert force[0] > 0.01 * F
     assert np.linalg.norm(res.forces - [0, F, F]) > 0.3 * F
 

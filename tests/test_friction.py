@@ -44,7 +44,7 @@ def test_paper_hypotheses_recovered_exactly(softhand_finger, rng):
         tau, _ = torques(softhand_finger, q, lam, np.zeros(3), np.full(3, 0.5))
         res = _solve(est, q, tau)
         np.testing.assert_allclose(res.forces[0], lam, atol=1e-9)
-        np.testing.assert_allclose(res.tangential[0], 0.0, atol=1e-9)
+        np.testing.assert_allclose(res.details.tangential[0], 0.0, atol=1e-9)
         assert res.residual_norm[0] < 1e-12
 
 
@@ -59,7 +59,7 @@ def test_exact_when_the_torques_determine_friction(rng):
         tau, vec = torques(finger, q, [lam], [lt], [0.5])
         res = _solve(est, q, tau)
         assert res.forces[0, 0] == pytest.approx(lam, abs=1e-9)
-        assert res.tangential[0, 0] == pytest.approx(lt, abs=1e-9)
+        assert res.details.tangential[0, 0] == pytest.approx(lt, abs=1e-9)
         np.testing.assert_allclose(res.vectors[0], vec, atol=1e-9)
 
 
@@ -70,7 +70,7 @@ def test_constraints_hold_and_residual_is_what_it_says(softhand_finger, rng):
     tau = rng.normal(scale=0.02, size=(30, 3))  # arbitrary torques, often infeasible
     res = est.solve(dataclasses.replace(problem, tau=tau))
     assert np.all(res.forces >= 0)
-    assert np.all(np.abs(res.tangential) <= MU * res.forces + 1e-12)
+    assert np.all(np.abs(res.details.tangential) <= MU * res.forces + 1e-12)
     # recompute the torques of the reported forces at the reported points
     for s in range(30):
         total = np.zeros(3)
@@ -113,7 +113,7 @@ def test_least_tangential_among_exact_solutions(softhand_finger, rng):
             {"type": "ineq", "fun": lambda x: MU * x[:3] - x[3:]},
             {"type": "ineq", "fun": lambda x: MU * x[:3] + x[3:]},
         ]
-        x0 = np.concatenate([res.forces[0], res.tangential[0]]) + 0.05
+        x0 = np.concatenate([res.forces[0], res.details.tangential[0]]) + 0.05
         ref = minimize(
             lambda x: x[3:] @ x[3:],
             x0,
@@ -123,7 +123,7 @@ def test_least_tangential_among_exact_solutions(softhand_finger, rng):
             options={"ftol": 1e-14, "maxiter": 500},
         )
         assert ref.success
-        ours = res.tangential[0] @ res.tangential[0]
+        ours = res.details.tangential[0] @ res.details.tangential[0]
         assert ours <= ref.fun + 1e-9
         assert ours == pytest.approx(ref.fun, rel=1e-4, abs=1e-10)
 
@@ -138,7 +138,7 @@ def test_needs_a_friction_coefficient(softhand_finger):
 def test_default_methods_unchanged_by_the_new_fields(softhand_finger):
     est = hm.ContactEstimator(softhand_finger, P.ligament(), P.r)
     res = est.estimate(np.radians([31.94, 41.87, 59.33]) / 2, 8.0)
-    assert res.tangential is None and res.location is None and res.covariance is None
+    assert res.details is None and res.covariance is None
     np.testing.assert_array_equal(res.vectors, res.forces[:, None] * res.directions)
 
 

@@ -38,8 +38,8 @@ def test_paper_hypotheses_recovered_exactly(softhand_finger, rng, friction):
         res = _solve(est, q, tau)
         np.testing.assert_allclose(res.forces[0], lam, atol=1e-9)
         np.testing.assert_array_equal(res.in_contact[0], touching)
-        np.testing.assert_allclose(res.location[0][touching], 0.5, atol=1e-9)
-        assert set(res.levels[0][touching]) <= {"fixed"}
+        np.testing.assert_allclose(res.details.location[0][touching], 0.5, atol=1e-9)
+        assert set(res.details.levels[0][touching]) <= {"fixed"}
 
 
 def test_locates_a_single_normal_contact(softhand_finger, rng):
@@ -60,8 +60,8 @@ def test_locates_a_single_normal_contact(softhand_finger, rng):
                 np.testing.assert_allclose(res.forces[0], np.maximum(paper, 0), atol=1e-9)
                 continue
             np.testing.assert_allclose(res.forces[0], lam, atol=1e-9)
-            assert res.location[0, k] == pytest.approx(u, abs=1e-9)
-            assert res.levels[0, k] == "located"
+            assert res.details.location[0, k] == pytest.approx(u, abs=1e-9)
+            assert res.details.levels[0, k] == "located"
             _, rot, _ = softhand_finger.kinematics(q)
             origins, _, _ = softhand_finger.kinematics(q)
             expected = origins[0, k] + rot[0, k] @ face_point(softhand_finger, k, u)
@@ -80,7 +80,7 @@ def test_sparse_criterion_locates_a_frictional_distal_contact(softhand_finger, r
         tau, vec = torques(softhand_finger, q, lam, lt, np.full(3, u))
         res = _solve(est, q, tau)
         np.testing.assert_allclose(res.vectors[0], vec, atol=1e-9)
-        assert res.location[0, 2] == pytest.approx(u, abs=1e-8)
+        assert res.details.location[0, 2] == pytest.approx(u, abs=1e-8)
         np.testing.assert_array_equal(res.in_contact[0], [False, False, True])
 
 
@@ -91,10 +91,10 @@ def test_constraints_hold_on_arbitrary_torques(softhand_finger, rng):
         tau = rng.normal(scale=0.02, size=(10, 3))
         res = _solve(est, q, tau)
         assert np.all(res.forces >= 0)
-        assert np.all(np.abs(res.tangential) <= MU * res.forces + 1e-12)
+        assert np.all(np.abs(res.details.tangential) <= MU * res.forces + 1e-12)
         on = res.in_contact
-        assert np.all((res.location[on] >= 0) & (res.location[on] <= 1))
-        assert np.all(np.isnan(res.location[~on]))
+        assert np.all((res.details.location[on] >= 0) & (res.details.location[on] <= 1))
+        assert np.all(np.isnan(res.details.location[~on]))
         # the residual is the torque of the reported forces at the reported points
         for s in range(10):
             origins, rot, _ = softhand_finger.kinematics(q[s])

@@ -64,7 +64,7 @@ def test_covariance_is_a_covariance_for_every_method(softhand_finger, rng):
         assert res.std.shape == (4, 3)
         # a force clipped to zero (or a phalanx outside the detected contact model)
         # stays zero under small perturbations: no variance
-        zero = res.raw < -1e-3 if method != "located" else res.levels == ""
+        zero = res.raw < -1e-3 if method != "located" else res.details.levels == ""
         assert np.all(res.std[zero] < 1e-6)
 
 

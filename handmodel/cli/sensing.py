@@ -16,6 +16,7 @@ BLOCK = 20000
 
 def register(sub) -> None:
     """Add ``calibrate``, ``estimate`` and ``info`` to ``sub``."""
+    from ..estimation.methods import method_names
     from ..sensing.filters import DEFAULT_FILTER, FILTERS
 
     p = sub.add_parser(
@@ -48,7 +49,17 @@ def register(sub) -> None:
     p.add_argument("--params", help="parameters file from 'handmodel calibrate' (TOML)")
     p.add_argument("--log", required=True, help="log (CSV or NPZ)")
     p.add_argument("--out", required=True, help="forces file to write (CSV, or .npz)")
-    p.add_argument("--method", choices=("paper", "nnls", "pinv"), default="paper")
+    p.add_argument(
+        "--method",
+        choices=method_names(),
+        default="paper",
+        help="estimation method (handmodel.estimation.methods)",
+    )
+    p.add_argument(
+        "--friction",
+        type=float,
+        help="friction coefficient mu for friction_cone (required) and located",
+    )
     p.add_argument("--filter", choices=FILTERS, default=DEFAULT_FILTER, help="IMU filter")
     p.set_defaults(func=_estimate)
 
@@ -210,7 +221,7 @@ def _estimate(args) -> int:
             "'handmodel calibrate'"
         )
     meas = _measure(model, finger, log, args.filter)
-    est = model.estimator(args.method, finger=finger)
+    est = model.estimator(args.method, finger=finger, friction=args.friction)
     N = log.n_samples
     header, blocks, nbad = None, [], 0
     with _bar(N, "estimating") as bar:

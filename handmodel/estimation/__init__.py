@@ -3,7 +3,8 @@
 * :mod:`~handmodel.estimation.problem`: :class:`EstimationProblem` (what is solved) and
   :class:`Estimate` (what comes back, with residuals and validity);
 * :mod:`~handmodel.estimation.estimator`: :class:`ContactEstimator`, build then solve;
-* :mod:`~handmodel.estimation.methods`: one module per method;
+* :mod:`~handmodel.estimation.methods`: one module per method and their registry
+  (:data:`METHODS`, :func:`method_names`);
 * :mod:`~handmodel.estimation.hand`: a whole hand under one tendon;
 * :mod:`~handmodel.estimation.streaming`: one sample at a time, preallocated;
 * :mod:`~handmodel.estimation.uncertainty`: covariances by linearisation;
@@ -13,11 +14,13 @@
 from .calibration import Calibration, calibrate
 from .estimator import ContactEstimator
 from .hand import HandEstimate, HandEstimator
-from .problem import Estimate, EstimationProblem
+from .methods import METHODS, method_names
+from .problem import Estimate, EstimationProblem, PinvDetails, RelaxedDetails
 from .streaming import StreamingEstimator
 from .uncertainty import Noise
 
 __all__ = [
+    "METHODS",
     "Calibration",
     "ContactEstimator",
     "Estimate",
@@ -25,6 +28,9 @@ __all__ = [
     "HandEstimate",
     "HandEstimator",
     "Noise",
+    "PinvDetails",
+    "RelaxedDetails",
     "StreamingEstimator",
     "calibrate",
+    "method_names",
 ]

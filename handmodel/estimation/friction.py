@@ -17,7 +17,8 @@ it explains the torques with the least friction the cones allow. The tangential 
 acts on the palmar surface (:func:`handmodel.estimation.relaxed.phalanx_surfaces`), so its moment
 depends on the surface's height above the phalanx axis.
 
-Use it through ``ContactEstimator(finger, ..., method="friction_cone", friction=mu)``.
+Use it through ``ContactEstimator(finger, ..., method="friction_cone", friction=mu)``
+(:mod:`handmodel.estimation.methods.friction_cone`).
 """
 
 from __future__ import annotations

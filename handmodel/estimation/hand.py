@@ -56,7 +56,7 @@ class HandEstimator:
         hand: The hand.
         elastic: ``{finger: field}``, one field for every finger, or ``None``.
         transmission: A :class:`HandTransmission` or ``{finger: r}`` [m].
-        method: Passed to every finger's estimator (``"paper"``, ``"nnls"``, ``"pinv"``).
+        method: Passed to every finger's estimator (:mod:`handmodel.estimation.methods`).
         **kwargs: Passed to :class:`~handmodel.ContactEstimator`.
 
     Raises:

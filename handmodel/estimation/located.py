@@ -38,22 +38,37 @@ paper's has zero penalty. The ``"contacts"`` criterion prefers the sparsest expl
 right when few phalanges touch, at the price of exactness on H1*/H2* cases that such a
 sparse contact can mimic.
 
-Use it through ``ContactEstimator(finger, ..., method="located", friction=mu)``.
+Use it through ``ContactEstimator(finger, ..., method="located", friction=mu)``
+(:mod:`handmodel.estimation.methods.located`).
 """
 
 from __future__ import annotations
 
 import itertools
+from typing import NamedTuple
 
 import numpy as np
 
 from ..exceptions import ParameterError
+from .methods.located import CRITERIA
 from .relaxed import LEVELS, RelaxedSolution, SurfaceColumns, assemble, fit_model
 
 __all__ = ["CRITERIA", "contact_models", "solve_located"]
 
-#: Model-selection criteria of :func:`solve_located`.
-CRITERIA = ("parameters", "contacts")
+
+class _Fit(NamedTuple):
+    """One contact model fitted at one sample."""
+
+    model: tuple
+    wrench: np.ndarray  # (m, 3) (lambda_n, lambda_t, lambda_n u) per phalanx [N]
+    penalty: float  # deviation from H1*/H2* [N^2]
+    norm: float  # |residual| [N m]
+    residual: np.ndarray  # (n,) [N m]
+
+
+def _cost(model) -> int:
+    """Number of free parameters of a contact model."""
+    return sum(LEVELS[lv] for lv in model if lv is not None)
 
 
 def contact_models(m: int, mu: float, criterion: str = "parameters") -> list[list[tuple]]:
@@ -75,20 +90,43 @@ def contact_models(m: int, mu: float, criterion: str = "parameters") -> list[lis
     if criterion == "contacts":
         # the most relaxed level contains the others: its least-penalty fit is theirs
         levels = levels[-1:]
-    options = [None, *levels]
-    models = list(itertools.product(options, repeat=m))
-
-    def cost(model):
-        return sum(LEVELS[lv] for lv in model if lv is not None)
+    models = list(itertools.product([None, *levels], repeat=m))
 
     def key(model):
         count = sum(lv is not None for lv in model)
-        return (cost(model),) if criterion == "parameters" else (count, cost(model))
+        return (_cost(model),) if criterion == "parameters" else (count, _cost(model))
 
     groups: dict[tuple, list[tuple]] = {}
     for model in sorted(models, key=key):
         groups.setdefault(key(model), []).append(model)
     return list(groups.values())
+
+
+def _most_relaxed(groups: list[list[tuple]], criterion: str) -> tuple:
+    """The model that contains every other (the most parameters)."""
+    if criterion == "parameters":
+        return groups[-1][-1]
+    return max((model for group in groups for model in group), key=_cost)
+
+
+def _fit(cols: SurfaceColumns, s: int, tau: np.ndarray, model, mu: float, limit=None) -> _Fit:
+    wrench, residual, penalty = fit_model(cols, s, tau, model, mu, limit)
+    return _Fit(model, wrench, penalty, float(np.linalg.norm(residual)), residual)
+
+
+def _select(cols, s: int, tau: np.ndarray, groups, top: tuple, mu: float, limit: float) -> _Fit:
+    """The first group's least-penalty model that explains ``tau`` within ``limit``."""
+    # the most relaxed model contains every other: if it cannot explain the sample,
+    # none can, and its least-squares fit is the answer
+    relaxed = _fit(cols, s, tau, top, mu)
+    if relaxed.norm > limit:
+        return relaxed
+    for group in groups:
+        fits = [_fit(cols, s, tau, model, mu, limit) for model in group]
+        explaining = [f for f in fits if f.norm <= limit]
+        if explaining:
+            return min(explaining, key=lambda f: (f.penalty, f.norm))
+    return relaxed  # only by round-off: the top model fitted above
 
 
 def solve_located(
@@ -117,37 +155,14 @@ def solve_located(
         raise ParameterError(f"tolerance must be >= 0, got {tolerance}")
     N, m = tau.shape[0], cols.Na.shape[2]
     groups = contact_models(m, mu, criterion)
-    top = (
-        groups[-1][-1]
-        if criterion == "parameters"
-        else max(
-            (mdl for g in groups for mdl in g), key=lambda mdl: sum(LEVELS[x] for x in mdl if x)
-        )
-    )
+    top = _most_relaxed(groups, criterion)
     wrench = np.zeros((N, m, 3))
     residual = np.zeros_like(tau)
     levels = np.full((N, m), "", dtype=object)
     scale = np.zeros(N) if scale is None else np.broadcast_to(np.asarray(scale, float), (N,))
     for s in range(N):
         limit = tolerance * max(np.linalg.norm(tau[s]), scale[s]) + 1e-12
-        chosen = None
-        # the most relaxed model contains every other: if it cannot explain the sample,
-        # none can, and its least-squares fit is the answer
-        w, r, pen = fit_model(cols, s, tau[s], top, mu)
-        if np.linalg.norm(r) > limit:
-            chosen = (top, w, pen, float(np.linalg.norm(r)), r)
-        for group in [] if chosen is not None else groups:
-            best = None
-            for model in group:
-                w, r, pen = fit_model(cols, s, tau[s], model, mu, limit)
-                rn = float(np.linalg.norm(r))
-                if rn <= limit and (best is None or (pen, rn) < (best[2], best[3])):
-                    best = (model, w, pen, rn, r)
-            if best is not None:
-                chosen = best
-                break
-        if chosen is None:  # only by round-off: the top model fitted above
-            chosen = (top, w, pen, float(np.linalg.norm(r)), r)
-        model, wrench[s], _, _, residual[s] = chosen
-        levels[s] = ["" if lv is None else lv for lv in model]
+        fit = _select(cols, s, tau[s], groups, top, mu, limit)
+        wrench[s], residual[s] = fit.wrench, fit.residual
+        levels[s] = ["" if lv is None else lv for lv in fit.model]
     return assemble(cols, wrench, residual, levels)

@@ -49,6 +49,50 @@ class EstimationProblem:
 
 
 @dataclass(frozen=True)
+class PinvDetails:
+    """What the naive ``"pinv"`` baseline (eq. 6) computes besides the normal forces.
+
+    Attributes:
+        wrenches: (N, m, 3) per phalanx: force along the phalanx, force along the
+            normal [N], moment about the flexion axis [N m], at the contact point.
+        line_offset: (N, m) signed distance along the phalanx from the contact point to
+            where the wrench's line of action crosses the phalanx axis [m] (``inf``
+            when the force is parallel to it).
+        off_phalanx: (N, m) that crossing lies outside the phalanx.
+    """
+
+    wrenches: np.ndarray
+    line_offset: np.ndarray
+    off_phalanx: np.ndarray
+
+
+@dataclass(frozen=True)
+class RelaxedDetails:
+    """What the estimators relaxing H1*/H2* (``"friction_cone"``, ``"located"``) add.
+
+    Attributes:
+        tangential: (N, m) tangential force of each phalanx on the object along
+            ``tangents`` [N], within ``|tangential| <= mu forces``.
+        tangents: (N, m, 3) unit tangents of the palmar surfaces in the base frame.
+        location: (N, m) contact position ``u`` in [0, 1] along each phalanx's palmar
+            segment (NaN without force); the estimate's ``points`` are on that surface.
+        levels: (N, m) for ``"located"``: the chosen relaxation of each phalanx
+            (``"fixed"``, ``"located"``, ``"friction"``, ``"free"``; ``""``: no contact);
+            ``None`` for ``"friction_cone"`` (every phalanx ``"friction"``).
+    """
+
+    tangential: np.ndarray
+    tangents: np.ndarray
+    location: np.ndarray
+    levels: np.ndarray | None = None
+
+    @property
+    def tangential_vectors(self) -> np.ndarray:
+        """(N, m, 3) tangential force of each phalanx on the object, base frame [N]."""
+        return self.tangential[..., None] * self.tangents
+
+
+@dataclass(frozen=True)
 class Estimate:
     """Estimated contact forces and how far to trust them.
 
@@ -69,22 +113,10 @@ class Estimate:
         valid: (N,) well conditioned and within limits.
         points: (N, m, 3) contact points in the base frame [m].
         directions: (N, m, 3) contact directions in the base frame.
-        wrenches: (N, m, 3) for ``"pinv"`` only: per phalanx force along the phalanx,
-            force along the normal [N], moment about the flexion axis [N m], at the
-            contact point; ``None`` otherwise.
-        line_offset: (N, m) for ``"pinv"``: signed distance along the phalanx from the
-            contact point to where the wrench's line of action crosses the phalanx
-            axis [m] (``inf`` when the force is parallel to it).
-        off_phalanx: (N, m) for ``"pinv"``: that crossing lies outside the phalanx.
-        tangential: (N, m) for ``"friction_cone"`` and ``"located"``: tangential force
-            of each phalanx on the object along ``tangents`` [N], within
-            ``|tangential| <= mu forces``; ``None`` otherwise.
-        tangents: (N, m, 3) unit tangents of the palmar surfaces in the base frame.
-        location: (N, m) for ``"friction_cone"`` and ``"located"``: contact position
-            ``u`` in [0, 1] along each phalanx's palmar segment (NaN without force);
-            ``points`` are then on that surface.
-        levels: (N, m) for ``"located"``: the chosen relaxation of each phalanx
-            (``"fixed"``, ``"located"``, ``"friction"``, ``"free"``; ``""``: no contact).
+        details: What only this method computes: :class:`PinvDetails` for ``"pinv"``,
+            :class:`RelaxedDetails` for ``"friction_cone"`` and ``"located"``, ``None``
+            for ``"paper"`` and ``"nnls"`` (each method's
+            :attr:`~handmodel.estimation.methods.Method.details`).
         covariance: (N, m, m) covariance of ``forces`` [N^2] by linearisation, when
             requested (:mod:`handmodel.estimation.uncertainty`); ``None`` otherwise.
     """
@@ -101,13 +133,7 @@ class Estimate:
     valid: np.ndarray
     points: np.ndarray
     directions: np.ndarray
-    wrenches: np.ndarray | None = None
-    line_offset: np.ndarray | None = None
-    off_phalanx: np.ndarray | None = None
-    tangential: np.ndarray | None = None
-    tangents: np.ndarray | None = None
-    location: np.ndarray | None = None
-    levels: np.ndarray | None = None
+    details: PinvDetails | RelaxedDetails | None = None
     covariance: np.ndarray | None = None
 
     @property
@@ -119,8 +145,8 @@ class Estimate:
     def vectors(self) -> np.ndarray:
         """(N, m, 3) force of each phalanx on the object, in the base frame [N]."""
         out = self.forces[..., None] * self.directions
-        if self.tangential is not None and self.tangents is not None:
-            out = out + self.tangential[..., None] * self.tangents
+        if isinstance(self.details, RelaxedDetails):
+            out = out + self.details.tangential_vectors
         return out
 
     @property

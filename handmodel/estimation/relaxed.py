@@ -166,43 +166,54 @@ def phalanx_surfaces(finger: Finger, surfaces=None) -> tuple[PhalanxSurface, ...
         if isinstance(spec, PhalanxSurface):
             out.append(spec)
             continue
-        if spec is not None:
-            try:
-                a, b = (np.asarray(v, dtype=float).reshape(3) for v in spec)
-            except (TypeError, ValueError):
-                raise ContactError(
-                    f"surface of {p.link!r} must be a PhalanxSurface or (start_xyz, end_xyz)",
-                    link=p.link,
-                ) from None
-        else:
-            pts = geometry_points(finger.robot, p.link)
-            if len(pts):
-                along = (pts - p.start) @ p.direction
-                height = float(((pts - p.start) @ p.normal).max())
-                # the phalanx proper: from its joint axis to the next (or the tip);
-                # geometry behind the axis belongs to the rolling joint's surfaces
-                lo = float(np.clip(along.min(), 0.0, p.length))
-                hi = float(np.clip(along.max(), 0.0, p.length))
-                if hi - lo < 1e-9:
-                    lo, hi = 0.0, p.length
-            else:
-                height, lo, hi = 0.0, 0.0, p.length
-            a = p.start + lo * p.direction + height * p.normal
-            b = p.start + hi * p.direction + height * p.normal
-        nrm = p.normal
-        t = (b - a) / max(np.linalg.norm(b - a), 1e-300)
-        # where the contact's normal line crosses the segment's line
-        d = c.direction
-        denom = d @ nrm
-        if abs(denom) < 1e-9:
-            raise ContactError(
-                f"the contact direction of {p.link!r} is parallel to its palmar surface",
-                link=p.link,
-            )
-        hit = c.point + ((a - c.point) @ nrm / denom) * d
-        anchor = float(np.clip((hit - a) @ t / max(np.linalg.norm(b - a), 1e-300), 0.0, 1.0))
-        out.append(PhalanxSurface(p.link, a, b, nrm, anchor))
+        a, b = _given_ends(p.link, spec) if spec is not None else _geometry_ends(finger, p)
+        out.append(PhalanxSurface(p.link, a, b, p.normal, _anchor(c, p.link, a, b, p.normal)))
     return tuple(out)
+
+
+def _given_ends(link: str, spec) -> tuple[np.ndarray, np.ndarray]:
+    """Segment ends from an override ``(start, end)`` in the link frame [m]."""
+    try:
+        a, b = (np.asarray(v, dtype=float).reshape(3) for v in spec)
+    except (TypeError, ValueError):
+        raise ContactError(
+            f"surface of {link!r} must be a PhalanxSurface or (start_xyz, end_xyz)",
+            link=link,
+        ) from None
+    return a, b
+
+
+def _geometry_ends(finger: Finger, p) -> tuple[np.ndarray, np.ndarray]:
+    """Segment ends from the phalanx's geometry (see :func:`phalanx_surfaces`) [m]."""
+    pts = geometry_points(finger.robot, p.link)
+    if len(pts):
+        along = (pts - p.start) @ p.direction
+        height = float(((pts - p.start) @ p.normal).max())
+        # the phalanx proper: from its joint axis to the next (or the tip);
+        # geometry behind the axis belongs to the rolling joint's surfaces
+        lo = float(np.clip(along.min(), 0.0, p.length))
+        hi = float(np.clip(along.max(), 0.0, p.length))
+        if hi - lo < 1e-9:
+            lo, hi = 0.0, p.length
+    else:
+        height, lo, hi = 0.0, 0.0, p.length
+    a = p.start + lo * p.direction + height * p.normal
+    b = p.start + hi * p.direction + height * p.normal
+    return a, b
+
+
+def _anchor(contact, link: str, a: np.ndarray, b: np.ndarray, nrm: np.ndarray) -> float:
+    """Where the contact's normal line crosses the segment ``[a, b]``, as ``u`` in [0, 1]."""
+    t = (b - a) / max(np.linalg.norm(b - a), 1e-300)
+    d = contact.direction
+    denom = d @ nrm
+    if abs(denom) < 1e-9:
+        raise ContactError(
+            f"the contact direction of {link!r} is parallel to its palmar surface",
+            link=link,
+        )
+    hit = contact.point + ((a - contact.point) @ nrm / denom) * d
+    return float(np.clip((hit - a) @ t / max(np.linalg.norm(b - a), 1e-300), 0.0, 1.0))
 
 
 # ---------------------------------------------------------------------- columns

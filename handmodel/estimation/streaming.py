@@ -33,15 +33,19 @@ from .. import _linalg
 from ..exceptions import FingerError, InputError, ParameterError
 from ..terms.elastic import LinearSpring, SoftHandLigament
 from .estimator import ContactEstimator
+from .methods import METHODS
 
-_METHODS = ("paper", "nnls")
+#: The methods that can stream (:attr:`~handmodel.estimation.methods.Method.streamable`).
+_METHODS = tuple(name for name, m in METHODS.items() if m.streamable)
 
 
 class StreamingEstimator:
     """One-sample-at-a-time version of a :class:`~handmodel.ContactEstimator`.
 
     Args:
-        estimator: The estimator to stream (method ``"paper"`` or ``"nnls"``).
+        estimator: The estimator to stream, with a streamable method
+            (:attr:`~handmodel.estimation.methods.Method.streamable`: ``"paper"``,
+            ``"nnls"``).
 
     Attributes:
         forces: (m,) last estimated normal forces [N] (a buffer overwritten by each
@@ -62,7 +66,7 @@ class StreamingEstimator:
             raise ParameterError(
                 f"StreamingEstimator needs a ContactEstimator, got {type(estimator).__name__}"
             )
-        if estimator.method not in _METHODS:
+        if not METHODS[estimator.method].streamable:
             raise ParameterError(
                 f"method {estimator.method!r} cannot be streamed; build the estimator with "
                 f"method in {', '.join(_METHODS)}"

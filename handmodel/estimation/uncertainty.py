@@ -11,10 +11,12 @@ standard deviations ``sigma_i``, the first-order covariance of the estimate is::
 The derivatives are central finite differences of the whole estimator (build and solve),
 so the same code serves every method; where the estimate is not smooth (a force
 clipped to zero) the difference quotient is the average slope across the step, and a
-force that stays clipped has zero variance. For ``method="located"`` the contact model
-each sample selected is held fixed while differencing (the covariance is conditional on
-the detected contacts: an exact-fit model test would otherwise switch models under an
-infinitesimal perturbation). Use it through
+force that stays clipped has zero variance. For a method that makes a discrete choice
+per sample (``"located"`` and its contact model, see
+:attr:`~handmodel.estimation.methods.Method.conditional`) the choice each sample made
+is held fixed while differencing (the covariance is conditional on the detected
+contacts: an exact-fit model test would otherwise switch models under an infinitesimal
+perturbation). Use it through
 ``ContactEstimator.estimate(q, f, g, noise=Noise(...))``, which fills
 ``Estimate.covariance`` (and ``Estimate.std``).
 """
@@ -31,6 +33,7 @@ import numpy as np
 from .._validation import as_batch, as_samples
 from ..exceptions import ParameterError
 from ..terms.transmission import Transmission
+from .methods import METHODS
 
 __all__ = ["Noise", "estimate_with_covariance", "force_sensitivities"]
 
@@ -56,24 +59,26 @@ class Noise:
     step: float = 1e-6
 
     def __post_init__(self) -> None:
-        q = np.atleast_1d(np.asarray(self.q, dtype=float))
-        if q.ndim != 1 or not np.all(np.isfinite(q)) or np.any(q < 0):
-            raise ParameterError(f"Noise.q must be standard deviations >= 0 [rad], got {self.q}")
+        q = _deviations(self.q, "Noise.q", " [rad]")
         if not (np.isfinite(self.f) and self.f >= 0):
             raise ParameterError(f"Noise.f must be a standard deviation >= 0 [N], got {self.f}")
-        params = {}
-        for name, v in dict(self.parameters).items():
-            a = np.atleast_1d(np.asarray(v, dtype=float))
-            if a.ndim != 1 or not np.all(np.isfinite(a)) or np.any(a < 0):
-                raise ParameterError(
-                    f"Noise.parameters[{name!r}] must be standard deviations >= 0, got {v}"
-                )
-            params[name] = a
+        params = {
+            name: _deviations(v, f"Noise.parameters[{name!r}]")
+            for name, v in dict(self.parameters).items()
+        }
         if not (np.isfinite(self.step) and 0 < self.step < 1e-2):
             raise ParameterError(f"Noise.step must be in (0, 0.01), got {self.step}")
         object.__setattr__(self, "q", q)
         object.__setattr__(self, "f", float(self.f))
         object.__setattr__(self, "parameters", params)
+
+
+def _deviations(value, label: str, unit: str = "") -> np.ndarray:
+    """Standard deviations (k,) >= 0 from a scalar or a sequence."""
+    a = np.atleast_1d(np.asarray(value, dtype=float))
+    if a.ndim != 1 or not np.all(np.isfinite(a)) or np.any(a < 0):
+        raise ParameterError(f"{label} must be standard deviations >= 0{unit}, got {value}")
+    return a
 
 
 def _with_parameter(estimator, name: str, value: np.ndarray):
@@ -117,38 +122,40 @@ def force_sensitivities(estimator, q, f, g, noise: Noise) -> tuple[np.ndarray, n
     qa, _ = as_batch(q, fg.n, "q")
     N = len(qa)
     fa = as_samples(f, N, "f")
-    cols: list[np.ndarray] = []
-    sig: list[float] = []
-    h = noise.step
-
-    models = None
-    if estimator.method == "located":
-        base = estimator.solve(estimator.build(qa, fa, g))
-        models = [tuple(lv or None for lv in row) for row in base.levels]
-
-    def forces(est, qq, ff):
-        if models is None:
-            return np.asarray(est.solve(est.build(qq, ff, g)).forces).reshape(N, fg.m)
-        return _fixed_model_forces(est, est.build(qq, ff, g), models)
-
-    sq = np.broadcast_to(noise.q, (fg.n,)) if noise.q.size in (1, fg.n) else None
-    if sq is None:
+    if noise.q.size not in (1, fg.n):
         raise ParameterError(
             f"Noise.q has {noise.q.size} values but the finger has {fg.n} coordinates"
         )
-    for i in range(fg.n):
-        if sq[i] == 0:
-            continue
-        d = np.zeros(fg.n)
+    forces = _forces_function(estimator, qa, fa, g)
+    cols = [
+        *_input_columns(estimator, forces, qa, fa, noise),
+        *_parameter_columns(estimator, forces, qa, fa, noise),
+    ]
+    if not cols:
+        return np.zeros((N, fg.m, 0)), np.zeros(0)
+    return np.stack([c for c, _ in cols], axis=-1), np.array([sd for _, sd in cols])
+
+
+def _input_columns(estimator, forces, qa, fa, noise: Noise) -> list[tuple[np.ndarray, float]]:
+    """``(d forces / d x, sigma)`` for the noisy coordinates and the tendon force."""
+    n, h = estimator.finger.n, noise.step
+    sq = np.broadcast_to(noise.q, (n,))
+    out = []
+    for i in np.flatnonzero(sq):
+        d = np.zeros(n)
         d[i] = h * max(np.abs(qa[:, i]).max(), sq[i], 1e-3)
         up, dn = forces(estimator, qa + d, fa), forces(estimator, qa - d, fa)
-        cols.append((up - dn) / (2 * d[i]))
-        sig.append(sq[i])
+        out.append(((up - dn) / (2 * d[i]), sq[i]))
     if noise.f > 0:
         df = h * max(np.abs(fa).max(), noise.f, 1e-3)
         up, dn = forces(estimator, qa, fa + df), forces(estimator, qa, fa - df)
-        cols.append((up - dn) / (2 * df))
-        sig.append(noise.f)
+        out.append(((up - dn) / (2 * df), noise.f))
+    return out
+
+
+def _parameter_columns(estimator, forces, qa, fa, noise: Noise) -> list[tuple[np.ndarray, float]]:
+    """``(d forces / d p, sigma)`` for every noisy model parameter."""
+    out = []
     for name, std in noise.parameters.items():
         value = _parameter_value(estimator, name)
         if std.size not in (1, value.size):
@@ -156,33 +163,34 @@ def force_sensitivities(estimator, q, f, g, noise: Noise) -> tuple[np.ndarray, n
                 f"Noise.parameters[{name!r}] has {std.size} values for {value.size} parameters"
             )
         std = np.broadcast_to(std, value.shape)
-        for i in range(value.size):
-            if std[i] == 0:
-                continue
-            dv = h * max(abs(value[i]), std[i], 1e-12)
+        for i in np.flatnonzero(std):
+            dv = noise.step * max(abs(value[i]), std[i], 1e-12)
             vu, vd = value.copy(), value.copy()
             vu[i] += dv
             vd[i] -= dv
             up = forces(_with_parameter(estimator, name, vu), qa, fa)
             dn = forces(_with_parameter(estimator, name, vd), qa, fa)
-            cols.append((up - dn) / (2 * dv))
-            sig.append(std[i])
-    if not cols:
-        return np.zeros((N, fg.m, 0)), np.zeros(0)
-    return np.stack(cols, axis=-1), np.array(sig)
-
-
-def _fixed_model_forces(estimator, problem, models) -> np.ndarray:
-    """Normal forces of the given contact model per sample (``"located"``)."""
-    from .relaxed import fit_model, surface_columns
-
-    cols = surface_columns(estimator.finger, problem.q, estimator.surfaces, problem.A)
-    mu = estimator.friction or 0.0
-    out = np.zeros((problem.size, estimator.finger.m))
-    for s, model in enumerate(models):
-        wrench, _, _ = fit_model(cols, s, problem.tau[s], model, mu)
-        out[s] = np.maximum(wrench[:, 0], 0.0)
+            out.append(((up - dn) / (2 * dv), std[i]))
     return out
+
+
+def _forces_function(estimator, qa: np.ndarray, fa: np.ndarray, g):
+    """``forces(est, q, f)`` (N, m) [N] for differencing, with the method's discrete
+    choices at ``(qa, fa)`` held fixed if it makes any."""
+    N, m = len(qa), estimator.finger.m
+    conditional = METHODS[estimator.method].conditional
+    if conditional is None:
+
+        def forces(est, qq, ff):
+            return np.asarray(est.solve(est.build(qq, ff, g)).forces).reshape(N, m)
+
+        return forces
+    held = estimator.solve(estimator.build(qa, fa, g)).details
+
+    def held_forces(est, qq, ff):
+        return conditional(est.build(qq, ff, g), est, held)
+
+    return held_forces
 
 
 def estimate_with_covariance(estimator, q, f, g, noise: Noise):

@@ -630,9 +630,10 @@ class ModelFile:
         """A :class:`~handmodel.estimation.estimator.ContactEstimator` for this model.
 
         Args:
-            method: ``"paper"``, ``"nnls"`` or ``"pinv"``.
+            method: A registered method (:mod:`handmodel.estimation.methods`).
             finger: A finger already built from this file (saves a reload).
-            **kwargs: Passed to the estimator (``max_condition``, ...).
+            **kwargs: Passed to the estimator (``max_condition``, the method's
+                options, ...).
 
         Raises:
             ModelFileError: No ``[elastic]`` or ``[transmission]`` table.

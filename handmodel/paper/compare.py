@@ -59,6 +59,7 @@ import numpy as np
 from .._optional import pyplot
 from ..designs import softhand
 from ..estimation.estimator import ContactEstimator
+from ..estimation.problem import RelaxedDetails
 from ..estimation.relaxed import phalanx_surfaces
 from ..exceptions import OptionalDependencyError
 from ..model.finger import Finger
@@ -280,7 +281,7 @@ def grasp_cases(
 def _pinv_vectors(finger: Finger, q: np.ndarray, res) -> np.ndarray:
     _, rotations, _ = finger.kinematics(q)
     u = np.einsum("nkij,kj->nki", rotations, np.array([p.direction for p in finger.phalanx_info]))
-    w = np.atleast_3d(res.wrenches).reshape(len(q), finger.m, 3)
+    w = np.atleast_3d(res.details.wrenches).reshape(len(q), finger.m, 3)
     return w[..., 0, None] * u + w[..., 1, None] * res.directions
 
 
@@ -301,7 +302,11 @@ def _per_case(cases: Cases, label: str, kw: dict) -> dict[str, np.ndarray]:
     on = res.forces > CONTACT_THRESHOLD
     true_on = cases.normal > CONTACT_THRESHOLD
     anchor = np.array([s.anchor for s in phalanx_surfaces(fg)])
-    loc = res.location if res.location is not None else np.tile(anchor, (cases.size, 1))
+    loc = (
+        res.details.location
+        if isinstance(res.details, RelaxedDetails)
+        else np.tile(anchor, (cases.size, 1))
+    )
     both = true_on & on & np.isfinite(cases.location) & np.isfinite(loc)
     forced = np.linalg.norm(truth, axis=1) > CONTACT_THRESHOLD
     single = true_on.sum(axis=1) == 1

@@ -158,9 +158,11 @@ def fig3_case(L: float = 0.04, F: float = 1.0, angle: float = math.pi / 4) -> Fi
     naive_p, paper_p, *_ = _pinv_estimate(finger, q, printed)
     printed_case = {
         "tau_Nm": printed,
-        "pinv_magnitude_N": np.hypot(naive_p.wrenches[:, 0], naive_p.wrenches[:, 1]),
-        "pinv_line_of_action_offset_m": naive_p.line_offset,
-        "pinv_off_phalanx": naive_p.off_phalanx,
+        "pinv_magnitude_N": np.hypot(
+            naive_p.details.wrenches[:, 0], naive_p.details.wrenches[:, 1]
+        ),
+        "pinv_line_of_action_offset_m": naive_p.details.line_offset,
+        "pinv_off_phalanx": naive_p.details.off_phalanx,
         "paper_estimate_raw_N": paper_p.raw,
     }
     return Fig3Result(
@@ -173,9 +175,9 @@ def fig3_case(L: float = 0.04, F: float = 1.0, angle: float = math.pi / 4) -> Fi
         true_forces=true,
         tau=tau,
         paper=paper.forces,
-        pinv_wrenches=naive.wrenches,
-        pinv_offset=naive.line_offset,
-        pinv_off_phalanx=naive.off_phalanx,
+        pinv_wrenches=naive.details.wrenches,
+        pinv_offset=naive.details.line_offset,
+        pinv_off_phalanx=naive.details.off_phalanx,
         paper_torque_case=printed_case,
     )
 

@@ -128,7 +128,7 @@ def compare(
         record: A grasp simulation.
         params: The model the estimator uses (default: the simulation's own, so that
             only the hypotheses H1*, H2* separate the estimate from the truth).
-        method: The estimator's method (``"paper"``, ``"nnls"``, ``"pinv"``).
+        method: The estimator's method (:mod:`handmodel.estimation.methods`).
         threshold: Contact threshold [N].
     """
     params = params or record.params

@@ -208,3 +208,22 @@ def test_method_and_option_declarations_are_validated():
     with pytest.raises(hm.ParameterError, match="required"):
         Option("x", "an option", default=1.0, required=True)
     assert Method("name", "a summary", solve, options=[opt]).option_names == ("x",)
+
+
+def test_cli_estimate_offers_every_method():
+    from handmodel.cli import build_parser
+
+    parser = build_parser()
+    for name in method_names():
+        args = parser.parse_args(
+            [
+                *"estimate --model m.toml --log l.csv --out o.csv --friction 0.5".split(),
+                "--method",
+                name,
+            ]
+        )
+        assert args.method == name and args.friction == 0.5
+    with pytest.raises(SystemExit):
+        parser.parse_args(
+            ["estimate", "--model", "m", "--log", "l", "--out", "o", "--method", "x"]
+        )

@@ -63,8 +63,6 @@ class ContactEstimator:
 
     Attributes:
         method: The method's name.
-        options: Every method option (read-only mapping), validated: the given values,
-            else the defaults.
 
     Raises:
         ParameterError: Unknown method or option (the message names the valid ones), a
@@ -94,7 +92,7 @@ class ContactEstimator:
         self.method = method
         self.max_condition = float(max_condition)
         self.clip_tol = float(clip_tol)
-        self.options: Mapping[str, Any] = MappingProxyType(resolve_options(entry, options))
+        self._options = resolve_options(entry, options)
         self._method = entry
         self._surface_spec = surfaces
         self._surfaces = None
@@ -102,9 +100,16 @@ class ContactEstimator:
             _ = self.surfaces  # read now, so that bad geometry fails here
 
     @property
+    def options(self) -> Mapping[str, Any]:
+        """Every method option by name, validated (read-only): the given values, else
+        this method's defaults (:attr:`~handmodel.estimation.methods.Method.options`)."""
+        return MappingProxyType(self._options)
+
+    @property
     def surfaces(self):
         """The palmar contact segment of every phalanx (:class:`~handmodel.PhalanxSurface`),
-        used by the methods that locate contacts (``"friction_cone"``, ``"located"``)."""
+        used by the methods that locate contacts
+        (:attr:`~handmodel.estimation.methods.Method.surfaces`)."""
         if self._surfaces is None:
             from .relaxed import phalanx_surfaces
 

@@ -1,5 +1,8 @@
 """What an estimator builds and returns: :class:`EstimationProblem` and :class:`Estimate`.
 
+An :class:`Estimate` holds what every method computes; what only one method computes is
+in ``Estimate.details``: :class:`PinvDetails` or :class:`RelaxedDetails`.
+
 Arrays carry a leading sample axis ``N``; frames are the finger's base frame; forces
 are those the phalanges exert on the object [N], torques generalised forces on the
 independent coordinates [N m].
@@ -113,10 +116,10 @@ class Estimate:
         valid: (N,) well conditioned and within limits.
         points: (N, m, 3) contact points in the base frame [m].
         directions: (N, m, 3) contact directions in the base frame.
-        details: What only this method computes: :class:`PinvDetails` for ``"pinv"``,
-            :class:`RelaxedDetails` for ``"friction_cone"`` and ``"located"``, ``None``
-            for ``"paper"`` and ``"nnls"`` (each method's
-            :attr:`~handmodel.estimation.methods.Method.details`).
+        details: What only this estimate's method computes, of that method's
+            :attr:`~handmodel.estimation.methods.Method.details` type (e.g.
+            :class:`PinvDetails`, :class:`RelaxedDetails`); ``None`` for a method
+            without details.
         covariance: (N, m, m) covariance of ``forces`` [N^2] by linearisation, when
             requested (:mod:`handmodel.estimation.uncertainty`); ``None`` otherwise.
     """

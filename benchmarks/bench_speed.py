@@ -64,8 +64,8 @@ def main(argv: list[str] | None = None) -> int:
 
     P = softhand.DEFAULTS
     finger = hm.Finger.from_urdf(softhand.BUNDLED_URDF)
-    slow = hm.Finger.from_urdf(softhand.BUNDLED_URDF)
-    slow._planar = None  # the same finger, per-sample Pinocchio path only
+    slow = hm.Finger.from_urdf(softhand.BUNDLED_URDF, backend="pinocchio")
+    # the same finger, per-sample Pinocchio path only
     lig = P.ligament()
     rng = np.random.default_rng(0)
     N, Nl = args.samples, args.loop

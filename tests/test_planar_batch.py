@@ -163,8 +163,8 @@ def _postures(finger: hm.Finger, rng, count: int = 40) -> np.ndarray:
 # ---------------------------------------------------------------------- batch = Pinocchio
 @pytest.mark.parametrize(("name", "finger"), ALL, ids=IDS)
 def test_compiled_for_every_design(name, finger):
-    assert finger._planar is not None, finger._planar_reason
-    assert finger._planar.gravity_ok
+    assert isinstance(finger.backend, _planar.PlanarChain), finger.planar_reason
+    assert finger.backend.gravity_ok
 
 
 @pytest.mark.parametrize(("name", "finger"), ALL, ids=IDS)
@@ -262,8 +262,8 @@ def test_axis_off_parallel_falls_back_to_pinocchio(rng):
         '<axis xyz="0 -1 0"/>', '<axis xyz="1e-8 -1 0"/>', 3
     )  # the first three revolute joints tilted
     finger = hm.Finger.from_description(hm.description.load(text, from_string=True))
-    assert finger._planar is None
-    assert "not parallel" in finger._planar_reason
+    assert finger.backend is finger.reference
+    assert "not parallel" in finger.planar_reason
     q = rng.uniform(0, 0.7, size=(4, 3))
     np.testing.assert_allclose(
         finger.reduced_jacobian(q), finger.reduced_jacobian(q, backend="pinocchio"), atol=0
@@ -279,11 +279,11 @@ def test_axis_off_parallel_falls_back_to_pinocchio(rng):
 # ---------------------------------------------------------------------- estimator
 def _without_compiled(finger: hm.Finger) -> hm.Finger:
     """The same finger with the per-sample Pinocchio path only."""
-    other = hm.Finger.from_description(
-        finger.robot, {c.link: (c.point, c.direction) for c in finger.contacts}
+    return hm.Finger.from_description(
+        finger.robot,
+        {c.link: (c.point, c.direction) for c in finger.contacts},
+        backend="pinocchio",
     )
-    other._planar = None
-    return other
 
 
 @pytest.mark.parametrize(
@@ -438,7 +438,9 @@ def test_streaming_equals_batch_random_chain_and_full_map(rng):
         hm.description.load(softhand.finger_urdf(2), from_string=True),
         coupling={f"{names[0]}_mimic": names[1], f"{names[1]}_mimic": names[0]},
     )
-    pattern = full._planar.contact_matrices(full._c_point, full._c_dir)["pattern"]
+    pattern = full.backend.contact_matrices(
+        full.contact_points_local, full.contact_directions_local
+    )["pattern"]
     assert pattern.all()
     est = hm.ContactEstimator(full, hm.LinearSpring(0.05), [0.01, 0.01], method="paper")
     q = rng.uniform(0, 0.7, size=(30, 2))
@@ -472,14 +474,15 @@ def test_compiled_model_that_disagrees_with_pinocchio_is_not_used(monkeypatch, r
     robot = hm.description.load(softhand.finger_urdf(3), from_string=True)
     monkeypatch.setattr(_planar, "CHECK_TOL", -1.0)  # nothing can agree
     finger = hm.Finger.from_description(robot)
-    assert finger._planar is None and "differ from Pinocchio" in finger._planar_reason
+    assert finger.backend is finger.reference
+    assert "differ from Pinocchio" in finger.planar_reason
     monkeypatch.undo()
     # gravity alone disagreeing: kinematics stay compiled, gravity goes to Pinocchio
     real = _planar.PlanarChain.gravity
     monkeypatch.setattr(_planar.PlanarChain, "gravity", lambda self, q, g: real(self, q, g) + 1)
     finger = hm.Finger.from_description(robot)
     monkeypatch.undo()
-    assert finger._planar is not None and not finger._planar.gravity_ok
+    assert isinstance(finger.backend, _planar.PlanarChain) and not finger.backend.gravity_ok
     q = rng.uniform(0, 0.7, size=(3, 3))
     np.testing.assert_allclose(
         finger.gravity(q), finger.gravity(q, backend="pinocchio"), rtol=0, atol=0

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..exceptions import FingerError, UnknownNameError
+from ..exceptions import FingerError, PlanarityError, UnknownNameError
 from . import urdf as _urdf
 from .geometry import geometry_points
 
@@ -101,14 +101,51 @@ def find_fingers(robot, synergy_joints):
     return palms, found, above
 
 
-def flexion_suffix(robot, chain: Sequence[str]) -> list[str]:
-    """The distal joints of a chain whose axes are parallel to the last one's."""
+def joint_axes(
+    robot: _urdf.RobotDescription, joints: Sequence[str], q_full: np.ndarray | None = None
+) -> np.ndarray:
+    """(k, 3) unit axis of each joint in the base frame (the root link's frame).
+
+    Args:
+        robot: The loaded description.
+        joints: Movable joint names.
+        q_full: The model's joint vector [rad] to evaluate the axes at; default: every
+            joint at zero.
+    """
     import pinocchio as pin
 
     model = robot.model
     data = model.createData()
-    pin.forwardKinematics(model, data, pin.neutral(model) * 0.0)
-    axes = [data.oMi[model.getJointId(j)].rotation @ robot.joint(j).axis for j in chain]
+    pin.forwardKinematics(model, data, np.zeros(model.nq) if q_full is None else q_full)
+    axes = [data.oMi[model.getJointId(j)].rotation @ robot.joint(j).axis for j in joints]
+    return np.array(axes, float).reshape(len(axes), 3)
+
+
+def check_planar(
+    robot: _urdf.RobotDescription, joints: Sequence[str], q_full: np.ndarray | None = None
+) -> np.ndarray:
+    """The base-frame axes of a chain's joints (see :func:`joint_axes`), checked parallel.
+
+    Raises:
+        PlanarityError: A joint's axis is not parallel to the first one's (within
+            :data:`PARALLEL_TOL`).
+    """
+    axes = joint_axes(robot, joints, q_full)
+    for j, axis in zip(joints[1:], axes[1:]):
+        if np.linalg.norm(np.cross(axes[0], axis)) > PARALLEL_TOL:
+            raise PlanarityError(
+                f"joint {j!r} flexes about {np.round(axis, 6).tolist()} in the base frame, "
+                f"not parallel to {joints[0]!r} ({np.round(axes[0], 6).tolist()}); a planar "
+                "finger needs parallel flexion axes: lock the out-of-plane joint "
+                "(locked={...}) or fix its <axis>",
+                joint=j,
+            )
+    return axes
+
+
+def flexion_suffix(robot, chain: Sequence[str]) -> list[str]:
+    """The distal joints of a chain whose axes are parallel to the last one's."""
+    axes = joint_axes(robot, chain)
     ref = axes[-1]
     k = len(chain) - 1
     while k > 0 and np.linalg.norm(np.cross(ref, axes[k - 1])) <= PARALLEL_TOL:
@@ -212,19 +249,39 @@ def measure_phalanges(
     phalanges: Sequence[str] | None,
     tip,
 ) -> list[Phalanx]:
-    """Phalanx geometry from the chain: each phalanx spans its joint to the next."""
-    import pinocchio as pin
+    """Phalanx geometry from the chain: each phalanx spans its joint to the next.
 
-    model = robot.model
+    Args:
+        robot: The loaded description.
+        joints: The finger's movable joints, base to tip.
+        phalanges: The phalanx links, base to tip; ``None``: every child link of a
+            finger joint that has geometry (else, without any geometry, every one
+            carrying more than 1 % of the heaviest one's mass).
+        tip: The distal phalanx's far end: a link fixed to it, a (3,) point in its frame
+            [m], or ``None`` (a link fixed to it if there is exactly one, else the
+            farthest extent of its geometry along the finger).
+
+    Raises:
+        UnknownNameError: A phalanx is not the child link of a finger joint.
+        FingerError: The phalanges are out of order or none is found, a joint does not
+            follow the previous one directly, a phalanx has zero length, or the distal
+            phalanx's end cannot be found.
+    """
+    joints = list(joints)
+    parent_joint = {robot.joint(j).child: j for j in joints}
+    out: list[Phalanx] = []
+    for link in _choose_phalanges(robot, joints, phalanges):
+        out.append(_measure(robot, joints, link, parent_joint[link], tip, out))
+    return out
+
+
+def _choose_phalanges(
+    robot: _urdf.RobotDescription, joints: Sequence[str], phalanges: Sequence[str] | None
+) -> list[str]:
+    """The phalanx links, base to tip (see :func:`measure_phalanges`)."""
     children = [robot.joint(j).child for j in joints]
     if phalanges is None:
-        links = [robot.link(c) for c in children]
-        if any(_has_geometry(lk) for lk in links):
-            chosen = [c for c, lk in zip(children, links) if _has_geometry(lk)]
-        else:
-            masses = np.array([lk.inertial.mass if lk.inertial else 0.0 for lk in links])
-            keep = masses > 0.01 * masses.max() if masses.max() > 0 else np.ones(len(links), bool)
-            chosen = [c for c, k in zip(children, keep) if k]
+        chosen = _default_phalanges(robot, children)
     else:
         chosen = list(phalanges)
         for p in chosen:
@@ -236,69 +293,111 @@ def measure_phalanges(
             raise FingerError("phalanges must be listed base to tip: " + ", ".join(children))
     if not chosen:
         raise FingerError("no phalanx found: give phalanges=[...] explicitly")
-    parent_joint = {robot.joint(j).child: j for j in joints}
-
-    def placement_in_joint(link: str):
-        fid = model.getFrameId(link, pin.BODY)
-        return model.frames[fid].placement
-
-    out: list[Phalanx] = []
-    for link in chosen:
-        joint = parent_joint[link]
-        jid = model.getJointId(joint)
-        M_link = placement_in_joint(link)
-        axis = M_link.rotation.T @ robot.joint(joint).axis  # joint frame == Pinocchio joint
-        start = np.zeros(3)
-        nxt = joints.index(joint) + 1
-        if nxt < len(joints):
-            # next movable joint's origin, in this link frame
-            njid = model.getJointId(joints[nxt])
-            if model.parents[njid] != jid:
-                raise FingerError(
-                    f"joint {joints[nxt]!r} does not follow {joint!r} directly", joint=joint
-                )
-            end = M_link.actInv(model.jointPlacements[njid]).translation
-        else:
-            end = _tip_point(robot, link, M_link, tip, joints, out)
-        v = end - start
-        v_plane = v - (v @ axis) * axis
-        length = float(np.linalg.norm(v_plane))
-        if length < 1e-9:
-            raise FingerError(
-                f"phalanx {link!r} has zero length in the flexion plane (its next joint or "
-                "tip lies on its own joint axis); fix the joint origin, give tip=..., or "
-                "give its contact explicitly",
-                link=link,
-            )
-        u = v_plane / length
-        out.append(Phalanx(link, joint, start, end, axis, u, np.cross(axis, u), length))
-    return out
+    return chosen
 
 
-def _tip_point(robot, link, M_link, tip, joints, previous) -> np.ndarray:
+def _default_phalanges(robot: _urdf.RobotDescription, children: Sequence[str]) -> list[str]:
+    """The child links with geometry, else the ones with a non-negligible mass."""
+    with_geometry = [c for c in children if _has_geometry(robot.link(c))]
+    if with_geometry:
+        return with_geometry
+    keep = _massive(robot, children)
+    return [c for c, k in zip(children, keep) if k]
+
+
+def _massive(robot: _urdf.RobotDescription, links: Sequence[str]) -> np.ndarray:
+    """(k,) whether each link carries more than 1 % of the heaviest one's mass (all
+    true when none has mass)."""
+    masses = np.array([_mass(robot.link(name)) for name in links])
+    if masses.max() > 0:
+        return masses > 0.01 * masses.max()
+    return np.ones(len(links), bool)
+
+
+def _mass(link) -> float:
+    return link.inertial.mass if link.inertial else 0.0
+
+
+def _measure(
+    robot: _urdf.RobotDescription,
+    joints: list[str],
+    link: str,
+    joint: str,
+    tip,
+    previous: list[Phalanx],
+) -> Phalanx:
+    """One phalanx: from its joint's axis to the next joint's, or to the fingertip."""
     import pinocchio as pin
 
     model = robot.model
+    jid = model.getJointId(joint)
+    M_link = model.frames[model.getFrameId(link, pin.BODY)].placement
+    axis = M_link.rotation.T @ robot.joint(joint).axis  # joint frame == Pinocchio joint
+    start = np.zeros(3)
+    nxt = joints.index(joint) + 1
+    if nxt < len(joints):
+        # next movable joint's origin, in this link frame
+        njid = model.getJointId(joints[nxt])
+        if model.parents[njid] != jid:
+            raise FingerError(
+                f"joint {joints[nxt]!r} does not follow {joint!r} directly", joint=joint
+            )
+        end = M_link.actInv(model.jointPlacements[njid]).translation
+    else:
+        end = _tip_point(robot, link, M_link, tip, previous)
+    v = end - start
+    v_plane = v - (v @ axis) * axis
+    length = float(np.linalg.norm(v_plane))
+    if length < 1e-9:
+        raise FingerError(
+            f"phalanx {link!r} has zero length in the flexion plane (its next joint or "
+            "tip lies on its own joint axis); fix the joint origin, give tip=..., or "
+            "give its contact explicitly",
+            link=link,
+        )
+    u = v_plane / length
+    return Phalanx(link, joint, start, end, axis, u, np.cross(axis, u), length)
+
+
+def _tip_point(robot, link, M_link, tip, previous) -> np.ndarray:
+    """The distal phalanx's far end in its link frame [m] (see :func:`measure_phalanges`)."""
     if tip is not None and not isinstance(tip, str):
         end = np.asarray(tip, float).reshape(-1)
         if end.shape != (3,) or not np.all(np.isfinite(end)):
             raise FingerError(f"tip must be a link name or 3 numbers [m], got {tip!r}")
         return end
     if tip is None:
-        fixed = [j.child for j in robot.child_joints(link) if j.type == "fixed"]
-        if len(fixed) > 1:
-            named = [f for f in fixed if "tip" in f.lower()]
-            fixed = named if len(named) == 1 else fixed
-        tip = fixed[0] if len(fixed) == 1 else None
-    if isinstance(tip, str):
-        if tip not in robot.urdf.link_map:
-            raise UnknownNameError("link", tip, robot.urdf.link_map, "tip must name a link")
-        fid = model.getFrameId(tip, pin.BODY)
-        jid = model.getJointId(robot.parent_joint(link).name)
-        if model.frames[fid].parentJoint != jid:
-            raise FingerError(f"tip link {tip!r} is not rigidly attached to {link!r}", link=link)
-        return M_link.actInv(model.frames[fid].placement).translation
-    # geometry: farthest extent along the finger's extended direction
+        tip = _default_tip_link(robot, link)
+    if tip is None:
+        return _geometry_tip(robot, link, previous)
+    return _tip_link_point(robot, link, M_link, tip)
+
+
+def _default_tip_link(robot, link) -> str | None:
+    """The one link fixed to ``link`` (or the one named like a tip among several)."""
+    fixed = [j.child for j in robot.child_joints(link) if j.type == "fixed"]
+    if len(fixed) > 1:
+        named = [f for f in fixed if "tip" in f.lower()]
+        fixed = named if len(named) == 1 else fixed
+    return fixed[0] if len(fixed) == 1 else None
+
+
+def _tip_link_point(robot, link, M_link, tip: str) -> np.ndarray:
+    """The origin of link ``tip``, rigidly attached to ``link``, in ``link``'s frame."""
+    import pinocchio as pin
+
+    model = robot.model
+    if tip not in robot.urdf.link_map:
+        raise UnknownNameError("link", tip, robot.urdf.link_map, "tip must name a link")
+    fid = model.getFrameId(tip, pin.BODY)
+    jid = model.getJointId(robot.parent_joint(link).name)
+    if model.frames[fid].parentJoint != jid:
+        raise FingerError(f"tip link {tip!r} is not rigidly attached to {link!r}", link=link)
+    return M_link.actInv(model.frames[fid].placement).translation
+
+
+def _geometry_tip(robot, link, previous) -> np.ndarray:
+    """The farthest extent of ``link``'s geometry along the finger's extended direction."""
     pts = geometry_points(robot, link)
     if len(pts) == 0:
         raise FingerError(

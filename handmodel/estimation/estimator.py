@@ -179,16 +179,10 @@ class ContactEstimator:
         gs = None if g is None else as_batch(g, 3, "g")[0][0] if np.ndim(g) == 1 else g
         if gs is not None and np.ndim(gs) == 2:
             gs = as_vectors(gs, N, "g")
-        chain = getattr(fg, "_planar", None)
-        if chain is not None and (gs is None or chain.gravity_ok):
-            # compiled planar finger: A, frames and gravity from one pass over chunks,
-            # without the (N, m, 3, n) contact Jacobians
-            A, points, dirs, G = chain.contact_problem(arr, fg._c_point, fg._c_dir, g=gs)
-        else:
-            G = None if gs is None else fg.gravity(arr, gs)
-            points, dirs, J = fg.contact_frames(arr)
-            A = np.einsum("nkc,nkci->nik", dirs, J)
-            del J
+        # A, frames and gravity in one evaluation by the finger's backend (the compiled
+        # planar chain: one pass over chunks, without the contact Jacobians)
+        contact = fg.contact_problem(arr, gs)
+        A, points, dirs, G = contact.A, contact.points, contact.directions, contact.gravity
         if G is None:
             G = np.zeros((N, fg.n))
         tau = self.transmission.torque(f_arr) - E - G

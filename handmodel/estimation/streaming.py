@@ -31,6 +31,7 @@ import numpy as np
 
 from .. import _linalg
 from ..exceptions import FingerError, InputError, ParameterError
+from ..model.backends.planar import PlanarChain
 from ..terms.elastic import LinearSpring, SoftHandLigament
 from .estimator import ContactEstimator
 
@@ -68,18 +69,17 @@ class StreamingEstimator:
                 f"method in {', '.join(_METHODS)}"
             )
         fg = estimator.finger
-        chain = getattr(fg, "_planar", None)
-        if chain is None:
-            reason = getattr(fg, "_planar_reason", "")
+        chain = fg.backend
+        if not isinstance(chain, PlanarChain):
             raise FingerError(
-                f"finger {fg.name!r} has no compiled planar model ({reason}); stream it "
-                "with ContactEstimator.estimate one sample at a time instead"
+                f"finger {fg.name!r} has no compiled planar model ({fg.planar_reason}); "
+                "stream it with ContactEstimator.estimate one sample at a time instead"
             )
         self.estimator = estimator
         self.finger = fg
         n, m, L = fg.n, fg.m, chain.L
         self.n, self.m = n, m
-        mats = chain.contact_matrices(np.asarray(fg._c_point), np.asarray(fg._c_dir))
+        mats = chain.contact_matrices(fg.contact_points_local, fg.contact_directions_local)
         nm = n * m
         blocks = [mats["A"]]
         self._has_gravity = chain.gravity_ok

@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+from collections.abc import Container, Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..exceptions import ContactError
+
+if TYPE_CHECKING:
+    from ..description.tree import Phalanx
 
 
 @dataclass(frozen=True)
@@ -76,3 +81,42 @@ class Contact:
                 link=link,
             ) from None
         return cls(link, point, direction)
+
+
+def contacts_for(
+    phalanges: Sequence[Phalanx],
+    contacts: Mapping[str, object] | None = None,
+    links: Container[str] = (),
+) -> list[Contact]:
+    """One contact per phalanx, in phalanx order: the given ones (coerced by
+    :meth:`Contact.coerce`), else the phalanx midpoint along its palmar normal
+    (hypotheses H1*, H2*).
+
+    Args:
+        phalanges: The measured phalanges, base to tip.
+        contacts: ``{link: contact}`` for the phalanges whose contact is not the default.
+        links: Every link of the description, to tell a link that is not a phalanx from
+            a name that is no link at all in the message.
+
+    Raises:
+        ContactError: A contact names a link that is not a phalanx, or is malformed.
+    """
+    given = dict(contacts or {})
+    names = [p.link for p in phalanges]
+    for link in given:
+        if link not in names:
+            hint = (
+                "it is not a phalanx of this finger"
+                if link in links
+                else "no such link in the URDF"
+            )
+            raise ContactError(
+                f"contact on unknown link {link!r} ({hint}); phalanges: {', '.join(names)}",
+                link=link,
+            )
+    return [
+        Contact.coerce(p.link, given[p.link])
+        if p.link in given
+        else Contact(p.link, p.midpoint, p.normal)
+        for p in phalanges
+    ]

@@ -31,8 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validation import as_batch
-from ..description.urdf import Mimic
-from ..exceptions import CouplingError, UnknownNameError
+from ..description.urdf import Mimic, RobotDescription
+from ..exceptions import CouplingError, FingerError, UnknownNameError
 
 CouplingSpec = Mapping[str, "str | tuple[str, float] | tuple[str, float, float] | Mimic"]
 
@@ -275,3 +275,52 @@ def _as_mimic(joint: str, entry) -> Mimic:
             joint=joint,
         ) from None
     return Mimic(joint, master, mult, off)
+
+
+def coupling_for(
+    robot: RobotDescription,
+    joints: Sequence[str],
+    *,
+    coupling: Coupling | CouplingSpec | None = None,
+    use_mimic: bool = True,
+    ignore_mimic: Iterable[str] = (),
+    locked: Mapping[str, float] | None = None,
+) -> Coupling:
+    """The coupling of a chain of joints over the whole model.
+
+    The coordinates are the roots of the chain's joints; every other model joint is
+    locked (at ``locked``, default 0 [rad]).
+
+    Args:
+        robot: The loaded description.
+        joints: The chain's movable joints.
+        coupling: A :class:`Coupling` over the model's movable joints, or a
+            :data:`CouplingSpec` added to (and overriding) the URDF's ``<mimic>`` tags.
+        use_mimic: Read the URDF's ``<mimic>`` tags as rigid couplings.
+        ignore_mimic: Joints whose ``<mimic>`` is not a constraint.
+        locked: ``{joint: angle}`` [rad] for model joints held fixed.
+
+    Raises:
+        FingerError: A given :class:`Coupling` is not over the model's movable joints.
+        CouplingError: The coupling is inconsistent.
+    """
+    names = robot.movable_joints
+    if isinstance(coupling, Coupling):
+        if coupling.joint_names != names:
+            raise FingerError(
+                "the Coupling's joint_names must be the model's movable joints in order: "
+                + ", ".join(names)
+            )
+        full = coupling
+    else:
+        base = robot.mimics if use_mimic else {}
+        full = Coupling.from_spec(
+            names, coupling or {}, base=base, ignore=ignore_mimic, locked=locked
+        )
+    # keep only the coordinates that move the chain
+    idx = [names.index(j) for j in joints]
+    used = [
+        name for k, name in enumerate(full.coordinate_names) if np.any(np.abs(full.S[idx, k]) > 0)
+    ]
+    locked_values = dict(locked or {})
+    return full.select(used, {k: locked_values.get(k, 0.0) for k in full.coordinate_names})

@@ -25,48 +25,87 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import replace
 
 import numpy as np
 
 from .._validation import as_batch, as_vectors
 from ..description import urdf as _urdf
-from ..description.tree import PARALLEL_TOL, Phalanx, measure_phalanges, serial_chain
+from ..description.tree import (
+    Phalanx,
+    check_planar,
+    joint_axes,
+    measure_phalanges,
+    serial_chain,
+)
 from ..exceptions import (
     ContactError,
     FingerError,
     ParameterError,
-    PlanarityError,
     UnknownNameError,
 )
-from .backends import planar as _planar
-from .contact import Contact
-from .coupling import Coupling, CouplingSpec
+from .backends._frames import shift
+from .backends.base import ContactProblem, KinematicsBackend
+from .backends.pinocchio import PinocchioBackend
+from .backends.planar import PlanarChain, compile_planar
+from .contact import Contact, contacts_for
+from .coupling import Coupling, CouplingSpec, coupling_for
 
-
-def _skew(v: np.ndarray) -> np.ndarray:
-    """(..., 3) -> (..., 3, 3) cross-product matrices."""
-    out = np.zeros((*v.shape[:-1], 3, 3))
-    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
-    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
-    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
-    return out
+#: The values of the ``backend=`` keyword: ``"auto"`` (the compiled planar chain where
+#: the finger compiles, else Pinocchio), ``"planar"`` or ``"pinocchio"``.
+BACKENDS = ("auto", "planar", "pinocchio")
 
 
 class Finger:
     """A planar serial finger with coupled joints, built on a Pinocchio model.
 
-    Build one with :meth:`from_urdf`. The Pinocchio model has every URDF joint
-    independent; the :class:`~handmodel.model.coupling.Coupling` maps the finger's ``n``
-    independent coordinates to it, and joints outside the finger are locked.
+    Build one with :meth:`from_urdf` or :meth:`from_description`. The Pinocchio model has
+    every URDF joint independent; the :class:`~handmodel.model.coupling.Coupling` maps
+    the finger's ``n`` independent coordinates to it, and joints outside the finger are
+    locked. The kinematics are evaluated by a backend
+    (:mod:`~handmodel.model.backends`) chosen once, when the finger is built.
+
+    Args:
+        robot: The loaded URDF.
+        coupling: ``q_full = S q + c`` over every model joint.
+        joints: The finger's movable joints, base to tip.
+        phalanges: The measured phalanges, base to tip.
+        contacts: One contact per phalanx, in the same order.
+        name: A label for messages and viewers.
+        backend: ``"auto"`` (default): the compiled planar chain where the finger
+            compiles, else Pinocchio; ``"planar"``: the planar chain or an error;
+            ``"pinocchio"``: Pinocchio only.
 
     Attributes:
         robot: The loaded URDF and its full Pinocchio model.
+        model: The full Pinocchio model (``robot.model``): every URDF joint
+            independent, the base frame its world frame.
         coupling: ``q_full = S q + c`` over every model joint.
+        name: A label for messages and viewers.
         joints: The finger's movable joints, base to tip.
+        phalanx_info: One :class:`~handmodel.description.tree.Phalanx` per phalanx, base
+            to tip: its link, parent joint, start, end, direction, palmar normal and
+            length, in its link frame [m] (see also :attr:`phalanx_directions`,
+            :attr:`phalanx_starts`, :attr:`phalanx_lengths`).
         phalanges: Link names of the phalanges, base to tip.
         contacts: One :class:`Contact` per phalanx, in the same order.
         base: The base frame's link (the URDF root).
         flexion_axis: (3,) unit flexion axis in the base frame.
+        lower: (n,) lower limit of each coordinate [rad], from the URDF limits of the
+            finger joints that coordinate alone moves (``-inf`` where there is none).
+        upper: (n,) upper limit of each coordinate [rad] (``inf`` where there is none).
+        reference: The :class:`~handmodel.model.backends.pinocchio.PinocchioBackend`,
+            used for ``backend="pinocchio"`` and wherever the planar chain is refused.
+        backend: The backend ``backend="auto"`` uses: the compiled
+            :class:`~handmodel.model.backends.planar.PlanarChain` when the finger
+            compiles and agrees with the reference, else :attr:`reference`.
+        planar_reason: Why there is no planar chain (empty when :attr:`backend` is
+            one); a planar chain without gravity says why in its ``gravity_reason``.
+
+    Raises:
+        ContactError: The contacts are not one per phalanx, in phalanx order.
+        ParameterError: ``backend`` is not one of :data:`BACKENDS`.
+        FingerError: ``backend="planar"`` for a finger that does not compile.
     """
 
     def __init__(
@@ -77,56 +116,46 @@ class Finger:
         phalanges: Sequence[Phalanx],
         contacts: Sequence[Contact],
         name: str = "finger",
+        *,
+        backend: str = "auto",
     ) -> None:
-        import pinocchio as pin
+        joints, phalanges, contacts = tuple(joints), tuple(phalanges), tuple(contacts)
+        if [c.link for c in contacts] != [p.link for p in phalanges]:
+            raise ContactError("contacts must be given one per phalanx, in phalanx order")
+        _check_backend(backend)
+        axes = joint_axes(robot, joints, coupling.c)
+        flexion_axis = axes[0] / np.linalg.norm(axes[0])
+        reference = PinocchioBackend(robot, coupling, phalanges)
+        chosen, reason = _choose_backend(reference, flexion_axis, backend, name)
+        model = robot.model
+        vidx = np.array([model.joints[model.getJointId(j)].idx_v for j in joints])
 
         self.robot = robot
-        self.model = robot.model
-        self.data = self.model.createData()
+        self.model = model
         self.coupling = coupling
         self.name = name
-        self.joints = tuple(joints)
-        self.phalanx_info = tuple(phalanges)
+        self.joints = joints
+        self.phalanx_info = phalanges
         self.phalanges = tuple(p.link for p in phalanges)
-        self.contacts = tuple(contacts)
+        self.contacts = contacts
         self.base = robot.root_link
-        if [c.link for c in self.contacts] != list(self.phalanges):
-            raise ContactError("contacts must be given one per phalanx, in phalanx order")
-
-        # Per phalanx: parent joint id, link placement in the joint frame.
-        self._jid = np.array([self.model.getJointId(p.joint) for p in phalanges])
-        self._link_in_joint = []
-        for p in phalanges:
-            fid = self.model.getFrameId(p.link, pin.BODY)
-            self._link_in_joint.append(self.model.frames[fid].placement.copy())
-        self._t_link = np.array([M.translation for M in self._link_in_joint])
-        self._R_link = np.array([M.rotation for M in self._link_in_joint])
-        # Contact points and directions in their link frames.
-        self._c_point = np.array([c.point for c in self.contacts])
-        self._c_dir = np.array([c.direction for c in self.contacts])
-
-        ids = [self.model.getJointId(j) for j in self.joints]
-        self._vidx = np.array([self.model.joints[i].idx_v for i in ids])
-        infos = [robot.joint(j) for j in self.joints]
+        self.flexion_axis = flexion_axis
+        self.lower, self.upper = _coordinate_limits(robot, coupling, joints, vidx)
+        self.reference = reference
+        self.backend: KinematicsBackend = chosen
+        self.planar_reason = reason
+        self._vidx = vidx
+        self._axis_sign = np.sign(axes @ flexion_axis)
         # chain joint angles as an affine map of q, and their URDF limits [rad]
+        infos = [robot.joint(j) for j in joints]
         self._chain_limits = (
-            np.ascontiguousarray(self.S[self._vidx].T),
-            self.coupling.c[self._vidx],
+            np.ascontiguousarray(coupling.S[vidx].T),
+            coupling.c[vidx],
             np.array([i.lower for i in infos]),
             np.array([i.upper for i in infos]),
         )
-        q0 = self.coupling.full(np.zeros(self.n))
-        pin.forwardKinematics(self.model, self.data, q0)
-        axes = []
-        for j, i in zip(self.joints, ids):
-            info = robot.joint(j)
-            axes.append(self.data.oMi[i].rotation @ info.axis)
-        self.flexion_axis = axes[0] / np.linalg.norm(axes[0])
-        self._axis_sign = np.sign(np.array(axes) @ self.flexion_axis)
-
-        self.lower, self.upper = self._coordinate_limits()
-        # Vectorised planar kinematics compiled from the model (None: Pinocchio loop).
-        self._planar, self._planar_reason = _planar.compile_finger(self)
+        self._contact_points = _frozen([c.point for c in contacts])
+        self._contact_directions = _frozen([c.direction for c in contacts])
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -142,6 +171,7 @@ class Finger:
         phalanges: Sequence[str] | None = None,
         tip: str | Sequence[float] | None = None,
         package_dirs: Sequence[str] | None = None,
+        backend: str = "auto",
     ) -> Finger:
         """Load a planar under-actuated finger from a URDF file.
 
@@ -161,6 +191,8 @@ class Finger:
                 [m]. Default: a link fixed to the distal phalanx if there is exactly one,
                 else the farthest extent of its geometry along the finger.
             package_dirs: Folders for ``package://`` paths (meshes).
+            backend: The kinematics backend, one of :data:`BACKENDS` (see
+                :class:`Finger`).
 
         Raises:
             URDFError: The file cannot be read or is not a valid URDF.
@@ -179,6 +211,7 @@ class Finger:
             locked=locked,
             phalanges=phalanges,
             tip=tip,
+            backend=backend,
         )
 
     @classmethod
@@ -195,6 +228,7 @@ class Finger:
         tip: str | Sequence[float] | None = None,
         chain: Sequence[str] | None = None,
         name: str = "finger",
+        backend: str = "auto",
     ) -> Finger:
         """Build a finger from an already loaded URDF (see :meth:`from_urdf`).
 
@@ -202,6 +236,7 @@ class Finger:
             chain: The finger's movable joints, base to tip; default: the model's only
                 serial chain of movable joints.
             name: A label for messages and viewers.
+            backend: The kinematics backend, one of :data:`BACKENDS`.
         """
         joints = list(chain) if chain is not None else serial_chain(robot)
         if not joints:
@@ -216,28 +251,10 @@ class Finger:
             ignore_mimic=ignore_mimic,
             locked=locked,
         )
-        _check_planar(robot, full, joints)
+        check_planar(robot, joints, full.c)
         infos = measure_phalanges(robot, joints, phalanges, tip)
-        given = dict(contacts or {})
-        names = [p.link for p in infos]
-        for link in given:
-            if link not in names:
-                hint = (
-                    "it is not a phalanx of this finger"
-                    if link in robot.urdf.link_map
-                    else "no such link in the URDF"
-                )
-                raise ContactError(
-                    f"contact on unknown link {link!r} ({hint}); phalanges: {', '.join(names)}",
-                    link=link,
-                )
-        cts = [
-            Contact.coerce(p.link, given[p.link])
-            if p.link in given
-            else Contact(p.link, p.midpoint, p.normal)
-            for p in infos
-        ]
-        return cls(robot, full, joints, infos, cts, name=name)
+        cts = contacts_for(infos, contacts, robot.urdf.link_map)
+        return cls(robot, full, joints, infos, cts, name=name, backend=backend)
 
     # ------------------------------------------------------------------ sizes, names
     @property
@@ -259,6 +276,40 @@ class Finger:
     def S(self) -> np.ndarray:
         """(n_full, n) coupling matrix, ``d q_full / d q``."""
         return self.coupling.S
+
+    # ------------------------------------------------------------------ phalanges
+    @property
+    def phalanx_starts(self) -> np.ndarray:
+        """(m, 3) proximal end of each phalanx (its link frame origin), each in its own
+        link frame [m]."""
+        return np.array([p.start for p in self.phalanx_info])
+
+    @property
+    def phalanx_ends(self) -> np.ndarray:
+        """(m, 3) distal end of each phalanx, each in its own link frame [m]."""
+        return np.array([p.end for p in self.phalanx_info])
+
+    @property
+    def phalanx_directions(self) -> np.ndarray:
+        """(m, 3) unit vector along each phalanx, each in its own link frame."""
+        return np.array([p.direction for p in self.phalanx_info])
+
+    @property
+    def phalanx_lengths(self) -> np.ndarray:
+        """(m,) in-plane length of each phalanx [m]."""
+        return np.array([p.length for p in self.phalanx_info])
+
+    @property
+    def contact_points_local(self) -> np.ndarray:
+        """(m, 3) contact point of each phalanx, each in its own link frame [m]
+        (read-only)."""
+        return self._contact_points
+
+    @property
+    def contact_directions_local(self) -> np.ndarray:
+        """(m, 3) unit contact direction of each phalanx, each in its own link frame
+        (read-only)."""
+        return self._contact_directions
 
     def __repr__(self) -> str:
         return (
@@ -313,24 +364,6 @@ class Finger:
         q, *_ = np.linalg.lstsq(A, (arr - b).T, rcond=None)
         return q.T[0] if single else q.T
 
-    def _coordinate_limits(self) -> tuple[np.ndarray, np.ndarray]:
-        lower = np.full(self.n, -np.inf)
-        upper = np.full(self.n, np.inf)
-        for j, v in zip(self.joints, self._vidx):
-            info = self.robot.joint(j)
-            row = self.S[v]
-            nz = np.flatnonzero(np.abs(row) > 1e-15)
-            if len(nz) != 1:
-                continue
-            k = nz[0]
-            a, b = row[k], self.coupling.c[v]
-            lo, hi = (info.lower - b) / a, (info.upper - b) / a
-            if a < 0:
-                lo, hi = hi, lo
-            lower[k] = max(lower[k], lo)
-            upper[k] = min(upper[k], hi)
-        return lower, upper
-
     def within_limits(self, q, tol: float = 1e-9) -> np.ndarray:
         """Whether every finger joint is within its URDF limits (``tol`` [rad] slack).
 
@@ -345,24 +378,24 @@ class Finger:
         return bool(ok[0]) if single else ok
 
     # ------------------------------------------------------------------ kinematics
-    def _backend(self, backend: str, gravity: bool = False) -> bool:
-        """Whether to use the compiled planar evaluation (see :meth:`kinematics`)."""
-        chain = getattr(self, "_planar", None)
-        usable = chain is not None and (chain.gravity_ok if gravity else chain.kinematics_ok)
+    def _select(self, backend: str, gravity: bool = False) -> KinematicsBackend:
+        """The backend a call's ``backend=`` keyword names (see :meth:`kinematics`);
+        with ``gravity``, one that evaluates gravity."""
         if backend == "auto":
-            return usable
+            if gravity and not self.backend.gravity_ok:
+                return self.reference
+            return self.backend
         if backend == "pinocchio":
-            return False
+            return self.reference
         if backend == "planar":
-            if not usable:
-                reason = getattr(self, "_planar_reason", "") or (
-                    chain.gravity_reason if chain is not None else "it is not a planar chain"
-                )
+            chain = self.backend if isinstance(self.backend, PlanarChain) else None
+            if chain is None or (gravity and not chain.gravity_ok):
+                reason = self.planar_reason if chain is None else chain.gravity_reason
                 raise FingerError(
                     f"finger {self.name!r} has no compiled planar model ({reason}); "
                     "use backend='auto' or 'pinocchio'"
                 )
-            return True
+            return chain
         raise ParameterError(
             f"unknown backend {backend!r}; choose 'auto', 'planar' or 'pinocchio'"
         )
@@ -372,10 +405,11 @@ class Finger:
 
         Args:
             q: (n,) or (N, n) coordinates [rad].
-            backend: ``"auto"`` (default): the vectorised planar evaluation compiled
-                from the Pinocchio model at construction, or the per-sample Pinocchio
-                loop where the model could not be compiled; ``"planar"`` or
-                ``"pinocchio"`` to force one (the results agree to round-off).
+            backend: ``"auto"`` (default): :attr:`backend`, the vectorised planar
+                evaluation compiled from the Pinocchio model at construction, or the
+                per-sample Pinocchio loop where the model could not be compiled;
+                ``"planar"`` or ``"pinocchio"`` to force one (the results agree to
+                round-off).
 
         Returns:
             origins: (N, m, 3) link frame origins in the base frame [m].
@@ -388,32 +422,7 @@ class Finger:
             FingerError: ``backend="planar"`` for a finger that has no compiled model.
         """
         arr, _ = as_batch(q, self.n, "q")
-        if self._backend(backend):
-            return self._planar.kinematics(arr)
-        return self._kinematics_pinocchio(arr)
-
-    def _kinematics_pinocchio(self, arr: np.ndarray):
-        """:meth:`kinematics` by Pinocchio, one sample at a time (validated (N, n) q)."""
-        import pinocchio as pin
-
-        full = arr @ self.S.T + self.coupling.c
-        N, m = len(arr), self.m
-        origins = np.empty((N, m, 3))
-        rotations = np.empty((N, m, 3, 3))
-        jac = np.empty((N, m, 6, self.n))
-        model, data, S = self.model, self.data, self.S
-        for s in range(N):
-            pin.computeJointJacobians(model, data, full[s])
-            for k, jid in enumerate(self._jid):
-                M = data.oMi[int(jid)]
-                J6 = pin.getJointJacobian(model, data, int(jid), pin.LOCAL_WORLD_ALIGNED)
-                J6 = np.asarray(J6).reshape(6, -1) @ S  # (6,) when the model has one joint
-                r = M.rotation @ self._t_link[k]
-                origins[s, k] = M.translation + r
-                rotations[s, k] = M.rotation @ self._R_link[k]
-                jac[s, k, :3] = J6[:3] - _skew(r) @ J6[3:]
-                jac[s, k, 3:] = J6[3:]
-        return origins, rotations, jac
+        return self._select(backend).kinematics(arr)
 
     def point_jacobian(self, q, phalanx: int | str, point) -> tuple[np.ndarray, np.ndarray]:
         """Position and reduced translational Jacobian of a point fixed to a phalanx.
@@ -430,8 +439,7 @@ class Finger:
         origins, rotations, jac = self.kinematics(q)
         pts = as_vectors(point, len(origins), "point")
         r = np.einsum("nij,nj->ni", rotations[:, k], pts)
-        J = jac[:, k, :3] - _skew(r) @ jac[:, k, 3:]
-        return origins[:, k] + r, J
+        return origins[:, k] + r, shift(jac[:, k], r)
 
     def phalanx_index(self, phalanx: int | str) -> int:
         """Index of a phalanx given by index or link name."""
@@ -459,13 +467,9 @@ class Finger:
             jacobians: (N, m, 3, n) reduced Jacobians of the contact points [m/rad].
         """
         arr, _ = as_batch(q, self.n, "q")
-        if self._backend(backend):
-            return self._planar.contact_frames(arr, self._c_point, self._c_dir)
-        origins, rotations, jac = self._kinematics_pinocchio(arr)
-        r = np.einsum("nkij,kj->nki", rotations, self._c_point)
-        dirs = np.einsum("nkij,kj->nki", rotations, self._c_dir)
-        J = jac[:, :, :3] - _skew(r) @ jac[:, :, 3:]
-        return origins + r, dirs, J
+        return self._select(backend).contact_frames(
+            arr, self._contact_points, self._contact_directions
+        )
 
     def contact_points(self, q) -> np.ndarray:
         """(m, 3) or (N, m, 3) contact points in the base frame [m]."""
@@ -494,14 +498,47 @@ class Finger:
             (n, m), or (N, n, m) for batched ``q``.
         """
         arr, single = as_batch(q, self.n, "q")
-        if self._backend(backend):
-            A, _, _, _ = self._planar.contact_problem(
-                arr, self._c_point, self._c_dir, frames=False
-            )
-        else:
-            _, d, J = self.contact_frames(arr, backend="pinocchio")
-            A = np.einsum("nkc,nkci->nik", d, J)
-        return A[0] if single else A
+        problem = self._select(backend).contact_problem(
+            arr, self._contact_points, self._contact_directions, frames=False
+        )
+        return problem.A[0] if single else problem.A
+
+    def contact_problem(self, q, g=None, *, backend: str = "auto") -> ContactProblem:
+        """The contact map ``J_r^T``, the contact frames and gravity, in one evaluation.
+
+        What an estimator needs to assemble ``J_r^T lambda = r f - E(q) - G(q)``; the
+        compiled planar chain computes it without forming the (N, m, 3, n) contact
+        Jacobians.
+
+        Args:
+            q: (n,) or (N, n) coordinates [rad].
+            g: Gravity acceleration in the base frame [m/s^2], (3,) or (N, 3);
+                ``None``: no gravity term.
+            backend: ``"auto"``, ``"planar"`` or ``"pinocchio"`` (see :meth:`kinematics`);
+                with ``"auto"``, gravity comes from :attr:`reference` when the planar
+                chain has no compiled gravity.
+
+        Returns:
+            A :class:`~handmodel.model.backends.base.ContactProblem`: ``A`` (N, n, m)
+            [m], ``points`` and ``directions`` (N, m, 3) in the base frame [m],
+            ``gravity`` (N, n) [N m] or ``None``. Always batched.
+
+        Raises:
+            InputError: Wrong shapes, or NaN/inf in ``q`` or ``g``.
+            FingerError: ``backend="planar"`` for a finger that has no compiled model
+                (or, with ``g``, no compiled gravity).
+        """
+        arr, _ = as_batch(q, self.n, "q")
+        points, directions = self._contact_points, self._contact_directions
+        if g is None:
+            return self._select(backend).contact_problem(arr, points, directions)
+        gs = _gravity_vectors(g, len(arr))
+        chosen = self._select(backend)
+        if chosen.gravity_ok:
+            return chosen.contact_problem(arr, points, directions, gs)
+        weight = self._select(backend, gravity=True)
+        problem = chosen.contact_problem(arr, points, directions)
+        return replace(problem, gravity=weight.gravity(arr, gs))
 
     def gravity(self, q, g=(0.0, 0.0, -9.81), *, backend: str = "auto") -> np.ndarray:
         """Generalised gravity ``G(q) = S^T g_full(q)`` [N m].
@@ -518,92 +555,78 @@ class Finger:
             ``r f - E(q) - G(q)``).
         """
         arr, single = as_batch(q, self.n, "q")
-        if np.ndim(g) == 1:
-            gs, _ = as_batch(g, 3, "g")
-            gs = gs[0]
-        else:
-            gs = as_vectors(g, len(arr), "g")
-        if self._backend(backend, gravity=True):
-            out = self._planar.gravity(arr, gs)
-        else:
-            out = self._gravity_pinocchio(arr, gs)
+        gs = _gravity_vectors(g, len(arr))
+        out = self._select(backend, gravity=True).gravity(arr, gs)
         return out[0] if single else out
-
-    def _gravity_pinocchio(self, arr: np.ndarray, g: np.ndarray) -> np.ndarray:
-        """:meth:`gravity` by Pinocchio, one sample at a time (validated (N, n) q)."""
-        import pinocchio as pin
-
-        gs = as_vectors(g, len(arr), "g")
-        full = arr @ self.S.T + self.coupling.c
-        out = np.empty((len(arr), self.n))
-        model, data = self.model, self.data
-        saved = model.gravity.linear.copy()
-        try:
-            for s in range(len(arr)):
-                model.gravity.linear = gs[s]
-                out[s] = self.S.T @ pin.computeGeneralizedGravity(model, data, full[s])
-        finally:
-            model.gravity.linear = saved
-        return out
 
     @property
     def masses(self) -> np.ndarray:
         """(m,) mass of each phalanx body [kg] (Pinocchio's, fixed children merged)."""
-        return np.array([self.model.inertias[int(j)].mass for j in self._jid])
+        return np.array([self.model.inertias[int(j)].mass for j in self.reference.joint_ids])
 
 
 # ---------------------------------------------------------------------- helpers
-def coupling_for(
-    robot: _urdf.RobotDescription,
-    joints: Sequence[str],
-    *,
-    coupling: Coupling | CouplingSpec | None = None,
-    use_mimic: bool = True,
-    ignore_mimic: Iterable[str] = (),
-    locked: Mapping[str, float] | None = None,
-) -> Coupling:
-    """The coupling of a chain of joints over the whole model: coordinates are the roots
-    of the chain's joints; every other model joint is locked (default angle 0)."""
-    names = robot.movable_joints
-    if isinstance(coupling, Coupling):
-        if coupling.joint_names != names:
-            raise FingerError(
-                "the Coupling's joint_names must be the model's movable joints in order: "
-                + ", ".join(names)
-            )
-        full = coupling
-    else:
-        base = robot.mimics if use_mimic else {}
-        full = Coupling.from_spec(
-            names, coupling or {}, base=base, ignore=ignore_mimic, locked=locked
-        )
-    # keep only the coordinates that move the chain
-    idx = [names.index(j) for j in joints]
-    used = [
-        name for k, name in enumerate(full.coordinate_names) if np.any(np.abs(full.S[idx, k]) > 0)
-    ]
-    locked_values = dict(locked or {})
-    return full.select(used, {k: locked_values.get(k, 0.0) for k in full.coordinate_names})
-
-
-def _check_planar(robot: _urdf.RobotDescription, coupling: Coupling, joints: Sequence[str]):
-    import pinocchio as pin
-
-    model = robot.model
-    data = model.createData()
-    pin.forwardKinematics(model, data, coupling.c)
-    ref = None
-    for j in joints:
-        jid = model.getJointId(j)
-        axis = data.oMi[jid].rotation @ robot.joint(j).axis
-        if ref is None:
-            ref, first = axis, j
+def _coordinate_limits(
+    robot: _urdf.RobotDescription, coupling: Coupling, joints: Sequence[str], vidx: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(n,) lower and upper coordinate limits [rad] from the URDF limits of the joints
+    that one coordinate alone moves."""
+    n, S = coupling.n, coupling.S
+    lower = np.full(n, -np.inf)
+    upper = np.full(n, np.inf)
+    for j, v in zip(joints, vidx):
+        info = robot.joint(j)
+        row = S[v]
+        nz = np.flatnonzero(np.abs(row) > 1e-15)
+        if len(nz) != 1:
             continue
-        if np.linalg.norm(np.cross(ref, axis)) > PARALLEL_TOL:
-            raise PlanarityError(
-                f"joint {j!r} flexes about {np.round(axis, 6).tolist()} in the base frame, "
-                f"not parallel to {first!r} ({np.round(ref, 6).tolist()}); a planar finger "
-                "needs parallel flexion axes: lock the out-of-plane joint (locked={...}) "
-                "or fix its <axis>",
-                joint=j,
-            )
+        k = nz[0]
+        a, b = row[k], coupling.c[v]
+        lo, hi = (info.lower - b) / a, (info.upper - b) / a
+        if a < 0:
+            lo, hi = hi, lo
+        lower[k] = max(lower[k], lo)
+        upper[k] = min(upper[k], hi)
+    return lower, upper
+
+
+def _check_backend(backend: str) -> None:
+    if backend not in BACKENDS:
+        raise ParameterError(
+            f"unknown backend {backend!r}; choose 'auto', 'planar' or 'pinocchio'"
+        )
+
+
+def _choose_backend(
+    reference: PinocchioBackend, axis: np.ndarray, backend: str, name: str
+) -> tuple[KinematicsBackend, str]:
+    """The backend a finger uses for ``backend="auto"``, and why it is not the planar
+    chain (empty when it is).
+
+    Raises:
+        FingerError: ``backend="planar"`` and the chain does not compile.
+    """
+    if backend == "pinocchio":
+        return reference, "the finger was built with backend='pinocchio'"
+    chain, reason = compile_planar(reference, axis)
+    if chain is not None:
+        return chain, ""
+    if backend == "planar":
+        raise FingerError(
+            f"finger {name!r} cannot be compiled to a planar chain ({reason}); build it "
+            "with backend='auto' or 'pinocchio'"
+        )
+    return reference, reason
+
+
+def _gravity_vectors(g, count: int) -> np.ndarray:
+    """Validated gravity: (3,) for one vector, else (count, 3) [m/s^2]."""
+    if np.ndim(g) == 1:
+        return as_batch(g, 3, "g")[0][0]
+    return as_vectors(g, count, "g")
+
+
+def _frozen(rows) -> np.ndarray:
+    out = np.array(rows, dtype=float)
+    out.setflags(write=False)
+    return out

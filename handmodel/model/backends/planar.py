@@ -30,21 +30,39 @@ as well (``Phi`` already contains ``S``).
 
 A model that does not fit (a moving joint not parallel to ``z``, a joint that is not a
 one-degree-of-freedom revolute joint about its frame origin) is not compiled; the
-:class:`~handmodel.Finger` then uses its per-sample Pinocchio loop. Every compiled model
-is checked against Pinocchio at a few postures before it is used.
+:class:`~handmodel.Finger` then uses the
+:class:`~handmodel.model.backends.pinocchio.PinocchioBackend`. :func:`compile_planar`
+builds a chain from that reference backend and checks it against it at a few postures
+before it is used. Conventions (frames, units, shapes): :mod:`.base`.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+from ...exceptions import FingerError
+from ._compile import AXIS_TOL, ChainTerms, NotCompilable, chain_terms, rotation_term
+from .base import ContactProblem
+
+if TYPE_CHECKING:
+    from .pinocchio import PinocchioBackend
+
+__all__ = [
+    "AXIS_TOL",
+    "CHECK_TOL",
+    "CHUNK",
+    "NotCompilable",
+    "PlanarChain",
+    "compile_chain",
+    "compile_planar",
+]
 
 #: Samples evaluated per matrix product: bounds the working memory (about
 #: ``CHUNK * (1 + 2 L)`` floats for the features plus one chunk of each output).
 CHUNK = 4096
-
-#: How far from parallel to the flexion axis a moving joint axis may be (sine of the
-#: angle) for the chain to be compiled; looser axes fall back to Pinocchio.
-AXIS_TOL = 1e-12
 
 #: Agreement with Pinocchio required at compile time (absolute, in m, rad and N m per
 #: unit of the model's scale).
@@ -57,53 +75,44 @@ CHECK_TOL = 1e-9
 _DIRECT = 16
 
 
-class NotCompilable(Exception):
-    """The model is not a planar chain this module can evaluate (internal)."""
-
-
-def _cross_matrix(z: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -z[2], z[1]], [z[2], 0.0, -z[0]], [-z[1], z[0], 0.0]])
-
-
-def _plane_basis(z: np.ndarray) -> np.ndarray:
-    """(3, 2) orthonormal basis ``e1, e2`` of the plane normal to ``z``, ``e1 x e2 = z``."""
-    k = int(np.argmin(np.abs(z)))
-    a = np.zeros(3)
-    a[k] = 1.0
-    e1 = a - (a @ z) * z
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(z, e1)
-    return np.column_stack([e1, e2])
-
-
 class PlanarChain:
-    """A planar kinematic tree as coefficient matrices over trigonometric features.
+    """A planar kinematic tree as coefficient matrices over trigonometric features: a
+    :class:`~handmodel.model.backends.base.KinematicsBackend`.
 
-    Built by :func:`compile_chain`; all arrays are in the base frame, SI units.
+    Built by :func:`compile_planar` (checked against Pinocchio) or :func:`compile_chain`
+    (unchecked); all arrays are in the base frame, SI units.
+
+    Args:
+        terms: The compiled coefficients.
 
     Attributes:
+        name: ``"planar"``.
         n: Number of independent coordinates.
         m: Number of phalanges (link frames of interest).
+        L: Number of levels; ``K = 1 + 2 L`` features.
         levels: (L, n) rows ``Phi``: the distinct non-zero rotation angles of the bodies
             about ``z`` as linear functions of ``q`` [rad/rad].
         parents: Per level, the level of the body it turns from (0: the base).
         increments: (I, n) the distinct rows ``Phi_level - Phi_parent``; the features
             are built from their cosines and sines by angle addition.
         axis: (3,) unit flexion axis ``z``.
-        kinematics_ok: The phalanx frames are compiled.
+        plane: (3, 2) orthonormal basis of the plane normal to ``z``.
         gravity_ok: Every body whose weight depends on ``q`` is compiled.
         gravity_reason: Why not, when ``gravity_ok`` is false.
     """
 
-    def __init__(self, levels, parents, axis, plane, links, gravity, kinematics_ok, gravity_ok):
-        self.levels = np.ascontiguousarray(levels, dtype=float)
+    name = "planar"
+
+    def __init__(self, terms: ChainTerms) -> None:
+        self.terms = terms
+        self.levels = np.ascontiguousarray(terms.levels, dtype=float)
         self.n = self.levels.shape[1]
         self.L = self.levels.shape[0]
         self.K = 1 + 2 * self.L
         # Each level is its parent level turned by an increment Phi_l - Phi_parent: the
         # features are built by angle addition from the cosines and sines of the
         # distinct increments (for a SoftHand finger, of the three coordinates).
-        self.parents = [int(p) for p in parents]
+        self.parents = [int(p) for p in terms.parents]
         incs: list[tuple] = []
         self._steps = []
         for lvl in range(1, self.L + 1):
@@ -115,32 +124,39 @@ class PlanarChain:
             self._steps.append((lvl, p, incs.index(key)))
         self.increments = np.array(incs, float).reshape(len(incs), self.n)
         self._inc = np.ascontiguousarray(self.increments)
-        self.axis = axis
-        self.plane = plane  # (3, 2)
-        self.kinematics_ok = kinematics_ok
-        self.gravity_ok = gravity_ok
-        # links: list of dicts with 'pos' (K,3), 'jac' (K,3,n), 'rot' (K,3,3), 'level',
-        # 'R0' (3,3), 'phi' (n,) for each phalanx link frame
-        self._links = links
-        self.m = len(links)
-        if kinematics_ok:
-            m, n, K = self.m, self.n, self.K
-            self._M_origin = np.ascontiguousarray(
-                np.stack([lk["pos"] for lk in links], axis=1).reshape(K, m * 3)
-            )
-            self._M_rot = np.ascontiguousarray(
-                np.stack([lk["rot"] for lk in links], axis=1).reshape(K, m * 9)
-            )
-            jac = np.zeros((K, m, 6, n))
-            for k, lk in enumerate(links):
-                jac[:, k, :3, :] = lk["jac"]
-                jac[0, k, 3:, :] = np.outer(axis, lk["phi"])
-            self._M_jac = np.ascontiguousarray(jac.reshape(K, m * 6 * n))
-        self._G = gravity  # (K, 3, n): g_reduced = einsum("kcn,c", G, g) . F
+        self.axis = terms.axis
+        self.plane = terms.plane  # (3, 2)
+        self.gravity_ok = terms.gravity is not None
+        self.gravity_reason = terms.gravity_reason
+        # links: dicts with 'pos' (K,3), 'jac' (K,3,n), 'rot' (K,3,3), 'level', 'R0'
+        # (3,3), 'phi' (n,) ... for each phalanx link frame (see _compile._link_terms)
+        self._links = terms.links
+        self.m = len(terms.links)
+        self._M_origin, self._M_rot, self._M_jac = self._frame_matrices()
+        self._G = terms.gravity  # (K, 3, n): g_reduced = einsum("kcn,c", G, g) . F
         self._contact_cache: tuple | None = None
         self._combined: dict = {}  # combined coefficient matrices of contact_problem
         self._gravity_maps: dict = {}  # gravity maps folded with one g vector
-        self.gravity_reason = ""
+
+    def _frame_matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(K, 3 m), (K, 9 m), (K, 6 m n) coefficients of the link frames."""
+        links, m, n, K = self._links, self.m, self.n, self.K
+        origin = np.ascontiguousarray(
+            np.stack([lk["pos"] for lk in links], axis=1).reshape(K, m * 3)
+        )
+        rot = np.ascontiguousarray(np.stack([lk["rot"] for lk in links], axis=1).reshape(K, m * 9))
+        jac = np.zeros((K, m, 6, n))
+        for k, lk in enumerate(links):
+            jac[:, k, :3, :] = lk["jac"]
+            jac[0, k, 3:, :] = np.outer(self.axis, lk["phi"])
+        return origin, rot, np.ascontiguousarray(jac.reshape(K, m * 6 * n))
+
+    def without_gravity(self, reason: str) -> PlanarChain:
+        """The same chain with its gravity map switched off (``gravity_ok`` false)."""
+        return PlanarChain(replace(self.terms, gravity=None, gravity_reason=reason))
+
+    def __repr__(self) -> str:
+        return f"PlanarChain(n={self.n}, m={self.m}, L={self.L}, gravity_ok={self.gravity_ok})"
 
     # ------------------------------------------------------------------ features
     def features(self, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -180,10 +196,10 @@ class PlanarChain:
             yield s, min(N, s + CHUNK)
 
     # ------------------------------------------------------------------ link frames
-    def kinematics(self, q: np.ndarray):
-        """Origins (N, m, 3), rotations (N, m, 3, 3), jacobians (N, m, 6, n) of the
-        phalanx link frames for validated coordinates ``q`` (N, n); see
-        :meth:`Finger.kinematics`."""
+    def kinematics(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Origins (N, m, 3) [m], rotations (N, m, 3, 3) and Jacobians (N, m, 6, n) of
+        the phalanx link frames for coordinates ``q`` (N, n) [rad] (see
+        :meth:`.base.KinematicsBackend.kinematics`)."""
         N, m, n = len(q), self.m, self.n
         origins = np.empty((N, m, 3))
         rotations = np.empty((N, m, 3, 3))
@@ -213,7 +229,7 @@ class PlanarChain:
         J = np.zeros((K, m, 3, n))
         for k, lk in enumerate(self._links):
             r = lk["t_link"] + lk["R_link"] @ points[k]
-            pos, jac = self._term(lk["level"], lk["R0"] @ r, lk["phi"])
+            pos, jac = rotation_term(lk["level"], lk["R0"] @ r, lk["phi"], self.L, self.axis)
             P[:, k] = lk["base_pos"] + pos
             J[:, k] = lk["base_jac"] + jac
             D[:, k] = lk["rot"] @ directions[k]
@@ -235,26 +251,11 @@ class PlanarChain:
         self._contact_cache = (key, mats)
         return mats
 
-    def _term(self, level: int, v: np.ndarray, phi: np.ndarray):
-        """Coefficients of ``Rot(z, phi_level) v`` and of its Jacobian, (K, 3), (K, 3, n)."""
-        K, L, z = self.K, self.L, self.axis
-        pos = np.zeros((K, 3))
-        jac = np.zeros((K, 3, self.n))
-        if level == 0:
-            pos[0] = v
-            return pos, jac
-        vz = (v @ z) * z
-        vp = v - vz
-        vc = np.cross(z, v)
-        pos[0] = vz
-        pos[level] = vp
-        pos[L + level] = vc
-        jac[level] = np.outer(vc, phi)
-        jac[L + level] = np.outer(-vp, phi)
-        return pos, jac
-
-    def contact_frames(self, q, points, directions):
-        """Contact points (N, m, 3), directions (N, m, 3) and Jacobians (N, m, 3, n)."""
+    def contact_frames(
+        self, q: np.ndarray, points: np.ndarray, directions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Contact points (N, m, 3) [m], directions (N, m, 3) and Jacobians
+        (N, m, 3, n) [m/rad] for link-frame ``points`` and ``directions`` (m, 3)."""
         mats = self.contact_matrices(points, directions)
         N, m, n = len(q), self.m, self.n
         pts = np.empty((N, m, 3))
@@ -270,32 +271,29 @@ class PlanarChain:
             np.dot(f, mats["jacobians"], out=j2[s:e])
         return pts, dirs, jac
 
-    def contact_problem(self, q, points, directions, *, frames: bool = True, g=None):
+    def contact_problem(
+        self,
+        q: np.ndarray,
+        points: np.ndarray,
+        directions: np.ndarray,
+        g: np.ndarray | None = None,
+        *,
+        frames: bool = True,
+    ) -> ContactProblem:
         """The contact map ``A = J_r^T`` (N, n, m) [m], without forming the (N, m, 3, n)
         contact Jacobians; with ``frames`` also the contact points and directions
         (N, m, 3) (else ``None``); with gravity ``g`` ((3,) or (N, 3) [m/s^2]) also
         ``S^T g_full`` (N, n) [N m] (else ``None``). Everything comes from one product
         of the features with a combined coefficient matrix per chunk.
 
-        Returns:
-            A, points, directions, gravity.
+        Raises:
+            FingerError: ``g`` is given but gravity is not compiled (``gravity_ok``).
         """
         mats = self.contact_matrices(points, directions)
         N, m, n = len(q), self.m, self.n
         nm = n * m
         grav = _Gravity(self, g, N) if g is not None else None
-        key = (id(mats), frames, None if grav is None else (grav.g.ndim, grav.key))
-        M = self._combined.get(key)
-        if M is None:
-            blocks = [mats["A"]]
-            if frames:
-                blocks += [mats["points"], mats["directions"]]
-            if grav is not None:
-                blocks.append(grav.M)
-            M = np.ascontiguousarray(np.concatenate(blocks, axis=1))
-            if len(self._combined) > 16:
-                self._combined.clear()
-            self._combined[key] = M
+        M = self._combined_matrix(mats, frames, grav)
         A = np.empty((N, n, m))
         A2 = A.reshape(N, nm)
         pts = np.empty((N, m, 3)) if frames else None
@@ -318,11 +316,32 @@ class PlanarChain:
                 col += 6 * m
             if grav is not None:
                 grav.take(b[:, col:], s, e)
-        return A, pts, dirs, (grav.out if grav is not None else None)
+        return ContactProblem(A, pts, dirs, grav.out if grav is not None else None)
+
+    def _combined_matrix(self, mats: dict, frames: bool, grav: _Gravity | None) -> np.ndarray:
+        """The contact map blocks, then the frames and gravity asked for, side by side
+        (cached per contact matrices, ``frames`` and gravity vector)."""
+        key = (id(mats), frames, None if grav is None else (grav.g.ndim, grav.key))
+        M = self._combined.get(key)
+        if M is None:
+            blocks = [mats["A"]]
+            if frames:
+                blocks += [mats["points"], mats["directions"]]
+            if grav is not None:
+                blocks.append(grav.M)
+            M = np.ascontiguousarray(np.concatenate(blocks, axis=1))
+            if len(self._combined) > 16:
+                self._combined.clear()
+            self._combined[key] = M
+        return M
 
     # ------------------------------------------------------------------ gravity
     def gravity(self, q: np.ndarray, g: np.ndarray) -> np.ndarray:
-        """``S^T g_full`` (N, n) [N m] for gravity ``g`` (3,) or (N, 3) [m/s^2]."""
+        """``S^T g_full`` (N, n) [N m] for gravity ``g`` (3,) or (N, 3) [m/s^2].
+
+        Raises:
+            FingerError: Gravity is not compiled (``gravity_ok`` is false).
+        """
         N = len(q)
         grav = _Gravity(self, g, N)
         F = None
@@ -342,7 +361,10 @@ class _Gravity:
 
     def __init__(self, chain: PlanarChain, g: np.ndarray, N: int) -> None:
         if chain._G is None:
-            raise NotCompilable("gravity is not compiled for this chain")
+            raise FingerError(
+                f"gravity is not compiled for this chain ({chain.gravity_reason}); "
+                "evaluate it with the Pinocchio backend"
+            )
         K, n = chain.K, chain.n
         self.g = np.asarray(g, float)
         self.out = np.empty((N, n))
@@ -378,15 +400,17 @@ class _Gravity:
             np.einsum("nc,nci->ni", self.g[s:e], cols.reshape(c, 3, -1), out=self.out[s:e])
 
 
+# ---------------------------------------------------------------------- compile
 def compile_chain(
     model,
     S: np.ndarray,
     c: np.ndarray,
     axis: np.ndarray,
     joint_ids,
-    link_placements,
+    link_translations,
+    link_rotations,
 ) -> PlanarChain:
-    """Compile the planar kinematics of a Pinocchio model under a coupling.
+    """Compile the planar kinematics of a Pinocchio model under a coupling, unchecked.
 
     Args:
         model: Pinocchio model (every joint one revolute coordinate).
@@ -394,163 +418,43 @@ def compile_chain(
         c: (nq,) coupling offsets [rad].
         axis: (3,) flexion axis in the base frame.
         joint_ids: Parent joint id of each phalanx link frame.
-        link_placements: Pinocchio ``SE3`` of each phalanx link frame in its joint frame.
+        link_translations: (m, 3) each phalanx link frame's origin in its joint frame [m].
+        link_rotations: (m, 3, 3) each phalanx link frame's orientation in its joint frame.
 
     Raises:
         NotCompilable: The phalanx frames cannot be compiled (the message says why).
     """
-    import pinocchio as pin
-
-    S = np.asarray(S, float)
-    c = np.asarray(c, float)
-    n = S.shape[1]
-    z = np.asarray(axis, float)
-    z = z / np.linalg.norm(z)
-    nj = model.njoints
-    data = model.createData()
-    pin.computeJointJacobians(model, data, c)
-
-    ok = np.ones(nj, bool)  # body j's placement is compilable
-    why = [""] * nj
-    phi = np.zeros((nj, n))
-    for j in range(1, nj):
-        p = model.parents[j]
-        joint = model.joints[j]
-        name = model.names[j]
-        ok[j] = ok[p]
-        why[j] = why[p]
-        if joint.nq != 1 or joint.nv != 1:
-            ok[j], why[j] = False, f"joint {name!r} is not a one-coordinate joint"
-            continue
-        row = S[joint.idx_q]
-        if not np.any(row != 0):
-            phi[j] = phi[p]
-            continue
-        sub = np.asarray(pin.getJointJacobian(model, data, j, pin.LOCAL)).reshape(6, -1)
-        sub = sub[:, joint.idx_v]
-        lin, ang = sub[:3], sub[3:]
-        if np.linalg.norm(lin) > AXIS_TOL or abs(np.linalg.norm(ang) - 1.0) > 1e-9:
-            ok[j], why[j] = False, f"joint {name!r} is not a revolute joint about its origin"
-            continue
-        w = data.oMi[j].rotation @ ang
-        if np.linalg.norm(np.cross(w, z)) > AXIS_TOL:
-            ok[j] = False
-            why[j] = (
-                f"joint {name!r} moves with the coordinates and its axis "
-                f"{np.round(w, 9).tolist()} is not parallel to the flexion axis"
-            )
-            continue
-        phi[j] = phi[p] + np.sign(w @ z) * row
-
-    # distinct non-zero angle rows among the bodies that matter
-    rows: list[tuple] = []
-    parents: list[int] = []  # level of the parent body where each level first appears
-    level = np.zeros(nj, int)
-    for j in range(1, nj):
-        key = tuple(phi[j])
-        if not any(key):
-            continue
-        if key not in rows:
-            rows.append(key)
-            parents.append(int(level[model.parents[j]]))
-        level[j] = rows.index(key) + 1
-    levels = np.array(rows, float).reshape(len(rows), n)
-    chain = PlanarChain(levels, parents, z, _plane_basis(z), [], None, False, False)
-
-    # world position coefficients of every joint origin, parents first
-    K = chain.K
-    pos = np.zeros((nj, K, 3))
-    jac = np.zeros((nj, K, 3, n))
-    for j in range(1, nj):
-        p = model.parents[j]
-        d = data.oMi[j].translation - data.oMi[p].translation
-        tp, tj = chain._term(level[p], d, phi[p])
-        pos[j] = pos[p] + tp
-        jac[j] = jac[p] + tj
-
-    def rot(j: int, R: np.ndarray) -> np.ndarray:
-        out = np.zeros((K, 3, 3))
-        R0 = data.oMi[j].rotation @ R
-        if level[j] == 0:
-            out[0] = R0
-            return out
-        zz = np.outer(z, z) @ R0
-        out[0] = zz
-        out[level[j]] = R0 - zz
-        out[chain.L + level[j]] = _cross_matrix(z) @ R0
-        return out
-
-    links = []
-    for jid, M in zip(joint_ids, link_placements):
-        jid = int(jid)
-        if not ok[jid]:
-            raise NotCompilable(why[jid])
-        R0 = data.oMi[jid].rotation
-        t_link = np.array(M.translation, float)
-        R_link = np.array(M.rotation, float)
-        tp, tj = chain._term(level[jid], R0 @ t_link, phi[jid])
-        links.append(
-            {
-                "level": int(level[jid]),
-                "phi": phi[jid].copy(),
-                "R0": R0.copy(),
-                "t_link": t_link,
-                "R_link": R_link,
-                "base_pos": pos[jid].copy(),
-                "base_jac": jac[jid].copy(),
-                "pos": pos[jid] + tp,
-                "jac": jac[jid] + tj,
-                "rot": rot(jid, R_link),
-            }
-        )
-
-    # gravity: sum over every body whose weight does work on the coordinates
-    G = np.zeros((K, 3, n))
-    gravity_ok, gravity_reason = True, ""
-    for j in range(1, nj):
-        inertia = model.inertias[j]
-        if inertia.mass == 0:
-            continue
-        moves = any(np.any(S[model.joints[i].idx_q] != 0) for i in _ancestors(model, j))
-        if not moves:
-            continue
-        if not ok[j]:
-            gravity_ok = False
-            gravity_reason = f"body of joint {model.names[j]!r}: {why[j]}"
-            break
-        R0 = data.oMi[j].rotation
-        _, tj = chain._term(level[j], R0 @ inertia.lever, phi[j])
-        G -= inertia.mass * (jac[j] + tj)
-    out = PlanarChain(
-        levels, parents, z, chain.plane, links, G if gravity_ok else None, True, gravity_ok
+    return PlanarChain(
+        chain_terms(model, S, c, axis, joint_ids, link_translations, link_rotations)
     )
-    out.gravity_reason = gravity_reason
-    return out
 
 
-def _ancestors(model, j: int):
-    while j > 0:
-        yield j
-        j = model.parents[j]
+def compile_planar(
+    reference: PinocchioBackend, axis: np.ndarray
+) -> tuple[PlanarChain | None, str]:
+    """Compile the chain a Pinocchio backend evaluates, and check it against it.
 
-
-def compile_finger(finger) -> tuple[PlanarChain | None, str]:
-    """Compile a :class:`~handmodel.Finger`'s chain and check it against Pinocchio.
+    Args:
+        reference: The backend to compile (its model, coupling and phalanx frames) and
+            to check against.
+        axis: (3,) flexion axis in the base frame.
 
     Returns:
-        The compiled chain (``None`` if it cannot be compiled or disagrees with
-        Pinocchio) and the reason it is ``None`` (empty otherwise).
+        The compiled chain (``None`` if it cannot be compiled or disagrees with the
+        reference) and the reason it is ``None`` (empty otherwise). A chain whose
+        gravity alone disagrees is returned with ``gravity_ok`` false.
     """
     try:
         chain = compile_chain(
-            finger.model,
-            finger.S,
-            finger.coupling.c,
-            finger.flexion_axis,
-            finger._jid,
-            finger._link_in_joint,
+            reference.model,
+            reference.S,
+            reference.c,
+            axis,
+            reference.joint_ids,
+            reference.link_translations,
+            reference.link_rotations,
         )
-        return chain, _check(chain, finger)
+        return _checked(chain, reference), ""
     except NotCompilable as e:
         return None, str(e)
     except (ValueError, IndexError, TypeError, RuntimeError, np.linalg.LinAlgError) as e:
@@ -558,28 +462,29 @@ def compile_finger(finger) -> tuple[PlanarChain | None, str]:
         return None, f"the planar compiler could not read the model ({e!r})"
 
 
-def _check(chain: PlanarChain, finger) -> str:
-    """Compare with Pinocchio at a few postures spread over +-1 rad.
+def _checked(chain: PlanarChain, reference: PinocchioBackend) -> PlanarChain:
+    """Compare with the reference at a few postures spread over +-1 rad.
+
+    Returns:
+        The chain, or the chain without gravity when only its gravity disagrees.
 
     Raises:
-        NotCompilable: The compiled kinematics disagree (the gravity term alone is
-            switched off when only it disagrees).
+        NotCompilable: The compiled kinematics disagree.
     """
-    q = np.random.default_rng(0).uniform(-1.0, 1.0, (3, finger.n))
+    q = np.random.default_rng(0).uniform(-1.0, 1.0, (3, reference.n))
     q[0] = 0.0
     scale = max(1.0, float(np.abs(chain._M_origin).max()))
     got = chain.kinematics(q)
-    ref = finger._kinematics_pinocchio(q)
+    ref = reference.kinematics(q)
     for a, b, what in zip(got, ref, ("origins", "rotations", "jacobians")):
         err = float(np.abs(a - b).max())
         if not err <= CHECK_TOL * scale:
             raise NotCompilable(f"the compiled {what} differ from Pinocchio's by {err:.3g}")
-    if chain.gravity_ok:
-        g = np.array([0.3, -2.0, -9.81])
-        err = float(np.abs(chain.gravity(q, g) - finger._gravity_pinocchio(q, g)).max())
-        mass = float(sum(i.mass for i in finger.model.inertias))
-        if not err <= CHECK_TOL * scale * max(mass, 1e-12) * 10.0:
-            chain.gravity_ok = False
-            chain._G = None
-            chain.gravity_reason = f"the compiled gravity differs from Pinocchio's by {err:.3g}"
-    return ""
+    if not chain.gravity_ok:
+        return chain
+    g = np.array([0.3, -2.0, -9.81])
+    err = float(np.abs(chain.gravity(q, g) - reference.gravity(q, g)).max())
+    mass = float(sum(i.mass for i in reference.model.inertias))
+    if not err <= CHECK_TOL * scale * max(mass, 1e-12) * 10.0:
+        return chain.without_gravity(f"the compiled gravity differs from Pinocchio's by {err:.3g}")
+    return chain

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import URDFError
+from ..exceptions import ParameterError, URDFError
 from . import urdf as _urdf
 
 #: Which geometry :func:`shapes` reads: ``"visual"``, ``"collision"``, or
@@ -60,37 +60,47 @@ def shapes(robot: _urdf.RobotDescription, link_name: str, source: str = "visual"
         source: One of :data:`SOURCES`.
 
     Elements with no geometry the URDF format knows are skipped.
+
+    Raises:
+        ParameterError: ``source`` is not one of :data:`SOURCES`.
     """
     if source not in SOURCES:
-        raise ValueError(f"source must be one of {SOURCES}, got {source!r}")
-    link = robot.link(link_name)
-    if source == "visual":
-        elements = list(link.visuals)
-    elif source == "collision":
-        elements = list(link.collisions)
-    else:
-        elements = list(link.collisions) or list(link.visuals)
+        raise ParameterError(f"source must be one of {SOURCES}, got {source!r}")
     materials = {m.name: m for m in (robot.urdf.robot.materials or []) if m.name}
     out = []
-    for el in elements:
-        T = np.eye(4) if el.origin is None else np.asarray(el.origin, float).copy()
-        geo = el.geometry
-        if geo.box is not None:
-            kind, size, uri = "box", tuple(float(s) for s in geo.box.size), None
-        elif geo.cylinder is not None:
-            kind, uri = "cylinder", None
-            size = (float(geo.cylinder.radius), float(geo.cylinder.length))
-        elif geo.sphere is not None:
-            kind, size, uri = "sphere", (float(geo.sphere.radius),), None
-        elif geo.mesh is not None:
-            scale = np.ones(3) if geo.mesh.scale is None else np.broadcast_to(geo.mesh.scale, 3)
-            kind, size, uri = "mesh", tuple(float(s) for s in scale), geo.mesh.filename
-        else:
+    for el in _elements(robot.link(link_name), source):
+        found = _geometry(el.geometry)
+        if found is None:
             continue
-        out.append(
-            Shape(link_name, kind, size, T, _rgba(getattr(el, "material", None), materials), uri)
-        )
+        kind, size, uri = found
+        T = np.eye(4) if el.origin is None else np.asarray(el.origin, float).copy()
+        rgba = _rgba(getattr(el, "material", None), materials)
+        out.append(Shape(link_name, kind, size, T, rgba, uri))
     return out
+
+
+def _elements(link, source: str) -> list:
+    """The link's ``<visual>`` or ``<collision>`` elements, as ``source`` says."""
+    if source == "visual":
+        return list(link.visuals)
+    if source == "collision":
+        return list(link.collisions)
+    return list(link.collisions) or list(link.visuals)
+
+
+def _geometry(geo) -> tuple[str, tuple[float, ...], str | None] | None:
+    """``(kind, size, uri)`` of a ``<geometry>`` (see :class:`Shape`), or ``None`` for
+    one the URDF format does not know."""
+    if geo.box is not None:
+        return "box", tuple(float(s) for s in geo.box.size), None
+    if geo.cylinder is not None:
+        return "cylinder", (float(geo.cylinder.radius), float(geo.cylinder.length)), None
+    if geo.sphere is not None:
+        return "sphere", (float(geo.sphere.radius),), None
+    if geo.mesh is not None:
+        scale = np.ones(3) if geo.mesh.scale is None else np.broadcast_to(geo.mesh.scale, 3)
+        return "mesh", tuple(float(s) for s in scale), geo.mesh.filename
+    return None
 
 
 def _rgba(material, materials) -> np.ndarray | None:
@@ -125,12 +135,13 @@ def load_mesh(robot: _urdf.RobotDescription, shape: Shape) -> tuple[np.ndarray, 
     """Vertices (scaled, in the mesh's own frame) [m] and triangle faces of a mesh shape.
 
     Raises:
+        ParameterError: The shape is not a mesh.
         URDFError: The file cannot be found or read.
     """
     import trimesh
 
     if shape.kind != "mesh" or shape.uri is None:
-        raise ValueError(f"shape of kind {shape.kind!r} is not a mesh")
+        raise ParameterError(f"shape of kind {shape.kind!r} is not a mesh; give a mesh shape")
     path = resolve_uri(robot, shape.uri)
     try:
         tm = trimesh.load(str(path), force="mesh")

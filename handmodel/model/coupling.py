@@ -165,57 +165,12 @@ class Coupling:
             CouplingError: A mimic names an unknown joint, or a chain is cyclic.
         """
         names = tuple(joint_names)
-        known = set(names)
         ignore = set(ignore)
         locked = dict(locked or {})
-        for j in list(ignore) + list(locked):
-            if j not in known:
-                raise UnknownNameError("joint", j, names)
-        active = {j: m for j, m in mimics.items() if j not in ignore and j not in locked}
-        for j, m in active.items():
-            if j not in known:
-                raise CouplingError(
-                    f"the coupling names joint {j!r}, which is not a revolute joint of the "
-                    f"model; joints: {', '.join(names)}",
-                    joint=j,
-                )
-            if m.master not in known:
-                raise CouplingError(
-                    f"joint {j!r} mimics {m.master!r}, which is not a revolute joint of the "
-                    f"model; valid masters: {', '.join(n for n in names if n != j)}",
-                    joint=j,
-                )
-
-        def resolve(j: str) -> tuple[str, float, float]:
-            path = [j]
-            a, b = 1.0, 0.0
-            cur = j
-            while cur in active:
-                m = active[cur]
-                # q_cur = m.mult * q_master + m.off;  q_j = a q_cur + b
-                b = a * m.offset + b
-                a = a * m.multiplier
-                cur = m.master
-                if cur in path:
-                    cycle = " -> ".join([*path[path.index(cur) :], cur])
-                    raise CouplingError(f"cyclic mimic chain: {cycle}", joint=j)
-                path.append(cur)
-            return cur, a, b
-
-        roots = {j: resolve(j) for j in names}
+        active = _active_mimics(names, mimics, ignore, locked)
+        roots = {j: _root(j, active) for j in names}
         all_roots = [j for j in names if roots[j][0] == j and j not in locked]
-        if coordinates is None:
-            coords = all_roots
-        else:
-            coords = list(coordinates)
-            for cname in coords:
-                if cname not in all_roots:
-                    raise UnknownNameError(
-                        "coordinate",
-                        cname,
-                        all_roots,
-                        "a coordinate must be a joint no other joint's mimic makes it follow",
-                    )
+        coords = all_roots if coordinates is None else _chosen_roots(coordinates, all_roots)
         col = {cname: k for k, cname in enumerate(coords)}
         S = np.zeros((len(names), len(coords)))
         c = np.zeros(len(names))
@@ -255,6 +210,80 @@ class Coupling:
         for joint, entry in spec.items():
             mimics[joint] = _as_mimic(joint, entry)
         return cls.from_mimics(joint_names, mimics, **kwargs)
+
+
+def _active_mimics(
+    names: tuple[str, ...],
+    mimics: Mapping[str, Mimic],
+    ignore: set[str],
+    locked: Mapping[str, float],
+) -> dict[str, Mimic]:
+    """The mimics that are constraints (not ignored, not on a locked joint), checked.
+
+    Raises:
+        UnknownNameError: An ignored or locked joint is not a model joint.
+        CouplingError: A mimic names a joint or master that is not a model joint.
+    """
+    known = set(names)
+    for j in list(ignore) + list(locked):
+        if j not in known:
+            raise UnknownNameError("joint", j, names)
+    active = {j: m for j, m in mimics.items() if j not in ignore and j not in locked}
+    for j, m in active.items():
+        _check_mimic(names, known, j, m)
+    return active
+
+
+def _check_mimic(names: tuple[str, ...], known: set[str], j: str, m: Mimic) -> None:
+    """Raise :class:`CouplingError` unless joint ``j`` and its master are model joints."""
+    if j not in known:
+        raise CouplingError(
+            f"the coupling names joint {j!r}, which is not a revolute joint of the "
+            f"model; joints: {', '.join(names)}",
+            joint=j,
+        )
+    if m.master not in known:
+        raise CouplingError(
+            f"joint {j!r} mimics {m.master!r}, which is not a revolute joint of the "
+            f"model; valid masters: {', '.join(n for n in names if n != j)}",
+            joint=j,
+        )
+
+
+def _root(j: str, active: Mapping[str, Mimic]) -> tuple[str, float, float]:
+    """The root of ``j``'s mimic chain and ``q_j = a q_root + b`` as ``(root, a, b)``.
+
+    Raises:
+        CouplingError: The chain is cyclic.
+    """
+    path = [j]
+    a, b = 1.0, 0.0
+    cur = j
+    while cur in active:
+        m = active[cur]
+        # q_cur = m.mult * q_master + m.off;  q_j = a q_cur + b
+        b = a * m.offset + b
+        a = a * m.multiplier
+        cur = m.master
+        if cur in path:
+            cycle = " -> ".join([*path[path.index(cur) :], cur])
+            raise CouplingError(f"cyclic mimic chain: {cycle}", joint=j)
+        path.append(cur)
+    return cur, a, b
+
+
+def _chosen_roots(coordinates: Sequence[str], roots: Sequence[str]) -> list[str]:
+    """``coordinates``, each checked to be a root of the coupling."""
+    coords = list(coordinates)
+    for cname in coords:
+        if cname not in roots:
+            raise UnknownNameError(
+                "coordinate",
+                cname,
+                roots,
+                "a coordinate must be a joint no other joint's mimic makes it follow",
+            )
+    return coords
 
 
 def _as_mimic(joint: str, entry) -> Mimic:

@@ -41,19 +41,16 @@ from ..description.tree import (
 from ..exceptions import (
     ContactError,
     FingerError,
-    ParameterError,
     UnknownNameError,
 )
+from ._chain import chain_maps
+from .backends._choice import choose_backend, unknown_backend
 from .backends._frames import shift
 from .backends.base import ContactProblem, KinematicsBackend
 from .backends.pinocchio import PinocchioBackend
-from .backends.planar import PlanarChain, compile_planar
+from .backends.planar import PlanarChain
 from .contact import Contact, contacts_for
 from .coupling import Coupling, CouplingSpec, coupling_for
-
-#: The values of the ``backend=`` keyword: ``"auto"`` (the compiled planar chain where
-#: the finger compiles, else Pinocchio), ``"planar"`` or ``"pinocchio"``.
-BACKENDS = ("auto", "planar", "pinocchio")
 
 
 class Finger:
@@ -104,7 +101,8 @@ class Finger:
 
     Raises:
         ContactError: The contacts are not one per phalanx, in phalanx order.
-        ParameterError: ``backend`` is not one of :data:`BACKENDS`.
+        ParameterError: ``backend`` is not one of
+            :data:`~handmodel.model.backends.BACKENDS`.
         FingerError: ``backend="planar"`` for a finger that does not compile.
     """
 
@@ -122,16 +120,14 @@ class Finger:
         joints, phalanges, contacts = tuple(joints), tuple(phalanges), tuple(contacts)
         if [c.link for c in contacts] != [p.link for p in phalanges]:
             raise ContactError("contacts must be given one per phalanx, in phalanx order")
-        _check_backend(backend)
         axes = joint_axes(robot, joints, coupling.c)
         flexion_axis = axes[0] / np.linalg.norm(axes[0])
         reference = PinocchioBackend(robot, coupling, phalanges)
-        chosen, reason = _choose_backend(reference, flexion_axis, backend, name)
-        model = robot.model
-        vidx = np.array([model.joints[model.getJointId(j)].idx_v for j in joints])
+        chosen, reason = choose_backend(reference, flexion_axis, backend, name)
+        maps = chain_maps(robot, coupling, joints, phalanges, np.sign(axes @ flexion_axis))
 
         self.robot = robot
-        self.model = model
+        self.model = robot.model
         self.coupling = coupling
         self.name = name
         self.joints = joints
@@ -140,20 +136,11 @@ class Finger:
         self.contacts = contacts
         self.base = robot.root_link
         self.flexion_axis = flexion_axis
-        self.lower, self.upper = _coordinate_limits(robot, coupling, joints, vidx)
+        self.lower, self.upper = maps.lower, maps.upper
         self.reference = reference
         self.backend: KinematicsBackend = chosen
         self.planar_reason = reason
-        self._vidx = vidx
-        self._axis_sign = np.sign(axes @ flexion_axis)
-        # chain joint angles as an affine map of q, and their URDF limits [rad]
-        infos = [robot.joint(j) for j in joints]
-        self._chain_limits = (
-            np.ascontiguousarray(coupling.S[vidx].T),
-            coupling.c[vidx],
-            np.array([i.lower for i in infos]),
-            np.array([i.upper for i in infos]),
-        )
+        self._maps = maps
         self._contact_points = _frozen([c.point for c in contacts])
         self._contact_directions = _frozen([c.direction for c in contacts])
 
@@ -191,8 +178,8 @@ class Finger:
                 [m]. Default: a link fixed to the distal phalanx if there is exactly one,
                 else the farthest extent of its geometry along the finger.
             package_dirs: Folders for ``package://`` paths (meshes).
-            backend: The kinematics backend, one of :data:`BACKENDS` (see
-                :class:`Finger`).
+            backend: The kinematics backend, one of
+                :data:`~handmodel.model.backends.BACKENDS` (see :class:`Finger`).
 
         Raises:
             URDFError: The file cannot be read or is not a valid URDF.
@@ -236,7 +223,8 @@ class Finger:
             chain: The finger's movable joints, base to tip; default: the model's only
                 serial chain of movable joints.
             name: A label for messages and viewers.
-            backend: The kinematics backend, one of :data:`BACKENDS`.
+            backend: The kinematics backend, one of
+                :data:`~handmodel.model.backends.BACKENDS`.
         """
         joints = list(chain) if chain is not None else serial_chain(robot)
         if not joints:
@@ -322,19 +310,6 @@ class Finger:
         """Model joint vector(s) ``S q + c`` [rad], in Pinocchio's order."""
         return self.coupling.full(q)
 
-    def _relative_matrix(self) -> tuple[np.ndarray, np.ndarray]:
-        """Relative phalanx angles as an affine function of q: ``theta = A q + b``."""
-        rows = np.zeros((self.m, self.coupling.n_full))
-        col = {j: k for k, j in enumerate(self.joints)}
-        vidx = {j: int(v) for j, v in zip(self.joints, self._vidx)}
-        prev = 0
-        for k, p in enumerate(self.phalanx_info):
-            stop = col[p.joint] + 1
-            for j in self.joints[prev:stop]:
-                rows[k, vidx[j]] = self._axis_sign[col[j]]
-            prev = stop
-        return rows @ self.S, rows @ self.coupling.c
-
     def relative_angles(self, q) -> np.ndarray:
         """Angle of each phalanx relative to the previous one (the first: to the base).
 
@@ -345,8 +320,7 @@ class Finger:
             (m,) or (N, m) angles [rad].
         """
         arr, single = as_batch(q, self.n, "q")
-        A, b = self._relative_matrix()
-        out = arr @ A.T + b
+        out = arr @ self._maps.relative.T + self._maps.relative_offset
         return out[0] if single else out
 
     def from_relative_angles(self, theta) -> np.ndarray:
@@ -358,7 +332,7 @@ class Finger:
             FingerError: The relative angles do not determine the coordinates.
         """
         arr, single = as_batch(theta, self.m, "theta")
-        A, b = self._relative_matrix()
+        A, b = self._maps.relative, self._maps.relative_offset
         if np.linalg.matrix_rank(A) < self.n:
             raise FingerError("the relative phalanx angles do not determine the coordinates")
         q, *_ = np.linalg.lstsq(A, (arr - b).T, rcond=None)
@@ -371,9 +345,10 @@ class Finger:
             bool, or (N,) bools.
         """
         arr, single = as_batch(q, self.n, "q")
-        St, c, lower, upper = self._chain_limits
-        chain = arr @ St
-        chain += c
+        maps = self._maps
+        lower, upper = maps.joint_lower, maps.joint_upper
+        chain = arr @ maps.St
+        chain += maps.c
         ok = np.all((chain >= lower - tol) & (chain <= upper + tol), axis=1)
         return bool(ok[0]) if single else ok
 
@@ -382,23 +357,23 @@ class Finger:
         """The backend a call's ``backend=`` keyword names (see :meth:`kinematics`);
         with ``gravity``, one that evaluates gravity."""
         if backend == "auto":
-            if gravity and not self.backend.gravity_ok:
-                return self.reference
-            return self.backend
+            return self.reference if gravity and not self.backend.gravity_ok else self.backend
         if backend == "pinocchio":
             return self.reference
         if backend == "planar":
-            chain = self.backend if isinstance(self.backend, PlanarChain) else None
-            if chain is None or (gravity and not chain.gravity_ok):
-                reason = self.planar_reason if chain is None else chain.gravity_reason
-                raise FingerError(
-                    f"finger {self.name!r} has no compiled planar model ({reason}); "
-                    "use backend='auto' or 'pinocchio'"
-                )
-            return chain
-        raise ParameterError(
-            f"unknown backend {backend!r}; choose 'auto', 'planar' or 'pinocchio'"
-        )
+            return self._planar(gravity)
+        raise unknown_backend(backend)
+
+    def _planar(self, gravity: bool) -> PlanarChain:
+        """The planar chain, or a :class:`FingerError` saying why there is none."""
+        chain = self.backend if isinstance(self.backend, PlanarChain) else None
+        if chain is None or (gravity and not chain.gravity_ok):
+            reason = self.planar_reason if chain is None else chain.gravity_reason
+            raise FingerError(
+                f"finger {self.name!r} has no compiled planar model ({reason}); "
+                "use backend='auto' or 'pinocchio'"
+            )
+        return chain
 
     def kinematics(self, q, *, backend: str = "auto") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Placement and reduced Jacobian of every phalanx link frame.
@@ -566,59 +541,6 @@ class Finger:
 
 
 # ---------------------------------------------------------------------- helpers
-def _coordinate_limits(
-    robot: _urdf.RobotDescription, coupling: Coupling, joints: Sequence[str], vidx: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """(n,) lower and upper coordinate limits [rad] from the URDF limits of the joints
-    that one coordinate alone moves."""
-    n, S = coupling.n, coupling.S
-    lower = np.full(n, -np.inf)
-    upper = np.full(n, np.inf)
-    for j, v in zip(joints, vidx):
-        info = robot.joint(j)
-        row = S[v]
-        nz = np.flatnonzero(np.abs(row) > 1e-15)
-        if len(nz) != 1:
-            continue
-        k = nz[0]
-        a, b = row[k], coupling.c[v]
-        lo, hi = (info.lower - b) / a, (info.upper - b) / a
-        if a < 0:
-            lo, hi = hi, lo
-        lower[k] = max(lower[k], lo)
-        upper[k] = min(upper[k], hi)
-    return lower, upper
-
-
-def _check_backend(backend: str) -> None:
-    if backend not in BACKENDS:
-        raise ParameterError(
-            f"unknown backend {backend!r}; choose 'auto', 'planar' or 'pinocchio'"
-        )
-
-
-def _choose_backend(
-    reference: PinocchioBackend, axis: np.ndarray, backend: str, name: str
-) -> tuple[KinematicsBackend, str]:
-    """The backend a finger uses for ``backend="auto"``, and why it is not the planar
-    chain (empty when it is).
-
-    Raises:
-        FingerError: ``backend="planar"`` and the chain does not compile.
-    """
-    if backend == "pinocchio":
-        return reference, "the finger was built with backend='pinocchio'"
-    chain, reason = compile_planar(reference, axis)
-    if chain is not None:
-        return chain, ""
-    if backend == "planar":
-        raise FingerError(
-            f"finger {name!r} cannot be compiled to a planar chain ({reason}); build it "
-            "with backend='auto' or 'pinocchio'"
-        )
-    return reference, reason
-
-
 def _gravity_vectors(g, count: int) -> np.ndarray:
     """Validated gravity: (3,) for one vector, else (count, 3) [m/s^2]."""
     if np.ndim(g) == 1:

@@ -183,7 +183,7 @@ def quasistatic_cases(
     q = np.asarray(eq.q)[keep]
     _, rotations, _ = finger.kinematics(q)
     n_loc = np.array([c.direction for c in finger.contacts])
-    t_loc = np.array([p.direction for p in finger.phalanx_info])
+    t_loc = finger.phalanx_directions
     vec = normal[keep, :, None] * np.einsum("nkij,kj->nki", rotations, n_loc)
     vec = vec + tangential[keep, :, None] * np.einsum("nkij,kj->nki", rotations, t_loc)
     return Cases(
@@ -279,7 +279,7 @@ def grasp_cases(
 
 def _pinv_vectors(finger: Finger, q: np.ndarray, res) -> np.ndarray:
     _, rotations, _ = finger.kinematics(q)
-    u = np.einsum("nkij,kj->nki", rotations, np.array([p.direction for p in finger.phalanx_info]))
+    u = np.einsum("nkij,kj->nki", rotations, finger.phalanx_directions)
     w = np.atleast_3d(res.wrenches).reshape(len(q), finger.m, 3)
     return w[..., 0, None] * u + w[..., 1, None] * res.directions
 

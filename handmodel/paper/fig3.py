@@ -184,10 +184,10 @@ def _finger_polyline(finger: Finger, q) -> tuple[np.ndarray, np.ndarray]:
     """Joint and tip positions in the flexion plane (x, z) [m], and the in-plane unit
     vectors along each phalanx."""
     origins, rot, _ = finger.kinematics(q)
-    ends = np.array([p.end for p in finger.phalanx_info])
+    ends = finger.phalanx_ends
     tips = origins[0] + np.einsum("kij,kj->ki", rot[0], ends)
     joints = np.vstack([origins[0], tips[-1:]])
-    u = np.einsum("kij,kj->ki", rot[0], np.array([p.direction for p in finger.phalanx_info]))
+    u = np.einsum("kij,kj->ki", rot[0], finger.phalanx_directions)
     return joints[:, [0, 2]], u[:, [0, 2]]
 
 

@@ -150,9 +150,7 @@ def compare(
         normal = np.einsum(
             "tkij,kj->tki", rotations, np.array([c.direction for c in finger.contacts])
         )
-        along = np.einsum(
-            "tkij,kj->tki", rotations, np.array([p.direction for p in finger.phalanx_info])
-        )
+        along = np.einsum("tkij,kj->tki", rotations, finger.phalanx_directions)
         tn[:, s_i] = np.einsum("tkc,tkc->tk", record.force[:, s_i], normal)
         tt[:, s_i] = np.einsum("tkc,tkc->tk", record.force[:, s_i], along)
     return GraspComparison(record, method, est, tn, tt, valid, float(threshold))

@@ -187,7 +187,7 @@ class Loads:
         t = _per_phalanx(t, N, m, None, "tangential")
         M = _per_phalanx(M, N, m, None, "moment")
         n_loc = np.array([c.direction for c in finger.contacts])
-        u_loc = np.array([p.direction for p in finger.phalanx_info])
+        u_loc = finger.phalanx_directions
         on_object = lam[..., None] * n_loc + t[..., None] * u_loc
         return cls.create(finger, -on_object, point, -M, 0.0, N=N)
 
@@ -204,7 +204,7 @@ class Loads:
         each (N, m) [N, N, N m] (the inverse of :meth:`from_contact_forces`; dead loads
         are not included)."""
         n_loc = np.array([c.direction for c in finger.contacts])
-        u_loc = np.array([p.direction for p in finger.phalanx_info])
+        u_loc = finger.phalanx_directions
         F = -self.force
         return (
             np.einsum("nkc,kc->nk", F, n_loc),

@@ -411,9 +411,7 @@ class ForceViewer:
                 pts, dirs, _ = f.contact_frames(q)
                 pts, dirs = pts[0], dirs[0]
             _, rot, _ = f.kinematics(q)
-            along = np.einsum(
-                "kij,kj->ki", rot[0], np.array([p.direction for p in f.phalanx_info])
-            )
+            along = np.einsum("kij,kj->ki", rot[0], f.phalanx_directions)
             tf = None if true_forces is None else true_forces[i]
             sd = None if stds is None else stds[i]
             for k in range(f.m):

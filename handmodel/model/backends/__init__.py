@@ -13,11 +13,13 @@ A :class:`~handmodel.Finger` builds its reference backend and, where the chain c
 its planar one (``Finger.backend``, ``Finger.reference``, ``Finger.planar_reason``).
 """
 
+from ._choice import BACKENDS
 from .base import ContactProblem, KinematicsBackend
 from .pinocchio import PinocchioBackend
 from .planar import PlanarChain, compile_planar
 
 __all__ = [
+    "BACKENDS",
     "ContactProblem",
     "KinematicsBackend",
     "PinocchioBackend",

@@ -1,0 +1,113 @@
+"""Private: a finger chain's joint angles as affine maps of its coordinates.
+
+Computed once when a :class:`~handmodel.Finger` is built, from its description,
+coupling and phalanges: the URDF limits of the chain joints, the coordinate limits they
+imply, and the relative phalanx angles.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..description import urdf as _urdf
+from ..description.tree import Phalanx
+from .coupling import Coupling
+
+
+@dataclass(frozen=True)
+class ChainMaps:
+    """Affine maps of the coordinates ``q`` (n,) [rad] over a finger's chain joints.
+
+    Attributes:
+        St: (n, k) transpose of the chain joints' rows of ``S``: chain angles are
+            ``q @ St + c``.
+        c: (k,) chain joint offsets [rad].
+        joint_lower: (k,) URDF lower limit of each chain joint [rad].
+        joint_upper: (k,) URDF upper limit of each chain joint [rad].
+        lower: (n,) coordinate lower limits [rad] (``-inf`` where none).
+        upper: (n,) coordinate upper limits [rad] (``inf`` where none).
+        relative: (m, n) relative phalanx angles ``theta = relative @ q + relative_offset``.
+        relative_offset: (m,) [rad].
+    """
+
+    St: np.ndarray
+    c: np.ndarray
+    joint_lower: np.ndarray
+    joint_upper: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    relative: np.ndarray
+    relative_offset: np.ndarray
+
+
+def chain_maps(
+    robot: _urdf.RobotDescription,
+    coupling: Coupling,
+    joints: Sequence[str],
+    phalanges: Sequence[Phalanx],
+    axis_sign: np.ndarray,
+) -> ChainMaps:
+    """The maps of a chain (see :class:`ChainMaps`).
+
+    Args:
+        robot: The loaded description.
+        coupling: ``q_full = S q + c`` over every model joint.
+        joints: The chain's movable joints, base to tip.
+        phalanges: Its phalanges, base to tip.
+        axis_sign: (k,) sign of each joint's axis along the flexion axis.
+    """
+    model = robot.model
+    vidx = np.array([model.joints[model.getJointId(j)].idx_v for j in joints])
+    infos = [robot.joint(j) for j in joints]
+    lower, upper = _coordinate_limits(coupling, infos, vidx)
+    relative, offset = _relative_matrix(coupling, joints, phalanges, vidx, axis_sign)
+    return ChainMaps(
+        np.ascontiguousarray(coupling.S[vidx].T),
+        coupling.c[vidx],
+        np.array([i.lower for i in infos]),
+        np.array([i.upper for i in infos]),
+        lower,
+        upper,
+        relative,
+        offset,
+    )
+
+
+def _coordinate_limits(coupling: Coupling, infos, vidx) -> tuple[np.ndarray, np.ndarray]:
+    """(n,) lower and upper coordinate limits [rad] from the URDF limits of the joints
+    that one coordinate alone moves."""
+    n, S = coupling.n, coupling.S
+    lower = np.full(n, -np.inf)
+    upper = np.full(n, np.inf)
+    for info, v in zip(infos, vidx):
+        row = S[v]
+        nz = np.flatnonzero(np.abs(row) > 1e-15)
+        if len(nz) != 1:
+            continue
+        k = nz[0]
+        a, b = row[k], coupling.c[v]
+        lo, hi = (info.lower - b) / a, (info.upper - b) / a
+        if a < 0:
+            lo, hi = hi, lo
+        lower[k] = max(lower[k], lo)
+        upper[k] = min(upper[k], hi)
+    return lower, upper
+
+
+def _relative_matrix(
+    coupling: Coupling, joints, phalanges, vidx, axis_sign
+) -> tuple[np.ndarray, np.ndarray]:
+    """Relative phalanx angles as an affine function of q: ``theta = A q + b``."""
+    rows = np.zeros((len(phalanges), coupling.n_full))
+    col = {j: k for k, j in enumerate(joints)}
+    index = {j: int(v) for j, v in zip(joints, vidx)}
+    prev = 0
+    for k, p in enumerate(phalanges):
+        stop = col[p.joint] + 1
+        for j in joints[prev:stop]:
+            rows[k, index[j]] = axis_sign[col[j]]
+        prev = stop
+    return rows @ coupling.S, rows @ coupling.c

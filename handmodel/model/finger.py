@@ -44,11 +44,10 @@ from ..exceptions import (
     UnknownNameError,
 )
 from ._chain import chain_maps
-from .backends._choice import choose_backend, unknown_backend
+from .backends._choice import choose_backend, select_backend
 from .backends._frames import shift
 from .backends.base import ContactProblem, KinematicsBackend
 from .backends.pinocchio import PinocchioBackend
-from .backends.planar import PlanarChain
 from .contact import Contact, contacts_for
 from .coupling import Coupling, CouplingSpec, coupling_for
 
@@ -356,24 +355,7 @@ class Finger:
     def _select(self, backend: str, gravity: bool = False) -> KinematicsBackend:
         """The backend a call's ``backend=`` keyword names (see :meth:`kinematics`);
         with ``gravity``, one that evaluates gravity."""
-        if backend == "auto":
-            return self.reference if gravity and not self.backend.gravity_ok else self.backend
-        if backend == "pinocchio":
-            return self.reference
-        if backend == "planar":
-            return self._planar(gravity)
-        raise unknown_backend(backend)
-
-    def _planar(self, gravity: bool) -> PlanarChain:
-        """The planar chain, or a :class:`FingerError` saying why there is none."""
-        chain = self.backend if isinstance(self.backend, PlanarChain) else None
-        if chain is None or (gravity and not chain.gravity_ok):
-            reason = self.planar_reason if chain is None else chain.gravity_reason
-            raise FingerError(
-                f"finger {self.name!r} has no compiled planar model ({reason}); "
-                "use backend='auto' or 'pinocchio'"
-            )
-        return chain
+        return select_backend(self, backend, gravity)
 
     def kinematics(self, q, *, backend: str = "auto") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Placement and reduced Jacobian of every phalanx link frame.

@@ -71,12 +71,13 @@ def test_single_relaxed_cases_keep_as_many_cases_per_phalanx():
 
 
 def test_reproduction_json_writer_takes_numpy_values(tmp_path):
-    from handmodel.paper._common import phalanx_axes, write_json, write_text
+    from handmodel.paper._common import write_json, write_text
 
     path = write_json(tmp_path / "out" / "x.json", {"a": np.arange(3), "b": np.float64(0.5)})
     assert json.loads(path.read_text()) == {"a": [0, 1, 2], "b": 0.5}
     assert write_text(tmp_path / "t.md", "# t\n").read_text() == "# t\n"
     from handmodel.designs import softhand
 
-    normals, along = phalanx_axes(softhand.finger())
+    finger = softhand.finger()
+    normals, along = finger.contact_directions_local, finger.phalanx_directions
     np.testing.assert_allclose(np.einsum("kc,kc->k", normals, along), 0.0, atol=1e-12)

@@ -31,8 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validation import as_batch
-from ..description.urdf import Mimic
-from ..exceptions import CouplingError, UnknownNameError
+from ..description.urdf import Mimic, RobotDescription
+from ..exceptions import CouplingError, FingerError, UnknownNameError
 
 CouplingSpec = Mapping[str, "str | tuple[str, float] | tuple[str, float, float] | Mimic"]
 
@@ -165,57 +165,12 @@ class Coupling:
             CouplingError: A mimic names an unknown joint, or a chain is cyclic.
         """
         names = tuple(joint_names)
-        known = set(names)
         ignore = set(ignore)
         locked = dict(locked or {})
-        for j in list(ignore) + list(locked):
-            if j not in known:
-                raise UnknownNameError("joint", j, names)
-        active = {j: m for j, m in mimics.items() if j not in ignore and j not in locked}
-        for j, m in active.items():
-            if j not in known:
-                raise CouplingError(
-                    f"the coupling names joint {j!r}, which is not a revolute joint of the "
-                    f"model; joints: {', '.join(names)}",
-                    joint=j,
-                )
-            if m.master not in known:
-                raise CouplingError(
-                    f"joint {j!r} mimics {m.master!r}, which is not a revolute joint of the "
-                    f"model; valid masters: {', '.join(n for n in names if n != j)}",
-                    joint=j,
-                )
-
-        def resolve(j: str) -> tuple[str, float, float]:
-            path = [j]
-            a, b = 1.0, 0.0
-            cur = j
-            while cur in active:
-                m = active[cur]
-                # q_cur = m.mult * q_master + m.off;  q_j = a q_cur + b
-                b = a * m.offset + b
-                a = a * m.multiplier
-                cur = m.master
-                if cur in path:
-                    cycle = " -> ".join([*path[path.index(cur) :], cur])
-                    raise CouplingError(f"cyclic mimic chain: {cycle}", joint=j)
-                path.append(cur)
-            return cur, a, b
-
-        roots = {j: resolve(j) for j in names}
+        active = _active_mimics(names, mimics, ignore, locked)
+        roots = {j: _root(j, active) for j in names}
         all_roots = [j for j in names if roots[j][0] == j and j not in locked]
-        if coordinates is None:
-            coords = all_roots
-        else:
-            coords = list(coordinates)
-            for cname in coords:
-                if cname not in all_roots:
-                    raise UnknownNameError(
-                        "coordinate",
-                        cname,
-                        all_roots,
-                        "a coordinate must be a joint no other joint's mimic makes it follow",
-                    )
+        coords = all_roots if coordinates is None else _chosen_roots(coordinates, all_roots)
         col = {cname: k for k, cname in enumerate(coords)}
         S = np.zeros((len(names), len(coords)))
         c = np.zeros(len(names))
@@ -257,6 +212,80 @@ class Coupling:
         return cls.from_mimics(joint_names, mimics, **kwargs)
 
 
+def _active_mimics(
+    names: tuple[str, ...],
+    mimics: Mapping[str, Mimic],
+    ignore: set[str],
+    locked: Mapping[str, float],
+) -> dict[str, Mimic]:
+    """The mimics that are constraints (not ignored, not on a locked joint), checked.
+
+    Raises:
+        UnknownNameError: An ignored or locked joint is not a model joint.
+        CouplingError: A mimic names a joint or master that is not a model joint.
+    """
+    known = set(names)
+    for j in list(ignore) + list(locked):
+        if j not in known:
+            raise UnknownNameError("joint", j, names)
+    active = {j: m for j, m in mimics.items() if j not in ignore and j not in locked}
+    for j, m in active.items():
+        _check_mimic(names, known, j, m)
+    return active
+
+
+def _check_mimic(names: tuple[str, ...], known: set[str], j: str, m: Mimic) -> None:
+    """Raise :class:`CouplingError` unless joint ``j`` and its master are model joints."""
+    if j not in known:
+        raise CouplingError(
+            f"the coupling names joint {j!r}, which is not a revolute joint of the "
+            f"model; joints: {', '.join(names)}",
+            joint=j,
+        )
+    if m.master not in known:
+        raise CouplingError(
+            f"joint {j!r} mimics {m.master!r}, which is not a revolute joint of the "
+            f"model; valid masters: {', '.join(n for n in names if n != j)}",
+            joint=j,
+        )
+
+
+def _root(j: str, active: Mapping[str, Mimic]) -> tuple[str, float, float]:
+    """The root of ``j``'s mimic chain and ``q_j = a q_root + b`` as ``(root, a, b)``.
+
+    Raises:
+        CouplingError: The chain is cyclic.
+    """
+    path = [j]
+    a, b = 1.0, 0.0
+    cur = j
+    while cur in active:
+        m = active[cur]
+        # q_cur = m.mult * q_master + m.off;  q_j = a q_cur + b
+        b = a * m.offset + b
+        a = a * m.multiplier
+        cur = m.master
+        if cur in path:
+            cycle = " -> ".join([*path[path.index(cur) :], cur])
+            raise CouplingError(f"cyclic mimic chain: {cycle}", joint=j)
+        path.append(cur)
+    return cur, a, b
+
+
+def _chosen_roots(coordinates: Sequence[str], roots: Sequence[str]) -> list[str]:
+    """``coordinates``, each checked to be a root of the coupling."""
+    coords = list(coordinates)
+    for cname in coords:
+        if cname not in roots:
+            raise UnknownNameError(
+                "coordinate",
+                cname,
+                roots,
+                "a coordinate must be a joint no other joint's mimic makes it follow",
+            )
+    return coords
+
+
 def _as_mimic(joint: str, entry) -> Mimic:
     if isinstance(entry, Mimic):
         return entry
@@ -275,3 +304,52 @@ def _as_mimic(joint: str, entry) -> Mimic:
             joint=joint,
         ) from None
     return Mimic(joint, master, mult, off)
+
+
+def coupling_for(
+    robot: RobotDescription,
+    joints: Sequence[str],
+    *,
+    coupling: Coupling | CouplingSpec | None = None,
+    use_mimic: bool = True,
+    ignore_mimic: Iterable[str] = (),
+    locked: Mapping[str, float] | None = None,
+) -> Coupling:
+    """The coupling of a chain of joints over the whole model.
+
+    The coordinates are the roots of the chain's joints; every other model joint is
+    locked (at ``locked``, default 0 [rad]).
+
+    Args:
+        robot: The loaded description.
+        joints: The chain's movable joints.
+        coupling: A :class:`Coupling` over the model's movable joints, or a
+            :data:`CouplingSpec` added to (and overriding) the URDF's ``<mimic>`` tags.
+        use_mimic: Read the URDF's ``<mimic>`` tags as rigid couplings.
+        ignore_mimic: Joints whose ``<mimic>`` is not a constraint.
+        locked: ``{joint: angle}`` [rad] for model joints held fixed.
+
+    Raises:
+        FingerError: A given :class:`Coupling` is not over the model's movable joints.
+        CouplingError: The coupling is inconsistent.
+    """
+    names = robot.movable_joints
+    if isinstance(coupling, Coupling):
+        if coupling.joint_names != names:
+            raise FingerError(
+                "the Coupling's joint_names must be the model's movable joints in order: "
+                + ", ".join(names)
+            )
+        full = coupling
+    else:
+        base = robot.mimics if use_mimic else {}
+        full = Coupling.from_spec(
+            names, coupling or {}, base=base, ignore=ignore_mimic, locked=locked
+        )
+    # keep only the coordinates that move the chain
+    idx = [names.index(j) for j in joints]
+    used = [
+        name for k, name in enumerate(full.coordinate_names) if np.any(np.abs(full.S[idx, k]) > 0)
+    ]
+    locked_values = dict(locked or {})
+    return full.select(used, {k: locked_values.get(k, 0.0) for k in full.coordinate_names})

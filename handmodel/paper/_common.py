@@ -15,18 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_write_text
-from ..model.finger import Finger
 
 #: Names of the three phalanges of the paper's finger, base to tip.
 PHALANX_NAMES = ("proximal", "medial", "distal")
-
-
-def phalanx_axes(finger: Finger) -> tuple[np.ndarray, np.ndarray]:
-    """(m, 3) contact normals and (m, 3) unit vectors along the phalanges (toward the
-    tip), each in its phalanx's link frame."""
-    normals = np.array([c.direction for c in finger.contacts])
-    along = np.array([p.direction for p in finger.phalanx_info])
-    return normals, along
 
 
 def write_outputs(out, name: str, data: dict, plot: Callable[[Path], Path]) -> list[Path]:

@@ -18,7 +18,6 @@ from ..designs import softhand
 from ..estimation.relaxed import phalanx_surfaces
 from ..model.finger import Finger
 from ..sim.mujoco.objects import CONTACT_THRESHOLD, SIDES
-from ._common import phalanx_axes
 
 __all__ = ["FAMILIES", "MU", "Cases", "grasp_cases", "quasistatic_cases"]
 
@@ -108,7 +107,7 @@ def quasistatic_cases(
         keep = _balanced_per_phalanx(keep, np.argmax(touching, axis=1), m, target // m)
     q = np.asarray(eq.q)[keep]
     _, rotations, _ = finger.kinematics(q)
-    n_loc, t_loc = phalanx_axes(finger)
+    n_loc, t_loc = finger.contact_directions_local, finger.phalanx_directions
     vec = normal[keep, :, None] * np.einsum("nkij,kj->nki", rotations, n_loc)
     vec = vec + tangential[keep, :, None] * np.einsum("nkij,kj->nki", rotations, t_loc)
     return Cases(

@@ -61,7 +61,7 @@ from ..estimation.relaxed import phalanx_surfaces
 from ..exceptions import OptionalDependencyError
 from ..model.finger import Finger
 from ..sim.mujoco.objects import CONTACT_THRESHOLD
-from ._common import phalanx_axes, write_json, write_text
+from ._common import write_json, write_text
 from .cases import FAMILIES, MU, Cases, grasp_cases, quasistatic_cases
 
 __all__ = [
@@ -92,7 +92,7 @@ def estimator_specs(mu: float) -> dict[str, dict]:
 
 def _pinv_vectors(finger: Finger, q: np.ndarray, res) -> np.ndarray:
     _, rotations, _ = finger.kinematics(q)
-    u = np.einsum("nkij,kj->nki", rotations, phalanx_axes(finger)[1])
+    u = np.einsum("nkij,kj->nki", rotations, finger.phalanx_directions)
     w = np.atleast_3d(res.details.wrenches).reshape(len(q), finger.m, 3)
     return w[..., 0, None] * u + w[..., 1, None] * res.directions
 

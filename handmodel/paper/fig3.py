@@ -23,7 +23,7 @@ from ..estimation.estimator import ContactEstimator
 from ..exceptions import ParameterError
 from ..model.finger import Finger
 from ..terms.elastic import LinearSpring
-from ._common import PHALANX_NAMES, phalanx_axes, write_outputs
+from ._common import PHALANX_NAMES, write_outputs
 
 
 @dataclass(frozen=True)
@@ -179,10 +179,10 @@ def _finger_polyline(finger: Finger, q) -> tuple[np.ndarray, np.ndarray]:
     """Joint and tip positions in the flexion plane (x, z) [m], and the in-plane unit
     vectors along each phalanx."""
     origins, rot, _ = finger.kinematics(q)
-    ends = np.array([p.end for p in finger.phalanx_info])
+    ends = finger.phalanx_ends
     tips = origins[0] + np.einsum("kij,kj->ki", rot[0], ends)
     joints = np.vstack([origins[0], tips[-1:]])
-    u = np.einsum("kij,kj->ki", rot[0], phalanx_axes(finger)[1])
+    u = np.einsum("kij,kj->ki", rot[0], finger.phalanx_directions)
     return joints[:, [0, 2]], u[:, [0, 2]]
 
 

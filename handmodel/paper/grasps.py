@@ -29,7 +29,7 @@ from ..sim.mujoco.objects import (
 )
 from ..sim.mujoco.record import GraspRecord, gripper_fingers
 from ..sim.mujoco.rig import GripperRig
-from ._common import phalanx_axes, write_json
+from ._common import write_json
 
 
 # ---------------------------------------------------------------------- estimation
@@ -148,9 +148,8 @@ def compare(
         est[:, s_i] = res.forces
         valid[:, s_i] = res.valid
         _, rotations, _ = finger.kinematics(q)
-        n_loc, u_loc = phalanx_axes(finger)
-        normal = np.einsum("tkij,kj->tki", rotations, n_loc)
-        along = np.einsum("tkij,kj->tki", rotations, u_loc)
+        normal = np.einsum("tkij,kj->tki", rotations, finger.contact_directions_local)
+        along = np.einsum("tkij,kj->tki", rotations, finger.phalanx_directions)
         tn[:, s_i] = np.einsum("tkc,tkc->tk", record.force[:, s_i], normal)
         tt[:, s_i] = np.einsum("tkc,tkc->tk", record.force[:, s_i], along)
     return GraspComparison(record, method, est, tn, tt, valid, float(threshold))

@@ -43,8 +43,8 @@ def _per_phalanx(x, N: int, m: int, width: int | None, name: str) -> np.ndarray:
 
 def _local_axes(finger: Finger) -> tuple[np.ndarray, np.ndarray]:
     """(m, 3) contact normals and (m, 3) phalanx directions, each in its link frame."""
-    normals = np.array([c.direction for c in finger.contacts])
-    along = np.array([p.direction for p in finger.phalanx_info])
+    normals = finger.contact_directions_local
+    along = finger.phalanx_directions
     return normals, along
 
 
@@ -92,7 +92,7 @@ class Loads:
     @classmethod
     def zeros(cls, finger: Finger, N: int = 1) -> Loads:
         """No load on any phalanx (points at the default contact points)."""
-        pts = np.array([c.point for c in finger.contacts])
+        pts = finger.contact_points_local
         return cls(np.zeros((N, finger.m, 3)), pts, np.zeros((N, finger.m)), 0.0)
 
     @classmethod
@@ -118,7 +118,7 @@ class Loads:
         """
         m = finger.m
         if point is None:
-            point = np.array([c.point for c in finger.contacts])
+            point = finger.contact_points_local
         arrays = [np.asarray(a, dtype=float) for a in (force, point, moment, base_force)]
         if N is None:
             cand = [a.shape[0] for a in arrays[:2] + arrays[3:] if a.ndim == 3]

@@ -37,7 +37,7 @@ def _wrench_map(finger, q: np.ndarray, directions: np.ndarray, lc: float):
     """(N, n, 3 m) generalised force per unit wrench component, and the phalanx axes."""
     N, m = len(q), finger.m
     _, rotations, jac = finger.kinematics(q)
-    u_local = np.array([p.direction for p in finger.phalanx_info])
+    u_local = finger.phalanx_directions
     u = np.einsum("nkij,kj->nki", rotations, u_local)  # phalanx direction, base frame
     _, _, Jp = finger.contact_frames(q)
     Jw = jac[:, :, 3:]  # (N, m, 3, n)
@@ -53,10 +53,10 @@ def _off_phalanx(finger, wrenches: np.ndarray, u_local: np.ndarray):
     Fu, Fn, M = wrenches[..., 0], wrenches[..., 1], wrenches[..., 2]
     with np.errstate(divide="ignore", invalid="ignore"):
         offset = np.where(np.abs(Fn) > 1e-15, M / Fn, np.inf)
-    start = np.array([p.start for p in finger.phalanx_info])
-    cpt = np.array([c.point for c in finger.contacts])
+    start = finger.phalanx_starts
+    cpt = finger.contact_points_local
     along = np.einsum("kc,kc->k", cpt - start, u_local)
-    length = np.array([p.length for p in finger.phalanx_info])
+    length = finger.phalanx_lengths
     pos = along + offset
     off = ((pos < 0) | (pos > length) | ~np.isfinite(pos)) & (np.hypot(Fu, Fn) > 1e-12)
     return offset, off
@@ -67,7 +67,7 @@ def solve(problem: EstimationProblem, estimator: ContactEstimator) -> Solution:
     fg = estimator.finger
     lc = estimator.options["characteristic_length"]
     if lc is None:
-        lc = float(np.mean([p.length for p in fg.phalanx_info]))
+        lc = float(np.mean(fg.phalanx_lengths))
     W, u_local = _wrench_map(fg, problem.q, problem.directions, lc)
     x = np.einsum("nij,nj->ni", np.linalg.pinv(W), problem.tau)
     wrenches = x.reshape(problem.size, fg.m, 3).copy()

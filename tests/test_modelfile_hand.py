@@ -14,9 +14,10 @@ from conftest import HANDS, ROOT, requires_hands
 
 import handmodel as hm
 from handmodel import modelfile
-from handmodel.cli import sensing as _cli
+from handmodel.cli import info as _cli
 from handmodel.model.hand import Hand
 from handmodel.model.roles import CouplingRoles
+from handmodel.modelfile.toml import toml_loads
 
 SOFT_HAND = HANDS / "soft_hand_description" / "soft_hand.urdf"
 FINGER_TOML = ROOT / "urdf" / "softhand_finger.toml"
@@ -254,7 +255,7 @@ def test_roles_apply_to_a_single_finger(tmp_path):
     # softhand_finger.urdf ties each *_mimic half with a <mimic>; roles without name
     # rules but with that tie given explicitly for the distal joint only
     text = FINGER_TOML.read_text()
-    doc = modelfile._toml_loads(text, str(FINGER_TOML))
+    doc = toml_loads(text, str(FINGER_TOML))
     plain = modelfile.load(FINGER_TOML).finger()
     urdf_rel = _rel(ROOT / "urdf" / doc["model"]["urdf"], tmp_path)
     path = tmp_path / "roles_finger.toml"
@@ -347,7 +348,7 @@ def test_info_lists_the_hand_fingers(tmp_path, capsys):
     args = Args()
     args.path = str(path)
     args.package_dir = []
-    assert _cli._info(args) == 0
+    assert _cli.run(args) == 0
     out = capsys.readouterr().out
     assert "a hand with 5 finger(s)" in out
     for name in ("thumb", "index", "middle", "ring", "little"):

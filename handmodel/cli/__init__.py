@@ -17,7 +17,9 @@ from ..exceptions import HandModelError
 COMMAND_MODULES = (
     "handmodel.cli.demo",
     "handmodel.cli.reproduce",
-    "handmodel.cli.sensing",
+    "handmodel.cli.calibrate",
+    "handmodel.cli.estimate",
+    "handmodel.cli.info",
     "handmodel.cli.view",
 )
 

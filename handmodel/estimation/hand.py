@@ -9,9 +9,7 @@ import numpy as np
 
 from ..exceptions import ParameterError, UnknownNameError
 from ..model.hand import Hand
-from ..terms.transmission import (
-    HandTransmission,  # RELAYOUT-SIBLING
-)
+from ..terms.transmission import HandTransmission
 from .estimator import ContactEstimator, Estimate, EstimationProblem
 
 
@@ -94,8 +92,8 @@ class HandEstimator:
 
     def build(self, q, f, g=None) -> dict[str, EstimationProblem]:
         """``{finger: EstimationProblem}``; ``q`` the hand vector or ``{finger: q}``."""
-        qs, single = self.hand._per_finger(q)
-        return {k: self.estimators[k].build(v[0] if single else v, f, g) for k, v in qs.items()}
+        qs = self.hand.finger_coordinates(q)
+        return {k: self.estimators[k].build(v, f, g) for k, v in qs.items()}
 
     def solve(self, problems: Mapping[str, EstimationProblem]) -> HandEstimate:
         """Solve every finger's problem."""

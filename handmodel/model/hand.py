@@ -5,6 +5,12 @@ couplings are sorted into rigid constraints and synergies (:class:`CouplingRoles
 fingers are found as the serial chains that leave the palm, and each becomes a
 :class:`~handmodel.model.finger.Finger` that shares the hand's model.
 
+What a hand is built from beyond the URDF is a frozen :class:`HandSpec` (roles, held
+joints, inputs, palm, contacts, tips, phalanges); :meth:`HandSpec.resolve` lays it out on
+a description (:class:`HandLayout`: chains, flexion joints, held values) and
+:meth:`Hand.build` builds the hand from it. Variants (:meth:`Hand.with_inputs`,
+:meth:`Hand.with_masses`) are builds of a replaced spec or description.
+
 Frames and signs are those of :mod:`handmodel.model.finger`: the base frame is the URDF's root
 link; a finger's independent coordinates are the master joints of its rigid couplings
 (for a rolling joint, the half angle) [rad]; contact forces are the normal forces each
@@ -20,10 +26,10 @@ Joints that are not flexion joints of a planar finger are never dropped silently
   :meth:`Hand.with_inputs`, listed in :attr:`Hand.inputs`.
 
 The tendon of an under-actuated hand is one motor for every finger:
-:class:`HandTransmission` holds the moment arms [m] (generalised force per newton of
-tendon force) on every independent coordinate of every finger, and
-:class:`HandEstimator` solves every finger's balance ``J_r^T lambda = r f - E - G``
-under the same tendon force.
+:class:`~handmodel.terms.transmission.HandTransmission` holds the moment arms [m]
+(generalised force per newton of tendon force) on every independent coordinate of every
+finger, and :class:`~handmodel.estimation.hand.HandEstimator` solves every finger's
+balance ``J_r^T lambda = r f - E - G`` under the same tendon force.
 """
 
 from __future__ import annotations
@@ -36,23 +42,48 @@ import numpy as np
 
 from .._validation import as_batch
 from ..description import urdf as _urdf
-from ..description.tree import find_fingers, finger_names, flexion_suffix
 from ..exceptions import CouplingError, FingerError, ParameterError, UnknownNameError
-from ..terms.transmission import (
-    HandTransmission,  # RELAYOUT-SIBLING
-    Transmission,
-)
+from ..terms import transmission as _transmission
+from ..terms.transmission import HandTransmission
 from .coupling import Coupling
 from .finger import Finger
-from .plugins import SynergyPlugin, read_synergy_plugins
+from .hand_spec import HandLayout, HandSpec
+from .inertia import with_inertias
+from .plugins import SynergyPlugin
 from .roles import CouplingRoles, CouplingSplit
+
+__all__ = ["Hand", "HandLayout", "HandSpec"]
+
+
+def _build_fingers(robot, full: Coupling, flexion, spec: HandSpec) -> dict[str, Finger]:
+    """One :class:`Finger` per flexion chain, sharing the hand coupling ``full``."""
+    tips = spec.tips if isinstance(spec.tips, Mapping) else {label: spec.tips for label in flexion}
+    for key, given in (("contacts", spec.contacts), ("tips", tips), ("phalanges", spec.phalanges)):
+        unknown = set(given) - set(flexion)
+        if unknown:
+            raise UnknownNameError("finger", sorted(unknown)[0], flexion, f"in {key}=")
+    fingers = {}
+    for label, flex in flexion.items():
+        try:
+            fingers[label] = Finger.from_description(
+                robot,
+                spec.contacts.get(label),
+                coupling=full,
+                chain=list(flex),
+                name=label,
+                tip=tips.get(label),
+                phalanges=spec.phalanges.get(label),
+            )
+        except FingerError as e:
+            raise type(e)(f"finger {label!r}: {e}", joint=e.joint, link=e.link) from e
+    return fingers
 
 
 # ---------------------------------------------------------------------- the hand
 class Hand:
     """A whole under-actuated hand: one model, several planar fingers.
 
-    Build one with :meth:`from_urdf`.
+    Build one with :meth:`from_urdf` (or :meth:`build` from a :class:`HandSpec`).
 
     Attributes:
         robot: The loaded URDF and its Pinocchio model (shared by every finger).
@@ -69,6 +100,7 @@ class Hand:
             :meth:`with_inputs`).
         palms: The links the fingers leave.
         plugins: Synergy plugin blocks read from the file.
+        spec: The :class:`HandSpec` the hand was built from.
     """
 
     def __init__(
@@ -83,7 +115,7 @@ class Hand:
         palms: Sequence[str],
         plugins: Sequence[SynergyPlugin] = (),
         *,
-        _options: Mapping | None = None,
+        spec: HandSpec | None = None,
     ) -> None:
         self.robot = robot
         self.model = robot.model
@@ -95,7 +127,7 @@ class Hand:
         self.inputs = dict(inputs)
         self.palms = tuple(palms)
         self.plugins = tuple(plugins)
-        self._options = dict(_options or {})
+        self.spec = spec if spec is not None else HandSpec(locked=locked, inputs=inputs)
         sizes = [f.n for f in self.fingers.values()]
         ends = np.cumsum([0, *sizes])
         self.slices = {
@@ -172,129 +204,33 @@ class Hand:
         phalanges: Mapping[str, Sequence[str]] | None = None,
     ) -> Hand:
         """Build a hand from an already loaded URDF (see :meth:`from_urdf`)."""
-        names = robot.movable_joints
-        if couplings is None:
-            roles = CouplingRoles()
-        elif isinstance(couplings, CouplingRoles):
-            roles = couplings
-        elif isinstance(couplings, Mapping):
-            roles = CouplingRoles(rigid=couplings)
-        else:
-            raise CouplingError(
-                "couplings must be a CouplingRoles or a mapping {joint: (master, multiplier, "
-                f"offset)}}, got {type(couplings).__name__}"
-            )
-        plugins = read_synergy_plugins(robot)
-        if plugins and not roles.synergy:
-            ratios = {j: v for p in plugins for j, v in p.ratios.items() if j not in roles.rigid}
-            roles = dataclasses.replace(roles, synergy=ratios)
-        split = roles.resolve(names, robot.mimics)
-
-        locked = {str(k): float(v) for k, v in (locked or {}).items()}
-        input_values = (
-            {str(k): float(v) for k, v in inputs.items()}
-            if isinstance(inputs, Mapping)
-            else {str(k): 0.0 for k in inputs}
+        spec = HandSpec(
+            roles=couplings,
+            locked=locked or {},
+            inputs=inputs,
+            palm=palm,
+            contacts=contacts or {},
+            tips=tips,
+            phalanges=phalanges or {},
         )
-        for j in [*locked, *input_values]:
-            if j not in names:
-                raise UnknownNameError(
-                    "joint", j, names, "locked= and inputs= must name revolute joints"
-                )
-        both = sorted(set(locked) & set(input_values))
-        if both:
-            raise CouplingError(
-                f"joint {both[0]!r} is both locked and an input; choose one", joint=both[0]
-            )
-
-        palms, found, above = find_fingers(robot, split.synergy_joints)
-        if palm is not None:
-            if palm not in robot.urdf.link_map:
-                raise UnknownNameError("link", palm, robot.urdf.link_map, "palm must name a link")
-            if palm not in palms:
-                raise FingerError(
-                    f"no finger leaves link {palm!r}; fingers leave: {', '.join(palms)}",
-                    link=palm,
-                )
-            found = [(p, chain) for p, chain in found if p == palm]
-            palms = [palm]
-        if not found:
-            raise FingerError(
-                "no finger found: the model has no serial chain of revolute joints leaving "
-                "a palm; load a single finger with Finger.from_urdf"
-            )
-
-        chains, flexion, held = {}, {}, {}
-        labels = finger_names([chain for _, chain in found])
-        for (_p, chain), label in zip(found, labels):
-            chains[label] = chain
-            flex = flexion_suffix(robot, chain)
-            flexion[label] = flex
-            for j in chain[: len(chain) - len(flex)]:
-                held[j] = True
-        for j in above:
-            held[j] = True
-        for j in split.synergy_joints:
-            held[j] = True
-        # held joints that follow a synergy joint follow its held (or input) value
-        followers = {
-            j: m
-            for j, m in split.synergy.items()
-            if j in held
-            and j not in locked
-            and j not in input_values
-            and m.master in split.synergy_joints
-        }
-        locked_all: dict[str, float] = {}
-        for j in names:
-            if j in input_values:
-                continue
-            if j in locked:
-                locked_all[j] = locked[j]
-            elif j in held:
-                locked_all[j] = 0.0
-        options = {
-            "roles": roles,
-            "contacts": dict(contacts or {}),
-            "tips": dict(tips or {}) if isinstance(tips, Mapping) or tips is None else tips,
-            "phalanges": dict(phalanges or {}),
-            "palm": palm,
-            "user_locked": locked,
-            "followers": followers,
-        }
-        return cls._assemble(
-            robot, split, chains, flexion, locked_all, input_values, palms, plugins, options
-        )
+        return cls.build(robot, spec)
 
     @classmethod
-    def _assemble(
-        cls, robot, split, chains, flexion, locked_all, input_values, palms, plugins, options
-    ) -> Hand:
-        locked_all = dict(locked_all)
-        values = {**locked_all, **input_values}
-        for j, m in options["followers"].items():
-            locked_all[j] = values[j] = m.multiplier * values[m.master] + m.offset
-        full = split.coupling(values)
-        if not isinstance(options["tips"], Mapping):
-            options = {**options, "tips": {label: options["tips"] for label in flexion}}
-        for key in ("contacts", "tips", "phalanges"):
-            unknown = set(options[key]) - set(flexion)
-            if unknown:
-                raise UnknownNameError("finger", sorted(unknown)[0], flexion, f"in {key}=")
-        fingers = {}
-        for label, flex in flexion.items():
-            try:
-                fingers[label] = Finger.from_description(
-                    robot,
-                    options["contacts"].get(label),
-                    coupling=full,
-                    chain=flex,
-                    name=label,
-                    tip=options["tips"].get(label),
-                    phalanges=options["phalanges"].get(label),
-                )
-            except FingerError as e:
-                raise type(e)(f"finger {label!r}: {e}", joint=e.joint, link=e.link) from e
+    def build(cls, robot: _urdf.RobotDescription, spec: HandSpec) -> Hand:
+        """Build a hand from a loaded URDF and a :class:`HandSpec`.
+
+        Raises:
+            CouplingError, UnknownNameError, FingerError: As :meth:`from_urdf`; also a
+                finger named in ``contacts``, ``tips`` or ``phalanges`` that the hand
+                does not have.
+        """
+        layout = spec.resolve(robot)
+        locked = dict(layout.locked)
+        values = {**locked, **spec.inputs}
+        for j, m in layout.followers.items():
+            locked[j] = values[j] = m.multiplier * values[m.master] + m.offset
+        full = layout.split.coupling(values)
+        fingers = _build_fingers(robot, full, layout.flexion, spec)
         # every finger's coordinates in the hand coupling, in finger order
         coords = [c for f in fingers.values() for c in f.coordinate_names]
         if len(set(coords)) != len(coords):
@@ -305,19 +241,18 @@ class Hand:
                 joint=dup,
             )
         rest = {c: 0.0 for c in full.coordinate_names if c not in coords}
-        hand_coupling = full.select(coords, rest)
-        locked_all.update(rest)  # free joints of no finger: held at 0, and reported
+        locked.update(rest)  # free joints of no finger: held at 0, and reported
         return cls(
             robot,
             fingers,
-            chains,
-            hand_coupling,
-            split,
-            locked_all,
-            input_values,
-            palms,
-            plugins,
-            _options={**options, "flexion": flexion},
+            layout.chains,
+            full.select(coords, rest),
+            layout.split,
+            locked,
+            spec.inputs,
+            layout.palms,
+            layout.plugins,
+            spec=spec,
         )
 
     # ------------------------------------------------------------------ variants
@@ -334,18 +269,7 @@ class Hand:
                     "input joint", j, self.inputs, "declare it with inputs=[...] at load time"
                 )
             new[j] = float(v)
-        o = self._options
-        return self._assemble(
-            self.robot,
-            self.split,
-            self.chains,
-            o["flexion"],
-            self.locked,
-            new,
-            self.palms,
-            self.plugins,
-            o,
-        )
+        return type(self).build(self.robot, dataclasses.replace(self.spec, inputs=new))
 
     def with_masses(
         self,
@@ -369,77 +293,8 @@ class Hand:
             ParameterError: A mass is not positive, a vector has the wrong size, or the
                 link has no inertia to scale and none is given.
         """
-        import pinocchio as pin
-        from lxml import etree
-
-        com, inertia = dict(com or {}), dict(inertia or {})
-        root = etree.fromstring(self.robot.xml.encode())
-        links = {e.get("name"): e for e in root.findall("link")}
-        for link in {*masses, *com, *inertia}:
-            if link not in links:
-                raise UnknownNameError("link", link, links, "with_masses names links")
-            if link not in masses:
-                raise ParameterError(f"link {link!r}: give its mass too (masses={{...}}) [kg]")
-        for link, mass in masses.items():
-            mass = float(mass)
-            if not (np.isfinite(mass) and mass > 0):
-                raise ParameterError(f"link {link!r}: mass must be > 0 [kg], got {mass}")
-            el = links[link]
-            inert = el.find("inertial")
-            old_mass, old_tensor = 0.0, None
-            if inert is None:
-                inert = etree.SubElement(el, "inertial")
-            else:
-                me = inert.find("mass")
-                old_mass = float(me.get("value")) if me is not None else 0.0
-                te = inert.find("inertia")
-                if te is not None:
-                    old_tensor = [
-                        float(te.get(k, 0.0)) for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
-                    ]
-            if link in inertia:
-                tensor = [float(v) for v in inertia[link]]
-                if len(tensor) != 6 or not np.all(np.isfinite(tensor)):
-                    raise ParameterError(
-                        f"link {link!r}: inertia must be 6 numbers (ixx, iyy, izz, ixy, ixz, "
-                        f"iyz) [kg m^2], got {inertia[link]!r}"
-                    )
-            elif old_tensor is not None and old_mass > 0:
-                tensor = [v * mass / old_mass for v in old_tensor]
-            else:
-                raise ParameterError(
-                    f"link {link!r} has no inertia to scale; give inertia={{{link!r}: (ixx, "
-                    "iyy, izz, ixy, ixz, iyz)}} [kg m^2]"
-                )
-            for child in list(inert):
-                if child.tag in ("mass", "inertia") or (child.tag == "origin" and link in com):
-                    inert.remove(child)
-            if link in com:
-                c = np.asarray(com[link], float).reshape(-1)
-                if c.shape != (3,) or not np.all(np.isfinite(c)):
-                    raise ParameterError(f"link {link!r}: com must be 3 numbers [m]")
-                etree.SubElement(inert, "origin", xyz=" ".join(repr(float(v)) for v in c))
-            etree.SubElement(inert, "mass", value=repr(mass))
-            keys = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
-            etree.SubElement(inert, "inertia", {k: repr(v) for k, v in zip(keys, tensor)})
-        xml = etree.tostring(root, encoding="unicode")
-        try:
-            model = pin.buildModelFromXML(xml)
-        except Exception as e:  # Pinocchio raises RuntimeError with C++ text
-            raise ParameterError(f"the new inertias do not give a valid model: {e}") from e
-        robot = dataclasses.replace(self.robot, model=model, xml=xml)
-        o = self._options
-        return self._assemble(
-            robot,
-            self.split,
-            self.chains,
-            o["flexion"],
-            self.locked,
-            self.inputs,
-            self.palms,
-            self.plugins,
-            o,
-        )
+        robot = with_inertias(self.robot, masses, com=com, inertia=inertia)
+        return type(self).build(robot, self.spec)
 
     # ------------------------------------------------------------------ sizes, names
     @property
@@ -516,6 +371,18 @@ class Hand:
         arr, single = as_batch(q, self.n, "q")
         return {k: arr[:, s] for k, s in self.slices.items()}, single
 
+    def finger_coordinates(self, q) -> dict[str, np.ndarray]:
+        """``{finger: q_finger}`` [rad] from the hand vector (n,) or (N, n), or from
+        ``{finger: q_finger}`` (every finger given): (n_f,) each for one posture,
+        (N, n_f) for N postures.
+
+        Raises:
+            UnknownNameError: A finger of the mapping is unknown or missing.
+            InputError: A vector has the wrong size.
+        """
+        qs, single = self._per_finger(q)
+        return {k: v[0] if single else v for k, v in qs.items()}
+
     def full_configuration(self, q) -> np.ndarray:
         """Model joint vector(s) [rad], Pinocchio's order, from the hand coordinates."""
         return self.coupling.full(q)
@@ -539,35 +406,20 @@ class Hand:
         return {k: self.split.ratios(f.coupling) for k, f in self.fingers.items()}
 
     def transmission(self, moment_arm: float) -> HandTransmission:
-        """Moment arms from one tendon radius on every revolute joint.
-
-        A tendon that passes each revolute joint at radius ``rho`` changes length by
-        ``rho * sum(dq_joint)``; by virtual work the generalised force on coordinate
-        ``k`` per newton is ``rho * sum_j S[j, k]`` (``2 rho`` for a rolling joint's half
-        angle). Out-of-plane (held) joints take no tendon force here.
-
-        Args:
-            moment_arm: ``rho`` [m], e.g. a plugin's ``r_finger``.
+        """Moment arms from one tendon radius ``rho`` [m] on every revolute joint: ``rho *
+        sum_j S[j, k]`` on coordinate ``k`` (see
+        :func:`~handmodel.terms.transmission.tendon_transmission`).
 
         Raises:
             ParameterError: ``moment_arm`` is not a positive number.
         """
-        rho = float(moment_arm)
-        if not (np.isfinite(rho) and rho > 0):
-            raise ParameterError(f"moment_arm must be > 0 [m], got {moment_arm}")
-        arms = {}
-        for k, f in self.fingers.items():
-            rows = [f.robot.movable_joints.index(j) for j in f.joints]
-            arms[k] = Transmission(rho * f.S[rows].sum(axis=0))
-        return HandTransmission(arms)
+        return _transmission.tendon_transmission(self.fingers, moment_arm)
 
     def synergy_transmission(self, stiffness, closing_force: float) -> HandTransmission:
-        """Moment arms derived from the synergy ratios, where the synergy is the free
-        closure of a hand with linear springs.
-
-        With springs ``E = K q`` the unloaded hand closes where ``r f = K q``; if it
-        closes along the synergy, ``q = s sigma``, reaching ``sigma = 1`` at the tendon
-        force ``closing_force`` ``F``, then ``r = K s / F`` [m].
+        """Moment arms ``r = K s / F`` [m] from the synergy ratios ``s``, where the synergy
+        is the free closure of a hand with linear springs ``K`` reaching ``sigma = 1`` at
+        the tendon force ``F`` (see
+        :func:`~handmodel.terms.transmission.synergy_transmission`).
 
         Args:
             stiffness: ``{finger: (n_f,)}`` [N m/rad] (or one number for every
@@ -578,31 +430,9 @@ class Hand:
             ParameterError: Sizes do not match, values are not finite or ``F <= 0``, or
                 a finger has no synergy ratio at all.
         """
-        F = float(closing_force)
-        if not (np.isfinite(F) and F > 0):
-            raise ParameterError(f"closing_force must be > 0 [N], got {closing_force}")
-        ratios = self.synergy_ratios()
-        arms = {}
-        for k, f in self.fingers.items():
-            if isinstance(stiffness, Mapping):
-                if k not in stiffness:
-                    raise UnknownNameError("finger", k, stiffness, "stiffness needs every finger")
-                kk = np.asarray(stiffness[k], float)
-            else:
-                kk = np.asarray(stiffness, float)
-            kk = np.broadcast_to(kk, (f.n,)) if kk.ndim == 0 or kk.shape == (1,) else kk
-            if kk.shape != (f.n,) or not np.all(np.isfinite(kk)):
-                raise ParameterError(
-                    f"finger {k!r}: stiffness must be {f.n} finite numbers [N m/rad] for "
-                    f"{list(f.coordinate_names)}, got shape {kk.shape}"
-                )
-            if not np.any(ratios[k]):
-                raise ParameterError(
-                    f"finger {k!r} has no synergy ratio: its joints follow no synergy joint "
-                    "and the roles give none (CouplingRoles(synergy={...}))"
-                )
-            arms[k] = Transmission(kk * ratios[k] / F)
-        return HandTransmission(arms)
+        return _transmission.synergy_transmission(
+            self.fingers, self.synergy_ratios(), stiffness, closing_force
+        )
 
     def plugin_stiffness(self) -> dict[str, np.ndarray]:
         """``{finger: (n_f,)}`` coordinate stiffness [N m/rad] from the plugin's ``k_*``
@@ -613,20 +443,4 @@ class Hand:
             ParameterError: The file has no plugin block with stiffnesses.
         """
         k_joint = {j: v for p in self.plugins for j, v in p.stiffness.items()}
-        if not k_joint:
-            raise ParameterError("the file carries no plugin block with k_* stiffnesses")
-        out = {}
-        for name, f in self.fingers.items():
-            names = f.robot.movable_joints
-            K = np.zeros(f.n)
-            for j in f.joints:
-                row = f.S[names.index(j)]
-                kj = k_joint.get(j)
-                if kj is None:
-                    m = self.split.rigid.get(j)
-                    kj = k_joint.get(m.master) if m is not None else None
-                if kj is None:
-                    raise ParameterError(f"finger {name!r}: the plugin gives no k for {j!r}")
-                K += kj * row**2
-            out[name] = K
-        return out
+        return _transmission.plugin_stiffness(self.fingers, k_joint, self.split.rigid)

@@ -1,8 +1,12 @@
-"""TOML in and out for model files: a strict reader and a small writer of flat tables, atomic."""
+"""TOML in and out for model and parameters files: a strict reader, ``tomli-w`` writer.
+
+Reading uses :mod:`tomllib` (Python >= 3.11) or the ``tomli`` package (3.10); writing
+uses ``tomli-w``, after turning NumPy scalars and arrays and tuples into plain numbers and
+lists. Files are written atomically (:func:`handmodel._io.atomic_write_text`).
+"""
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -13,9 +17,16 @@ import numpy as np
 from .._io import atomic_write_text
 from ..exceptions import ModelFileError, OptionalDependencyError
 
+__all__ = ["read_toml", "toml_dumps", "toml_loads", "write_text_atomic", "write_toml"]
 
-# ---------------------------------------------------------------------- TOML in/out
-def _toml_loads(text: str, where: str) -> dict:
+
+def toml_loads(text: str, where: str) -> dict:
+    """The document in TOML ``text``; ``where`` names it in messages.
+
+    Raises:
+        ModelFileError: The text is not valid TOML.
+        OptionalDependencyError: Python 3.10 without ``tomli``.
+    """
     try:
         import tomllib
     except ImportError:  # Python 3.10
@@ -31,48 +42,72 @@ def _toml_loads(text: str, where: str) -> dict:
         raise ModelFileError(f"{where}: not valid TOML: {e}") from e
 
 
-def _toml_value(v: Any, where: str) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
+def read_toml(path: str | os.PathLike, what: str = "model file", where: str | None = None) -> dict:
+    """The document in the TOML file ``path``; ``what`` and ``where`` (default: the
+    path) name it in messages.
+
+    Raises:
+        ModelFileError: The file cannot be read or is not valid TOML.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as e:
+        raise ModelFileError(f"cannot read {what} {p}: {e.strerror or e}") from e
+    return toml_loads(text, str(p) if where is None else where)
+
+
+def _plain(v: Any, where: str) -> Any:
+    """``v`` with NumPy values and tuples made plain TOML values (lists, numbers)."""
+    if isinstance(v, Mapping):
+        return {str(k): _plain(x, f"{where}.{k}") for k, x in v.items()}
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
     if isinstance(v, (int, np.integer)):
-        return str(int(v))
+        return int(v)
     if isinstance(v, (float, np.floating)):
-        x = float(v)
-        if math.isnan(x):
-            return "nan"
-        if math.isinf(x):
-            return "inf" if x > 0 else "-inf"
-        return repr(x)
+        return float(v)
     if isinstance(v, str):
-        out = v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n")
-        return f'"{out}"'
+        return v
     if isinstance(v, (list, tuple, np.ndarray)):
-        return "[" + ", ".join(_toml_value(x, where) for x in list(v)) + "]"
+        return [_plain(x, where) for x in list(v)]
     raise ModelFileError(f"cannot write {where} = {v!r} to TOML (type {type(v).__name__})")
 
 
-def _toml_key(k: str) -> str:
-    ok = k and all(c.isalnum() or c in "_-" for c in k)
-    return k if ok else _toml_value(k, k)
-
-
 def toml_dumps(doc: Mapping[str, Mapping[str, Any]], header: str = "") -> str:
-    """TOML text of a two-level document ``{table: {key: value}}``.
+    """TOML text of a document ``{table: {key: value}}``, under a ``# header`` comment.
 
     Values are numbers, strings, booleans or (nested) lists of those; a value that is
     itself a mapping becomes a sub-table ``[table.key]``.
+
+    Raises:
+        ModelFileError: A value has no TOML form.
     """
-    lines = [f"# {h}" if h else "#" for h in header.splitlines()] if header else []
-    for table, body in doc.items():
-        plain = {k: v for k, v in body.items() if not isinstance(v, Mapping)}
-        subs = {k: v for k, v in body.items() if isinstance(v, Mapping)}
-        if plain or not subs:
-            lines += ["", f"[{_toml_key(table)}]"]
-            lines += [f"{_toml_key(k)} = {_toml_value(v, k)}" for k, v in plain.items()]
-        for k, sub in subs.items():
-            lines += ["", f"[{_toml_key(table)}.{_toml_key(k)}]"]
-            lines += [f"{_toml_key(a)} = {_toml_value(b, a)}" for a, b in sub.items()]
-    return "\n".join(lines).lstrip("\n") + "\n"
+    import tomli_w
+
+    body = _plain(doc, "document")
+    try:
+        text = tomli_w.dumps(body)
+    except (TypeError, ValueError) as e:
+        raise ModelFileError(f"cannot write the document to TOML: {e}") from e
+    lines = [f"# {h}" if h else "#" for h in header.splitlines()]
+    return "\n".join([*lines, text]) if lines else text
+
+
+def write_toml(
+    path: str | os.PathLike,
+    doc: Mapping[str, Mapping[str, Any]],
+    header: str = "",
+    *,
+    what: str = "output",
+) -> Path:
+    """Write ``doc`` as TOML to ``path`` atomically; returns the path.
+
+    Raises:
+        ModelFileError: A value has no TOML form.
+        OutputError: The file cannot be written.
+    """
+    return atomic_write_text(path, toml_dumps(doc, header), what=what)
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> Path:

@@ -1,0 +1,199 @@
+"""What a hand is built from beyond its URDF (:class:`HandSpec`), and its layout.
+
+A :class:`HandSpec` is a frozen value: the coupling roles, the held and input joints
+[rad], the palm, and per-finger contacts, tips and phalanges. :meth:`HandSpec.resolve`
+lays it out on a loaded description (:class:`HandLayout`): the couplings sorted, the
+fingers found as the serial chains that leave the palm (:mod:`handmodel.description.tree`),
+their flexion joints, and the value every held joint takes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..description import urdf as _urdf
+from ..description.tree import find_fingers, finger_names, flexion_suffix
+from ..exceptions import CouplingError, FingerError, UnknownNameError
+from .plugins import SynergyPlugin, read_synergy_plugins
+from .roles import CouplingRoles, CouplingSplit
+
+
+# ---------------------------------------------------------------------- the spec
+@dataclass(frozen=True)
+class HandSpec:
+    """What a hand is built from beyond its URDF (see :meth:`Hand.from_urdf`).
+
+    Attributes:
+        roles: Which couplings are rigid constraints and which the synergy; a mapping
+            ``{joint: (master, multiplier, offset)}`` is taken as rigid couplings added to
+            the default roles. When the file carries a synergy plugin block and the
+            roles give no synergy ratios, the plugin's ``synS_*`` ratios are used.
+        locked: ``{joint: value}`` [rad] for held joints (synergy joints default to 0;
+            a joint following a synergy follows its held value; others 0).
+        inputs: ``{joint: value}`` [rad] of the joints the caller drives (a sequence of
+            names is read as every value 0).
+        palm: Keep only the fingers leaving this link (a file with two hands).
+        contacts: ``{finger: {link: (point, direction)}}`` non-default contacts.
+        tips: ``{finger: link name or (3,) point [m] in the distal link frame}``, or one
+            value for every finger.
+        phalanges: ``{finger: [links]}`` to choose a finger's phalanges.
+
+    Raises:
+        CouplingError: ``roles`` is neither a :class:`CouplingRoles` nor a mapping.
+    """
+
+    roles: CouplingRoles = field(default_factory=CouplingRoles)
+    locked: Mapping[str, float] = field(default_factory=dict)
+    inputs: Mapping[str, float] = field(default_factory=dict)
+    palm: str | None = None
+    contacts: Mapping[str, Mapping[str, object]] = field(default_factory=dict)
+    tips: object = None
+    phalanges: Mapping[str, Sequence[str]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "roles", _as_roles(self.roles))
+        set_(self, "locked", {str(k): float(v) for k, v in (self.locked or {}).items()})
+        inputs = self.inputs or {}
+        if isinstance(inputs, Mapping):
+            set_(self, "inputs", {str(k): float(v) for k, v in inputs.items()})
+        else:
+            set_(self, "inputs", {str(k): 0.0 for k in inputs})
+        set_(self, "contacts", dict(self.contacts or {}))
+        tips = self.tips
+        if isinstance(tips, Mapping) or tips is None:
+            tips = dict(tips or {})
+        elif isinstance(tips, np.ndarray):
+            tips = tuple(float(x) for x in tips.reshape(-1))
+        set_(self, "tips", tips)
+        set_(self, "phalanges", dict(self.phalanges or {}))
+
+    def resolve(self, robot: _urdf.RobotDescription) -> HandLayout:
+        """Lay the spec out on a description: roles, fingers, held joints.
+
+        Raises:
+            URDFError: A synergy plugin block holds a non-number.
+            CouplingError, UnknownNameError: The roles are inconsistent with the model,
+                or ``locked``/``inputs`` name unknown joints or the same joint.
+            FingerError: No finger found, or the named palm has none.
+        """
+        names = robot.movable_joints
+        plugins = read_synergy_plugins(robot)
+        roles = self.roles
+        if plugins and not roles.synergy:
+            ratios = {j: v for p in plugins for j, v in p.ratios.items() if j not in roles.rigid}
+            roles = dataclasses.replace(roles, synergy=ratios)
+        split = roles.resolve(names, robot.mimics)
+        _check_held_names(self.locked, self.inputs, names)
+        palms, found, above = _finger_chains(robot, split, self.palm)
+        chains, flexion, held = {}, {}, set()
+        for (_p, chain), label in zip(found, finger_names([chain for _, chain in found])):
+            chains[label] = tuple(chain)
+            flexion[label] = tuple(flexion_suffix(robot, chain))
+            held.update(chain[: len(chain) - len(flexion[label])])
+        held.update(above)
+        held.update(split.synergy_joints)
+        # held joints that follow a synergy joint follow its held (or input) value
+        followers = {
+            j: m
+            for j, m in split.synergy.items()
+            if j in held
+            and j not in self.locked
+            and j not in self.inputs
+            and m.master in split.synergy_joints
+        }
+        locked = {
+            j: self.locked.get(j, 0.0)
+            for j in names
+            if j not in self.inputs and (j in self.locked or j in held)
+        }
+        return HandLayout(roles, split, plugins, tuple(palms), chains, flexion, locked, followers)
+
+
+def _as_roles(couplings) -> CouplingRoles:
+    if couplings is None:
+        return CouplingRoles()
+    if isinstance(couplings, CouplingRoles):
+        return couplings
+    if isinstance(couplings, Mapping):
+        return CouplingRoles(rigid=couplings)
+    raise CouplingError(
+        "couplings must be a CouplingRoles or a mapping {joint: (master, multiplier, "
+        f"offset)}}, got {type(couplings).__name__}"
+    )
+
+
+def _check_held_names(locked, inputs, names) -> None:
+    for j in [*locked, *inputs]:
+        if j not in names:
+            raise UnknownNameError(
+                "joint", j, names, "locked= and inputs= must name revolute joints"
+            )
+    both = sorted(set(locked) & set(inputs))
+    if both:
+        raise CouplingError(
+            f"joint {both[0]!r} is both locked and an input; choose one", joint=both[0]
+        )
+
+
+def _finger_chains(robot, split: CouplingSplit, palm: str | None):
+    """Palms, ``[(palm, chain)]`` of the fingers (kept to ``palm`` if given) and the
+    movable joints above the palms."""
+    palms, found, above = find_fingers(robot, split.synergy_joints)
+    if palm is not None:
+        if palm not in robot.urdf.link_map:
+            raise UnknownNameError("link", palm, robot.urdf.link_map, "palm must name a link")
+        if palm not in palms:
+            raise FingerError(
+                f"no finger leaves link {palm!r}; fingers leave: {', '.join(palms)}", link=palm
+            )
+        found = [(p, chain) for p, chain in found if p == palm]
+        palms = [palm]
+    if not found:
+        raise FingerError(
+            "no finger found: the model has no serial chain of revolute joints leaving "
+            "a palm; load a single finger with Finger.from_urdf"
+        )
+    return palms, found, above
+
+
+@dataclass(frozen=True)
+class HandLayout:
+    """A :class:`HandSpec` laid out on a description (:meth:`HandSpec.resolve`).
+
+    Attributes:
+        roles: The roles used (the spec's, with a plugin's synergy ratios filled in).
+        split: The couplings sorted by the roles.
+        plugins: Synergy plugin blocks read from the file.
+        palms: The links the fingers leave.
+        chains: ``{finger: joints}``, the whole chain of each finger, base to tip.
+        flexion: ``{finger: joints}``, the distal joints that flex about parallel axes.
+        locked: ``{joint: value}`` [rad] of every held joint that is not an input,
+            followers of a synergy not yet placed (see :attr:`followers`).
+        followers: ``{joint: Mimic}`` held joints that follow a synergy joint's value.
+    """
+
+    roles: CouplingRoles
+    split: CouplingSplit
+    plugins: tuple[SynergyPlugin, ...]
+    palms: tuple[str, ...]
+    chains: Mapping[str, tuple[str, ...]]
+    flexion: Mapping[str, tuple[str, ...]]
+    locked: Mapping[str, float]
+    followers: Mapping[str, object]
+
+    def owner(self, robot: _urdf.RobotDescription, link: str) -> str | None:
+        """The finger whose chain moves ``link`` (the first movable joint above it), or
+        ``None`` (no such link, or a link no finger moves)."""
+        if link not in robot.urdf.link_map:
+            return None
+        joint = robot.parent_joint(link)
+        while joint is not None and joint.type not in _urdf.MOVABLE_TYPES:
+            joint = robot.parent_joint(joint.parent)
+        if joint is None:
+            return None
+        return next((k for k, c in self.chains.items() if joint.name in c), None)

@@ -10,7 +10,7 @@ from conftest import ROOT
 import handmodel as hm
 from handmodel.description import urdf as hm_urdf
 from handmodel.estimation.hand import HandEstimator
-from handmodel.model.hand import Hand
+from handmodel.model.hand import Hand, HandSpec
 from handmodel.model.roles import CouplingRoles
 from handmodel.terms.transmission import HandTransmission
 
@@ -401,3 +401,82 @@ def test_synergy_as_input_drives_its_followers(robot):
     full = dict(zip(robot.movable_joints, moved.full_configuration(np.zeros(moved.n))))
     assert full["toy_b_abd_joint"] == pytest.approx(0.15)
     assert full["toy_synergy_joint"] == 0.5
+
+
+# ---------------------------------------------------------------------- the spec
+def _same_hand(a: Hand, b: Hand) -> None:
+    assert tuple(a.fingers) == tuple(b.fingers)
+    assert a.locked == b.locked and a.inputs == b.inputs and a.palms == b.palms
+    assert a.chains == b.chains and a.spec == b.spec
+    np.testing.assert_array_equal(a.coupling.S, b.coupling.S)
+    np.testing.assert_array_equal(a.coupling.c, b.coupling.c)
+    q = np.full(a.n, 0.3)
+    for k in a.fingers:
+        np.testing.assert_array_equal(a[k].S, b[k].S)
+        np.testing.assert_array_equal(
+            a[k].contact_points(q[a.slices[k]]), b[k].contact_points(q[b.slices[k]])
+        )
+
+
+def test_hand_spec_is_frozen_and_normalised(robot):
+    from dataclasses import FrozenInstanceError
+
+    spec = HandSpec(inputs=["toy_a_abd_joint"], tips=np.array([0.01, 0.0, 0.0]))
+    assert spec.roles == CouplingRoles() and spec.inputs == {"toy_a_abd_joint": 0.0}
+    assert spec.tips == (0.01, 0.0, 0.0) and spec.contacts == {} and spec.locked == {}
+    with pytest.raises(FrozenInstanceError):
+        spec.inputs = {}
+    rigid = {"toy_a_proximal_joint_mimic": ("toy_a_proximal_joint", 1.0, 0.0)}
+    assert HandSpec(roles=rigid).roles == CouplingRoles(rigid=rigid)
+    with pytest.raises(hm.CouplingError, match="CouplingRoles"):
+        HandSpec(roles=3)
+    hand = Hand.from_description(robot, inputs={"toy_a_abd_joint": 0.1})
+    assert hand.spec == HandSpec(inputs={"toy_a_abd_joint": 0.1})
+
+
+def test_with_inputs_is_a_build_of_the_replaced_spec(robot):
+    from dataclasses import replace
+
+    hand = Hand.from_description(
+        robot, locked={"toy_synergy_joint": 0.2}, inputs=["toy_a_abd_joint"]
+    )
+    moved = hand.with_inputs({"toy_a_abd_joint": 0.4})
+    built = Hand.build(robot, replace(hand.spec, inputs={"toy_a_abd_joint": 0.4}))
+    _same_hand(moved, built)
+    assert moved.spec.locked == {"toy_synergy_joint": 0.2}
+    # and the original is untouched
+    assert hand.inputs == {"toy_a_abd_joint": 0.0}
+
+
+def test_with_masses_is_a_build_on_the_new_description(hand):
+    from handmodel.model.inertia import with_inertias
+
+    heavy = hand.with_masses({"toy_a_distal_link": 0.010})
+    built = Hand.build(with_inertias(hand.robot, {"toy_a_distal_link": 0.010}), hand.spec)
+    _same_hand(heavy, built)
+    q = np.full(hand.n, 0.3)
+    np.testing.assert_array_equal(heavy.gravity(q)["a"], built.gravity(q)["a"])
+
+
+def test_layout_finds_each_links_finger(robot):
+    layout = HandSpec().resolve(robot)
+    assert tuple(layout.chains) == ("a", "b")
+    assert layout.owner(robot, "toy_a_distal_link") == "a"
+    assert layout.owner(robot, "toy_b_knuckle") == "b"  # moved by b's abduction joint
+    assert layout.owner(robot, "toy_palm") is None
+    assert layout.owner(robot, "no_such_link") is None
+    assert "toy_synergy_joint" in layout.locked
+
+
+def test_finger_coordinates_from_a_vector_or_a_mapping(hand, rng):
+    q = rng.uniform(0.1, 0.7, hand.n)
+    per = hand.finger_coordinates(q)
+    for k, s in hand.slices.items():
+        np.testing.assert_array_equal(per[k], q[s])
+    again = hand.finger_coordinates(per)
+    for k in hand.fingers:
+        np.testing.assert_array_equal(again[k], per[k])
+    batch = hand.finger_coordinates(np.tile(q, (4, 1)))
+    assert batch["a"].shape == (4, hand["a"].n)
+    with pytest.raises(hm.UnknownNameError, match="every finger"):
+        hand.finger_coordinates({"a": per["a"]})

@@ -11,6 +11,7 @@ from conftest import HANDS, requires_hands
 import handmodel as hm
 from handmodel import cli, modelfile
 from handmodel.designs.softhand import DEFAULTS
+from handmodel.estimation.estimator import METHODS
 from handmodel.sensing import logs, synthetic
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -405,3 +406,30 @@ def test_info_command_on_a_hand(capsys):
     for name in ("thumb", "index", "middle", "ring", "little"):
         assert f"finger {name!r}" in out
     assert "soft_hand_synergy_joint = 0" in out
+
+
+# ---------------------------------------------------------------------- commands
+def test_every_command_module_registers_its_command():
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    assert {"calibrate", "estimate", "info", "demo", "reproduce", "view"} <= set(sub.choices)
+    assert "handmodel.cli.sensing" not in cli.COMMAND_MODULES
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_estimate_offers_every_method(tmp_path, method):
+    """``--method`` lists every estimation method, and each one writes a forces file."""
+    n = 5
+    log = logs.Log(
+        time=np.arange(n) * 0.01, force=np.full(n, 6.0), theta=np.tile([0.6, 0.8, 1.0], (n, 1))
+    )
+    src = logs.write_log(tmp_path / "enc.csv", log)
+    dst = tmp_path / "forces.csv"
+    argv = ["estimate", "--model", str(MODEL), "--log", str(src), "--out", str(dst)]
+    argv += ["--method", method]
+    if method == "friction_cone":
+        assert cli.main(argv) == 1 and not dst.exists()  # says: give the coefficient
+        argv += ["--friction", "0.5"]
+    assert cli.main(argv) == 0
+    table = logs.read_table(dst)
+    assert len(table.data) == n and table.meta["method"] == method

@@ -5,6 +5,7 @@ single-finger format is checked against the bundled urdf/softhand_finger.toml.""
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from pathlib import Path
 
@@ -506,3 +507,100 @@ def test_finger_on_a_hand_file_says_use_hand(tmp_path):
     with pytest.raises(hm.ModelFileError, match=r"ModelFile.hand\(\)"):
         mf.finger()
     assert len(mf.hand().fingers) == 2
+
+
+# ---------------------------------------------------------------------- built once
+def test_hand_is_built_once_with_contacts_and_masses(tmp_path, monkeypatch):
+    urdf = _rel(ROOT / "urdf" / "softhand_gripper.urdf", tmp_path)
+    path = tmp_path / "g.toml"
+    path.write_text(
+        f'[model]\nurdf = "{urdf}"\n[hand]\n'
+        "[contacts.right_distal_link]\npoint = [0.004, 0.0, 0.001]\ndirection = [0.0, 0.0, 1.0]\n"
+        "[masses]\nleft_distal_link = 0.02\n"
+    )
+    mf = modelfile.load(path)
+    builds, inits = [], []
+    real_build, real_init = Hand.build.__func__, Hand.__init__
+
+    def counting_build(cls, robot, spec):
+        builds.append(spec)
+        return real_build(cls, robot, spec)
+
+    def counting_init(self, *args, **kwargs):
+        inits.append(1)
+        real_init(self, *args, **kwargs)
+
+    monkeypatch.setattr(Hand, "build", classmethod(counting_build))
+    monkeypatch.setattr(Hand, "__init__", counting_init)
+    hand = mf.hand()
+    assert len(builds) == 1 and len(inits) == 1
+    # the contact went to the finger of its link, the mass to its link
+    assert builds[0].contacts == {
+        "right": {"right_distal_link": ((0.004, 0.0, 0.001), (0.0, 0.0, 1.0))}
+    }
+    np.testing.assert_allclose(hand["right"].contacts[-1].point, [0.004, 0.0, 0.001])
+    assert hand["left"].masses[-1] == pytest.approx(0.02)
+    # the fingers keep the names the hand gave them
+    assert [f.name for f in hand.fingers.values()] == ["left", "right"]
+
+
+def test_finger_takes_the_file_name_when_built(tmp_path):
+    finger = modelfile.load(FINGER_TOML).finger()
+    assert finger.name == modelfile.load(FINGER_TOML).name
+
+
+# ---------------------------------------------------------------------- TOML itself
+def test_toml_write_read_round_trip(tmp_path):
+    from handmodel.modelfile.toml import read_toml, toml_dumps, write_toml
+
+    doc = {
+        "model": {"urdf": "a b/finger.urdf", "gravity": np.array([0.0, 0.0, -9.81])},
+        "hand": {},
+        "calibration": {
+            "samples": np.int64(12),
+            "cost": np.float64(1.5e-7),
+            "at_bound": [np.bool_(True), False],
+            "rms": (0.1, 0.2),
+            "units": 'k [N/m], "quoted", back\\slash\nnew line',
+        },
+        "contacts": {"a link": {"point": [0.0, 1e-3, 2.0], "direction": [0, 0, 1]}},
+        "roles": {"rigid_rules": [["(.+)_mimic", "\\1"]], "use_mimic": True},
+    }
+    text = toml_dumps(doc, "first line\nsecond line")
+    assert text.startswith("# first line\n# second line\n")
+    back = toml_loads(text, "<test>")
+    assert back == {
+        "model": {"urdf": "a b/finger.urdf", "gravity": [0.0, 0.0, -9.81]},
+        "hand": {},
+        "calibration": {
+            "samples": 12,
+            "cost": 1.5e-7,
+            "at_bound": [True, False],
+            "rms": [0.1, 0.2],
+            "units": 'k [N/m], "quoted", back\\slash\nnew line',
+        },
+        "contacts": {"a link": {"point": [0.0, 1e-3, 2.0], "direction": [0, 0, 1]}},
+        "roles": {"rigid_rules": [["(.+)_mimic", "\\1"]], "use_mimic": True},
+    }
+    out = write_toml(tmp_path / "sub" / "doc.toml", doc, "header")
+    assert read_toml(out) == back
+    with pytest.raises(hm.ModelFileError, match="cannot write"):
+        toml_dumps({"t": {"x": object()}})
+
+
+def test_hand_file_round_trips_through_the_writer(tmp_path):
+    urdf = ROOT / "urdf" / "softhand_gripper.urdf"
+    mf = modelfile.ModelFile(
+        path=None,
+        urdf=urdf,
+        hand_table={"palm": "gripper_base", "inputs": {"j": 0.25}},
+        locked={"k": 0.5},
+        masses={"left_distal_link": 0.02},
+        com={"left_distal_link": (0.01, 0.0, 0.0)},
+    )
+    back = modelfile.load(mf.save(tmp_path / "h.toml"))
+    for name in ("urdf", "locked", "masses", "com", "gravity", "roles"):
+        assert getattr(back, name) == getattr(mf, name), name
+    for name in ("palm", "inputs", "tips", "phalanges"):
+        assert getattr(back.hand_table, name) == getattr(mf.hand_table, name), name
+    assert back.to_dict() == dataclasses.replace(mf, path=back.path).to_dict()

@@ -26,6 +26,12 @@ def register(sub) -> None:
     p.add_argument("--log", required=True, help="log (CSV or NPZ)")
     p.add_argument("--out", required=True, help="forces file to write (CSV, or .npz)")
     p.add_argument("--method", choices=tuple(METHODS), default="paper")
+    p.add_argument(
+        "--friction",
+        type=float,
+        metavar="MU",
+        help="friction coefficient of the contacts (needed by --method friction_cone)",
+    )
     p.add_argument("--filter", choices=FILTERS, default=DEFAULT_FILTER, help="IMU filter")
     p.set_defaults(func=run)
 
@@ -84,7 +90,8 @@ def run(args) -> int:
             "'handmodel calibrate'"
         )
     meas = measure(model, finger, log, args.filter)
-    est = model.estimator(args.method, finger=finger)
+    options = {} if args.friction is None else {"friction": args.friction}
+    est = model.estimator(args.method, finger=finger, **options)
     N = log.n_samples
     header, data, nbad = _estimate_blocks(finger, meas, est, N)
     meta = {

@@ -54,7 +54,8 @@ class HandEstimator:
         hand: The hand.
         elastic: ``{finger: field}``, one field for every finger, or ``None``.
         transmission: A :class:`HandTransmission` or ``{finger: r}`` [m].
-        method: Passed to every finger's estimator (``"paper"``, ``"nnls"``, ``"pinv"``).
+        method: Passed to every finger's estimator: one of
+            :data:`handmodel.estimation.estimator.METHODS`.
         **kwargs: Passed to :class:`~handmodel.ContactEstimator`.
 
     Raises:

@@ -58,18 +58,9 @@ class HandSpec:
         set_ = object.__setattr__
         set_(self, "roles", _as_roles(self.roles))
         set_(self, "locked", {str(k): float(v) for k, v in (self.locked or {}).items()})
-        inputs = self.inputs or {}
-        if isinstance(inputs, Mapping):
-            set_(self, "inputs", {str(k): float(v) for k, v in inputs.items()})
-        else:
-            set_(self, "inputs", {str(k): 0.0 for k in inputs})
+        set_(self, "inputs", _input_values(self.inputs))
         set_(self, "contacts", dict(self.contacts or {}))
-        tips = self.tips
-        if isinstance(tips, Mapping) or tips is None:
-            tips = dict(tips or {})
-        elif isinstance(tips, np.ndarray):
-            tips = tuple(float(x) for x in tips.reshape(-1))
-        set_(self, "tips", tips)
+        set_(self, "tips", _tips(self.tips))
         set_(self, "phalanges", dict(self.phalanges or {}))
 
     def resolve(self, robot: _urdf.RobotDescription) -> HandLayout:
@@ -83,28 +74,19 @@ class HandSpec:
         """
         names = robot.movable_joints
         plugins = read_synergy_plugins(robot)
-        roles = self.roles
-        if plugins and not roles.synergy:
-            ratios = {j: v for p in plugins for j, v in p.ratios.items() if j not in roles.rigid}
-            roles = dataclasses.replace(roles, synergy=ratios)
+        roles = _with_plugin_ratios(self.roles, plugins)
         split = roles.resolve(names, robot.mimics)
         _check_held_names(self.locked, self.inputs, names)
         palms, found, above = _finger_chains(robot, split, self.palm)
-        chains, flexion, held = {}, {}, set()
-        for (_p, chain), label in zip(found, finger_names([chain for _, chain in found])):
-            chains[label] = tuple(chain)
-            flexion[label] = tuple(flexion_suffix(robot, chain))
-            held.update(chain[: len(chain) - len(flexion[label])])
+        chains, flexion, held = _flexion(robot, found)
         held.update(above)
         held.update(split.synergy_joints)
+        free = set(self.locked) | set(self.inputs)
         # held joints that follow a synergy joint follow its held (or input) value
         followers = {
             j: m
             for j, m in split.synergy.items()
-            if j in held
-            and j not in self.locked
-            and j not in self.inputs
-            and m.master in split.synergy_joints
+            if j in held and j not in free and m.master in split.synergy_joints
         }
         locked = {
             j: self.locked.get(j, 0.0)
@@ -112,6 +94,40 @@ class HandSpec:
             if j not in self.inputs and (j in self.locked or j in held)
         }
         return HandLayout(roles, split, plugins, tuple(palms), chains, flexion, locked, followers)
+
+
+def _input_values(inputs) -> dict[str, float]:
+    """``{joint: value}`` [rad] from a mapping, or every value 0 for a sequence of names."""
+    if isinstance(inputs, Mapping):
+        return {str(k): float(v) for k, v in inputs.items()}
+    return {str(k): 0.0 for k in inputs or ()}
+
+
+def _tips(tips):
+    """``{finger: tip}`` as a dict, or one tip for every finger (an array as a tuple)."""
+    if isinstance(tips, Mapping) or tips is None:
+        return dict(tips or {})
+    if isinstance(tips, np.ndarray):
+        return tuple(float(x) for x in tips.reshape(-1))
+    return tips
+
+
+def _with_plugin_ratios(roles: CouplingRoles, plugins) -> CouplingRoles:
+    """The roles, with a plugin's ``synS_*`` ratios when they give no synergy ratio."""
+    if not plugins or roles.synergy:
+        return roles
+    ratios = {j: v for p in plugins for j, v in p.ratios.items() if j not in roles.rigid}
+    return dataclasses.replace(roles, synergy=ratios)
+
+
+def _flexion(robot, found):
+    """``({finger: chain}, {finger: flexion joints}, held joints)`` from the chains."""
+    chains, flexion, held = {}, {}, set()
+    for (_p, chain), label in zip(found, finger_names([chain for _, chain in found])):
+        chains[label] = tuple(chain)
+        flexion[label] = tuple(flexion_suffix(robot, chain))
+        held.update(chain[: len(chain) - len(flexion[label])])
+    return chains, flexion, held
 
 
 def _as_roles(couplings) -> CouplingRoles:

@@ -77,27 +77,40 @@ def read_synergy_plugins(robot: _urdf.RobotDescription) -> tuple[SynergyPlugin, 
         if not any(t.startswith("synS_") for t in tags):
             continue
         ns = tags.get("namespace", "")
-        params: dict[str, float] = {}
-        for tag, text in tags.items():
-            if tag.startswith(("synS_", "k_")) or tag in ("r_finger", "R_pulley", "n_param"):
-                try:
-                    params[tag] = float(text)
-                except ValueError:
-                    raise URDFError(
-                        f"plugin {plugin.get('name')!r} tag <{tag}> holds {text!r}, not a number",
-                        str(robot.path or "<string>"),
-                    ) from None
-        ratios, stiffness, unmatched = {}, {}, []
-        for tag, value in params.items():
-            m = re.fullmatch(r"(synS|k)_([a-z]+)_j(\d+)", tag)
-            if m is None:
-                continue
-            kind, finger, k = m.group(1), m.group(2), int(m.group(3))
-            parts = _PLUGIN_PARTS.get(finger, ())
-            joint = f"{ns}_{finger}_{parts[k - 1]}_joint" if 1 <= k <= len(parts) else None
-            if joint is None or joint not in joints:
-                unmatched.append(tag)
-                continue
-            (ratios if kind == "synS" else stiffness)[joint] = value
-        out.append(SynergyPlugin(ns, params, ratios, stiffness, tuple(unmatched)))
+        params = _numeric_params(plugin.get("name"), tags, robot)
+        ratios, stiffness, unmatched = _joint_values(ns, params, joints)
+        out.append(SynergyPlugin(ns, params, ratios, stiffness, unmatched))
     return tuple(out)
+
+
+def _numeric_params(name, tags: Mapping[str, str], robot) -> dict[str, float]:
+    """The block's numeric tags (``synS_*``, ``k_*``, radii, ``n_param``) as floats."""
+    params: dict[str, float] = {}
+    for tag, text in tags.items():
+        if tag.startswith(("synS_", "k_")) or tag in ("r_finger", "R_pulley", "n_param"):
+            try:
+                params[tag] = float(text)
+            except ValueError:
+                raise URDFError(
+                    f"plugin {name!r} tag <{tag}> holds {text!r}, not a number",
+                    str(robot.path or "<string>"),
+                ) from None
+    return params
+
+
+def _joint_values(ns: str, params: Mapping[str, float], joints):
+    """``(ratios, stiffness, unmatched)``: the ``synS_*`` and ``k_*`` tags given to the
+    joints they name (``<ns>_<finger>_<part>_joint``), and the tags that name none."""
+    ratios, stiffness, unmatched = {}, {}, []
+    for tag, value in params.items():
+        m = re.fullmatch(r"(synS|k)_([a-z]+)_j(\d+)", tag)
+        if m is None:
+            continue
+        kind, finger, k = m.group(1), m.group(2), int(m.group(3))
+        parts = _PLUGIN_PARTS.get(finger, ())
+        joint = f"{ns}_{finger}_{parts[k - 1]}_joint" if 1 <= k <= len(parts) else None
+        if joint is None or joint not in joints:
+            unmatched.append(tag)
+            continue
+        (ratios if kind == "synS" else stiffness)[joint] = value
+    return ratios, stiffness, tuple(unmatched)

@@ -140,23 +140,14 @@ class CouplingRoles:
         if not isinstance(data, Mapping):
             raise CouplingError(f"couplings must be a table, got {type(data).__name__}")
         keys = ("rigid", "synergy", "rigid_rules", "synergy_patterns", "synergy_joints")
-        unknown = sorted(set(data) - {*keys, "use_mimic"})
-        if unknown:
-            raise CouplingError(
-                f"unknown couplings key {unknown[0]!r}; valid keys: {', '.join(keys)}, use_mimic"
-            )
+        _check_keys(data, keys)
         kw: dict[str, object] = {}
         for key in ("rigid", "synergy"):
             if key in data:
                 kw[key] = {
                     j: (tuple(v) if isinstance(v, list) else v) for j, v in _table(data, key)
                 }
-        for key in ("rigid_rules", "synergy_patterns", "synergy_joints"):
-            if key in data:
-                value = data[key]
-                if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
-                    raise CouplingError(f"couplings.{key} must be a list, got {value!r}")
-                kw[key] = tuple(tuple(v) if isinstance(v, list) else v for v in value)
+        kw.update({key: _list(data, key) for key in keys[2:] if key in data})
         if "use_mimic" in data:
             if not isinstance(data["use_mimic"], bool):
                 raise CouplingError("couplings.use_mimic must be true or false")
@@ -194,109 +185,93 @@ class CouplingRoles:
         names = tuple(joint_names)
         known = set(names)
         mimics = dict(mimics) if self.use_mimic else {}
-        for j in self.synergy_joints:
+        syn_joints = self._synergy_joint_names(names)
+        _check_mimic_masters(mimics, names)
+
+        def chain_root(j: str) -> tuple[str, float, float]:
+            return _chain_root(j, mimics, syn_joints)
+
+        rigid = self._explicit_rigid(names)
+        synergy = {}
+        for j, entry in self.synergy.items():
             if j not in known:
+                raise UnknownNameError("joint", j, names, "a synergy ratio must name a joint")
+            synergy[j] = _as_synergy(j, entry, syn_joints, names)
+        self._add_implicit(names, mimics, syn_joints, rigid, synergy, chain_root)
+        _check_rigid_cycles(rigid)
+        for j, m in synergy.items():
+            if not (np.isfinite(m.multiplier) and np.isfinite(m.offset)):
+                raise CouplingError(f"the synergy ratio of {j!r} is not finite: {m}", joint=j)
+        return CouplingSplit(names, rigid, synergy, tuple(syn_joints))
+
+    def _add_implicit(self, names, mimics, syn_joints, rigid, synergy, chain_root) -> None:
+        """Add the name rules' rigid ties, then the file's mimics, to ``rigid`` and
+        ``synergy`` (in place) for the joints no explicit entry covers."""
+        known = set(names)
+        # name rules, then the file's mimics
+        for j in names:
+            if j in rigid or j in synergy or j in syn_joints:
+                continue
+            partner = self._rule_partner(j, known)
+            if partner is not None:
+                rigid[j] = self._rigid_by_name(j, partner, mimics, synergy, chain_root)
+            elif j in mimics:
+                root, a, b = chain_root(j)
+                if root in syn_joints:
+                    synergy[j] = Mimic(j, root, a, b)
+                else:
+                    rigid[j] = mimics[j]
+
+    def _synergy_joint_names(self, names: tuple[str, ...]) -> list[str]:
+        """The model's synergy joints: named explicitly, or matching a pattern."""
+        for j in self.synergy_joints:
+            if j not in names:
                 raise UnknownNameError("joint", j, names, "synergy_joints must name model joints")
-        syn_joints = [
+        return [
             j
             for j in names
             if j in self.synergy_joints or any(re.fullmatch(p, j) for p in self.synergy_patterns)
         ]
 
-        def chain_root(j: str) -> tuple[str, float, float]:
-            a, b, cur, seen = 1.0, 0.0, j, [j]
-            while cur in mimics and cur not in syn_joints:
-                m = mimics[cur]
-                b, a = a * m.offset + b, a * m.multiplier
-                cur = m.master
-                if cur in seen:
-                    cycle = " -> ".join([*seen[seen.index(cur) :], cur])
-                    raise CouplingError(f"cyclic mimic chain: {cycle}", joint=j)
-                seen.append(cur)
-            return cur, a, b
-
-        for j, m in mimics.items():
-            if m.master not in known:
-                raise CouplingError(
-                    f"joint {j!r} mimics {m.master!r}, which is not a revolute joint of the "
-                    f"model; valid masters: {', '.join(n for n in names if n != j)}",
-                    joint=j,
-                )
-
+    def _explicit_rigid(self, names: tuple[str, ...]) -> dict[str, Mimic]:
+        """The explicit rigid couplings, checked against the model's joints."""
         rigid: dict[str, Mimic] = {}
-        synergy: dict[str, Mimic] = {}
         for j, entry in self.rigid.items():
-            if j not in known:
+            if j not in names:
                 raise UnknownNameError("joint", j, names, "a rigid coupling must name a joint")
             m = _as_mimic(j, entry)
-            if m.master not in known:
+            if m.master not in names:
                 raise UnknownNameError(
                     "joint", m.master, names, f"the master of the rigid coupling of {j!r}"
                 )
             if m.master == j:
                 raise CouplingError(f"joint {j!r} cannot be rigidly coupled to itself", joint=j)
             rigid[j] = m
-        for j, entry in self.synergy.items():
-            if j not in known:
-                raise UnknownNameError("joint", j, names, "a synergy ratio must name a joint")
-            synergy[j] = _as_synergy(j, entry, syn_joints, names)
+        return rigid
 
-        # name rules, then the file's mimics
-        for j in names:
-            if j in rigid or j in synergy or j in syn_joints:
-                continue
-            partner = None
-            for pattern, template in self.rigid_rules:
-                mt = re.fullmatch(pattern, j)
-                if mt is not None:
-                    cand = mt.expand(template)
-                    if cand in known and cand != j:
-                        partner = cand
-                        break
-            if partner is not None:
-                rigid[j] = self._rigid_by_name(j, partner, mimics, synergy, chain_root)
-                continue
-            if j in mimics:
-                root, a, b = chain_root(j)
-                if root in syn_joints:
-                    synergy[j] = Mimic(j, root, a, b)
-                else:
-                    rigid[j] = mimics[j]
-        for j in rigid:
-            seen, cur = [j], j
-            while cur in rigid:
-                cur = rigid[cur].master
-                if cur in seen:
-                    cycle = " -> ".join([*seen[seen.index(cur) :], cur])
-                    raise CouplingError(f"cyclic rigid coupling: {cycle}", joint=j)
-                seen.append(cur)
-        for j, m in synergy.items():
-            if not (np.isfinite(m.multiplier) and np.isfinite(m.offset)):
-                raise CouplingError(f"the synergy ratio of {j!r} is not finite: {m}", joint=j)
-        return CouplingSplit(names, rigid, synergy, tuple(syn_joints))
+    def _rule_partner(self, joint: str, known) -> str | None:
+        """The partner the first matching name rule gives ``joint``, if the model has it."""
+        for pattern, template in self.rigid_rules:
+            mt = re.fullmatch(pattern, joint)
+            if mt is not None:
+                cand = mt.expand(template)
+                if cand in known and cand != joint:
+                    return cand
+        return None
 
     @staticmethod
     def _rigid_by_name(j, partner, mimics, synergy, chain_root) -> Mimic:
-        rj, aj, bj = chain_root(j) if j in mimics else (j, 1.0, 0.0)
-        rp, ap, bp = chain_root(partner) if partner in mimics else (partner, 1.0, 0.0)
+        def line(x: str) -> tuple[str, float, float]:
+            return chain_root(x) if x in mimics else (x, 1.0, 0.0)
+
+        (rj, aj, bj), (rp, ap, bp) = line(j), line(partner)
         if rj == partner:  # j follows partner through its own mimics
             return Mimic(j, partner, aj, bj)
         if j in mimics and partner in mimics and rj == rp:
-            # both follow the same master: q_j = aj r + bj, q_p = ap r + bp
-            if abs(ap) < 1e-15:
-                raise CouplingError(
-                    f"joint {j!r} is tied to {partner!r} by name, but {partner!r} has "
-                    f"multiplier 0 on {rp!r}, so the ratio between them is undefined; give "
-                    f"rigid={{{j!r}: ({partner!r}, multiplier)}} explicitly",
-                    joint=j,
-                )
-            a = aj / ap
-            return Mimic(j, partner, a, bj - a * bp)
-        if partner in synergy and j in synergy:
-            ms, mp = synergy[j], synergy[partner]
-            if abs(mp.multiplier) > 1e-15 and ms.master == mp.master:
-                a = ms.multiplier / mp.multiplier
-                return Mimic(j, partner, a, ms.offset - a * mp.offset)
+            return _same_master(j, partner, rp, (aj, bj), (ap, bp))
+        m = _same_synergy(j, partner, synergy)
+        if m is not None:
+            return m
         if j in mimics and rj != rp and mimics[j].master != partner:
             raise CouplingError(
                 f"joint {j!r} is tied to {partner!r} by name, but its <mimic> makes it follow "
@@ -374,6 +349,68 @@ class CouplingSplit:
         return out
 
 
+def _chain_root(j: str, mimics, syn_joints) -> tuple[str, float, float]:
+    """``(root, a, b)``: ``q_j = a q_root + b`` along ``j``'s chain of mimics, stopping at
+    a synergy joint."""
+    a, b, cur, seen = 1.0, 0.0, j, [j]
+    while cur in mimics and cur not in syn_joints:
+        m = mimics[cur]
+        b, a = a * m.offset + b, a * m.multiplier
+        cur = m.master
+        if cur in seen:
+            cycle = " -> ".join([*seen[seen.index(cur) :], cur])
+            raise CouplingError(f"cyclic mimic chain: {cycle}", joint=j)
+        seen.append(cur)
+    return cur, a, b
+
+
+def _same_master(j: str, partner: str, root: str, line_j, line_p) -> Mimic:
+    """``j`` tied to ``partner`` when both follow ``root``: ``q_j = aj r + bj``, ``q_p =
+    ap r + bp``."""
+    (aj, bj), (ap, bp) = line_j, line_p
+    if abs(ap) < 1e-15:
+        raise CouplingError(
+            f"joint {j!r} is tied to {partner!r} by name, but {partner!r} has "
+            f"multiplier 0 on {root!r}, so the ratio between them is undefined; give "
+            f"rigid={{{j!r}: ({partner!r}, multiplier)}} explicitly",
+            joint=j,
+        )
+    a = aj / ap
+    return Mimic(j, partner, a, bj - a * bp)
+
+
+def _same_synergy(j: str, partner: str, synergy) -> Mimic | None:
+    """``j`` tied to ``partner`` by the ratio of their multipliers on one synergy joint."""
+    if j not in synergy or partner not in synergy:
+        return None
+    ms, mp = synergy[j], synergy[partner]
+    if abs(mp.multiplier) > 1e-15 and ms.master == mp.master:
+        a = ms.multiplier / mp.multiplier
+        return Mimic(j, partner, a, ms.offset - a * mp.offset)
+    return None
+
+
+def _check_mimic_masters(mimics, names) -> None:
+    for j, m in mimics.items():
+        if m.master not in names:
+            raise CouplingError(
+                f"joint {j!r} mimics {m.master!r}, which is not a revolute joint of the "
+                f"model; valid masters: {', '.join(n for n in names if n != j)}",
+                joint=j,
+            )
+
+
+def _check_rigid_cycles(rigid) -> None:
+    for j in rigid:
+        seen, cur = [j], j
+        while cur in rigid:
+            cur = rigid[cur].master
+            if cur in seen:
+                cycle = " -> ".join([*seen[seen.index(cur) :], cur])
+                raise CouplingError(f"cyclic rigid coupling: {cycle}", joint=j)
+            seen.append(cur)
+
+
 def _as_synergy(joint: str, entry, syn_joints: Sequence[str], names) -> Mimic:
     if isinstance(entry, Mimic):
         m = entry
@@ -389,6 +426,21 @@ def _as_synergy(joint: str, entry, syn_joints: Sequence[str], names) -> Mimic:
             f"the synergy ratio of {joint!r} is not finite: {entry!r}", joint=joint
         )
     return Mimic(joint, m.master, float(m.multiplier), float(m.offset))
+
+
+def _check_keys(data: Mapping[str, object], keys: tuple[str, ...]) -> None:
+    unknown = sorted(set(data) - {*keys, "use_mimic"})
+    if unknown:
+        raise CouplingError(
+            f"unknown couplings key {unknown[0]!r}; valid keys: {', '.join(keys)}, use_mimic"
+        )
+
+
+def _list(data: Mapping[str, object], key: str) -> tuple:
+    value = data[key]
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+        raise CouplingError(f"couplings.{key} must be a list, got {value!r}")
+    return tuple(tuple(v) if isinstance(v, list) else v for v in value)
 
 
 def _table(data: Mapping[str, object], key: str):

@@ -76,12 +76,10 @@ couplings added to ``[roles]``) and ``[contacts.<link>]`` (each link assigned to
 finger it belongs to) apply to hands too. ``[roles]`` also applies to a single finger.
 """
 
-from .build import elastic_field
+from .elastic import ELASTIC_TYPES, elastic_field, elastic_params, elastic_table
 from .schema import (
-    ELASTIC_TYPES,
     HandTable,
     ModelFile,
-    elastic_table,
     from_document,
     load,
     load_params,
@@ -95,6 +93,7 @@ __all__ = [
     "HandTable",
     "ModelFile",
     "elastic_field",
+    "elastic_params",
     "elastic_table",
     "from_document",
     "load",

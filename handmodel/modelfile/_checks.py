@@ -1,4 +1,4 @@
-"""Validation of model-file values: numbers, tables, tips, per-link inertials, [elastic].
+"""Validation of model-file values: numbers, tables, tips, inertials, roles, contacts.
 
 Every check raises :class:`~handmodel.exceptions.ModelFileError` naming the file, the
 table and the key (``where``), and the expected form with its SI unit.
@@ -8,20 +8,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import Any
 
 import numpy as np
 
 from ..exceptions import HandModelError, ModelFileError
 
-#: The elastic fields a model file can describe.
-ELASTIC_TYPES = ("softhand_ligament", "linear_spring")
+#: Keys of the ``[model]`` table.
 _MODEL_KEYS = {"urdf", "name", "gravity", "phalanges", "tip", "package_dirs", "ignore_mimic"}
-#: Keys of ``[elastic]``, per type: (required, allowed).
-_ELASTIC_KEYS = {
-    "softhand_ligament": (("k", "P", "R", "beta"), ("k", "P", "R", "beta", "ks")),
-    "linear_spring": (("k",), ("k", "q0")),
-}
 
 
 def floats(value, where: str, size: int | None = None) -> tuple[float, ...]:
@@ -45,36 +38,6 @@ def table(doc: Mapping, key: str, where: str) -> dict:
     if not isinstance(v, Mapping):
         raise ModelFileError(f"{where}: [{key}] must be a table, got {v!r}")
     return dict(v)
-
-
-def elastic_params(tab: Mapping, where: str) -> dict[str, Any]:
-    """A validated ``[elastic]`` table: ``type`` and tuples of floats (``ks`` a float)."""
-    kind = tab.get("type", "softhand_ligament")
-    if kind not in ELASTIC_TYPES:
-        raise ModelFileError(
-            f"{where}: [elastic] type = {kind!r} is not known; use one of "
-            + ", ".join(repr(t) for t in ELASTIC_TYPES)
-        )
-    need, allowed = _ELASTIC_KEYS[kind]
-    missing = [k for k in need if k not in tab]
-    if missing:
-        raise ModelFileError(
-            f"{where}: [elastic] of type {kind!r} is missing {', '.join(missing)} (SI: k "
-            "[N/m], P [-], R [m], beta [rad])"
-        )
-    out: dict[str, Any] = {"type": kind}
-    for k, v in tab.items():
-        if k == "type":
-            continue
-        if k not in allowed:
-            raise ModelFileError(
-                f"{where}: unknown key {k!r} in [elastic] of type {kind!r}; "
-                f"keys: {', '.join(allowed)}"
-            )
-        out[k] = floats(v, f"{where}: [elastic] {k}")
-    if "ks" in out:
-        out["ks"] = out["ks"][0]
-    return out
 
 
 def tip(value, where: str):

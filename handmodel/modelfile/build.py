@@ -3,18 +3,19 @@
 Each function takes a validated :class:`~handmodel.modelfile.schema.ModelFile` and builds
 what it describes, loading the URDF once: :func:`finger`, :func:`hand` (the hand is built
 once, with every ``[contacts.<link>]`` assigned beforehand to the finger whose chain moves
-the link), :func:`estimator`, and the terms :func:`elastic_field`, :func:`transmission`
-and :func:`motor`. Errors of the library are re-raised as
-:class:`~handmodel.exceptions.ModelFileError` naming the model file and the table.
+the link), :func:`estimator`, and the terms :func:`transmission` and :func:`motor` (the
+elastic field: :func:`handmodel.modelfile.elastic.elastic_field`). Errors of the library
+are re-raised as :class:`~handmodel.exceptions.ModelFileError` naming the model file and
+the table.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 from ..exceptions import ContactError, HandModelError, ModelFileError
+from .elastic import elastic_field
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..description.urdf import RobotDescription
@@ -25,7 +26,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..terms.transmission import Motor, Transmission
     from .schema import ModelFile
 
-__all__ = ["elastic_field", "estimator", "finger", "hand", "motor", "transmission"]
+__all__ = ["estimator", "finger", "hand", "hand_spec", "merged_roles", "motor", "transmission"]
 
 
 # ---------------------------------------------------------------------- shared steps
@@ -185,24 +186,6 @@ _HAND_TABLES = "[hand], [locked], [roles], [coupling]"
 
 
 # ---------------------------------------------------------------------- terms
-def elastic_field(params: Mapping[str, Any]):
-    """The elastic field described by a validated ``[elastic]`` table.
-
-    Raises:
-        ModelFileError: The parameters are out of range.
-    """
-    from ..terms.elastic import LinearSpring, SoftHandLigament
-
-    try:
-        if params["type"] == "softhand_ligament":
-            return SoftHandLigament(
-                params["k"], params["P"], params["R"], params["beta"], params.get("ks", 80.0)
-            )
-        return LinearSpring(params["k"], params.get("q0", 0.0))
-    except HandModelError as e:
-        raise ModelFileError(f"[elastic]: {e}") from e
-
-
 def transmission(mf: ModelFile) -> Transmission:
     """The :class:`~handmodel.terms.transmission.Transmission` of ``[transmission] r``.
 

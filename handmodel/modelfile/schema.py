@@ -22,11 +22,9 @@ import numpy as np
 from ..exceptions import ModelFileError
 from . import build as _build
 from ._checks import (
-    ELASTIC_TYPES,
     as_roles,
     contacts_table,
     coupling_table,
-    elastic_params,
     floats,
     hand_inputs,
     hand_phalanges,
@@ -35,7 +33,7 @@ from ._checks import (
     model_table,
     table,
 )
-from .build import elastic_field
+from .elastic import ELASTIC_TYPES, elastic_field, elastic_params, elastic_table
 from .toml import read_toml, toml_loads, write_toml
 
 # re-exported: the parsing API reads them from here
@@ -54,52 +52,9 @@ __all__ = [
     "save_params",
 ]
 
-_TOP_KEYS = {
-    "model",
-    "transmission",
-    "motor",
-    "elastic",
-    "contacts",
-    "coupling",
-    "locked",
-    "hand",
-    "roles",
-    "masses",
-    "com",
-    "inertia",
-}
 _HAND_KEYS = ("palm", "inputs", "tips", "phalanges")
 _MODEL_HEADER = "handmodel model file (SI)"
 _PARAMS_HEADER = "handmodel elastic parameters (SI: k [N/m], R [m], beta [rad])"
-
-
-def elastic_table(elastic) -> dict[str, Any]:
-    """The ``[elastic]`` table of a :class:`SoftHandLigament` or :class:`LinearSpring`.
-
-    Raises:
-        ModelFileError: Another kind of field (it has no table form).
-    """
-    from ..terms.elastic import LinearSpring, SoftHandLigament
-
-    if isinstance(elastic, SoftHandLigament):
-        return {
-            "type": "softhand_ligament",
-            "k": [float(x) for x in elastic.k],
-            "P": [float(x) for x in elastic.P],
-            "R": [float(x) for x in elastic.R],
-            "beta": [float(x) for x in elastic.beta],
-            "ks": float(elastic.ks),
-        }
-    if isinstance(elastic, LinearSpring):
-        return {
-            "type": "linear_spring",
-            "k": [float(x) for x in elastic.k],
-            "q0": [float(x) for x in elastic.q0],
-        }
-    raise ModelFileError(
-        f"only SoftHandLigament and LinearSpring can be written to a model file, got "
-        f"{type(elastic).__name__}"
-    )
 
 
 # ---------------------------------------------------------------------- whole hands
@@ -137,18 +92,22 @@ class HandTable:
 
     def to_dict(self) -> dict[str, Any]:
         """The ``[hand]`` table (sub-tables as nested mappings)."""
-        out: dict[str, Any] = {}
-        if self.palm is not None:
-            out["palm"] = self.palm
-        if self.tips is not None and not isinstance(self.tips, Mapping):
-            out["tips"] = self.tips if isinstance(self.tips, str) else list(self.tips)
-        if self.inputs:
-            out["inputs"] = dict(self.inputs)
-        if isinstance(self.tips, Mapping):
-            out["tips"] = {k: v if isinstance(v, str) else list(v) for k, v in self.tips.items()}
-        if self.phalanges:
-            out["phalanges"] = {k: list(v) for k, v in self.phalanges.items()}
-        return out
+        out: dict[str, Any] = {
+            "palm": self.palm,
+            "tips": _plain_tips(self.tips),
+            "inputs": dict(self.inputs),
+            "phalanges": {k: list(v) for k, v in self.phalanges.items()},
+        }
+        return {k: v for k, v in out.items() if v is not None and (k == "tips" or v != {})}
+
+
+def _plain_tips(tips):
+    """Tips as TOML values: points as lists, ``{finger: tip}`` as a table."""
+    if isinstance(tips, Mapping):
+        return {k: v if isinstance(v, str) else list(v) for k, v in tips.items()}
+    if tips is None or isinstance(tips, str):
+        return tips
+    return list(tips)
 
 
 # ---------------------------------------------------------------------- the model file
@@ -329,17 +288,16 @@ class ModelFile:
     # -------------------------------------------------------------- writing
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """The TOML document, with the URDF path relative to the file's folder."""
-        doc: dict[str, dict[str, Any]] = {"model": self._model_table()}
-        if self.r is not None:
-            doc["transmission"] = {"r": list(self.r)}
-        if self.alpha is not None:
-            doc["motor"] = {"alpha": self.alpha, "offset": self.current_offset}
-        if self.elastic_params is not None:
-            doc["elastic"] = dict(self.elastic_params)
+        doc: dict[str, dict[str, Any]] = {"model": self._model_table(), **self._terms()}
         if self.hand_table is not None:
             doc["hand"] = self.hand_table.to_dict()
         if self.roles is not None:
             doc["roles"] = {k: v for k, v in self.roles.to_mapping().items() if v != {}}
+        doc.update(self._keyed_tables())
+        return {k: doc[k] for k in _DOC_ORDER if k in doc}
+
+    def _keyed_tables(self) -> dict[str, dict[str, Any]]:
+        """The per-link and per-joint tables, those that are not empty."""
         tables = {
             "contacts": {k: dict(v) for k, v in self.contacts.items()},
             "coupling": {k: list(v) for k, v in self.coupling.items()},
@@ -348,8 +306,18 @@ class ModelFile:
             "com": {k: list(v) for k, v in self.com.items()},
             "inertia": {k: list(v) for k, v in self.inertia.items()},
         }
-        doc.update({k: v for k, v in tables.items() if v})
-        return {k: doc[k] for k in _DOC_ORDER if k in doc}
+        return {k: v for k, v in tables.items() if v}
+
+    def _terms(self) -> dict[str, dict[str, Any]]:
+        """``[transmission]``, ``[motor]`` and ``[elastic]``, those the file has."""
+        doc: dict[str, dict[str, Any]] = {}
+        if self.r is not None:
+            doc["transmission"] = {"r": list(self.r)}
+        if self.alpha is not None:
+            doc["motor"] = {"alpha": self.alpha, "offset": self.current_offset}
+        if self.elastic_params is not None:
+            doc["elastic"] = dict(self.elastic_params)
+        return doc
 
     def _model_table(self) -> dict[str, Any]:
         base = self.path.parent if self.path is not None else Path.cwd()
@@ -380,7 +348,7 @@ class ModelFile:
         return write_toml(path, doc, header, what="model file")
 
 
-#: Tables in the order a written file lists them.
+#: The tables of a model file, in the order a written file lists them.
 _DOC_ORDER = (
     "model",
     "transmission",
@@ -434,18 +402,15 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None) -> ModelFile
         ModelFileError: An unknown table or key, a missing key, or an invalid value.
     """
     where = str(path) if path is not None else "<string>"
-    unknown = set(doc) - _TOP_KEYS
+    unknown = set(doc) - set(_DOC_ORDER)
     if unknown:
         raise ModelFileError(
             f"{where}: unknown table(s) {', '.join(sorted(unknown))}; tables: "
-            + ", ".join(sorted(_TOP_KEYS))
+            + ", ".join(sorted(_DOC_ORDER))
         )
     base = path.parent if path is not None else Path.cwd()
     model = model_table(table(doc, "model", where), where)
     urdf = _resolve(model["urdf"], base)
-    tr = table(doc, "transmission", where)
-    motor = table(doc, "motor", where)
-    el = doc.get("elastic")
     tip = model.get("tip")
     if tip is not None and not isinstance(tip, str):
         tip = floats(tip, f"{where}: [model] tip")
@@ -455,10 +420,7 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None) -> ModelFile
             urdf=urdf,
             name=str(model.get("name", urdf.stem)),
             gravity=model.get("gravity", (0.0, 0.0, -9.81)),
-            r=tr["r"] if "r" in tr else None,
-            alpha=float(motor["alpha"]) if "alpha" in motor else None,
-            current_offset=float(motor.get("offset", 0.0)),
-            elastic_params=None if el is None else elastic_params(el, where),
+            **_terms(doc, where),
             contacts=contacts_table(table(doc, "contacts", where), where),
             coupling=coupling_table(table(doc, "coupling", where), where),
             locked={
@@ -477,6 +439,19 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None) -> ModelFile
         )
     except (TypeError, ValueError) as e:
         raise ModelFileError(f"{where}: invalid value: {e}") from e
+
+
+def _terms(doc: Mapping[str, Any], where: str) -> dict[str, Any]:
+    """The :class:`ModelFile` fields of ``[transmission]``, ``[motor]``, ``[elastic]``."""
+    tr = table(doc, "transmission", where)
+    motor = table(doc, "motor", where)
+    el = doc.get("elastic")
+    return {
+        "r": tr["r"] if "r" in tr else None,
+        "alpha": float(motor["alpha"]) if "alpha" in motor else None,
+        "current_offset": float(motor.get("offset", 0.0)),
+        "elastic_params": None if el is None else elastic_params(el, where),
+    }
 
 
 def _resolve(path: str, base: Path) -> Path:

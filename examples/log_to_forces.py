@@ -21,8 +21,7 @@ from pathlib import Path
 import numpy as np
 
 import handmodel as hm
-from handmodel import modelfile
-from handmodel.cli import main as cli
+from handmodel import cli, modelfile
 from handmodel.sensing import logs, synthetic
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -74,7 +74,7 @@ _LAZY: dict[str, tuple[str, str | None]] = {
     "QuasiStaticSolver": ("handmodel.sim", "QuasiStaticSolver"),
     "description": ("handmodel.description", None),
     "designs": ("handmodel.designs.planar", None),
-    "modelfile": ("handmodel.modelfile.schema", None),
+    "modelfile": ("handmodel.modelfile", None),
     "paper": ("handmodel.paper", None),
     "read_log": ("handmodel.sensing", "read_log"),
     "sensing": ("handmodel.sensing", None),

@@ -36,9 +36,6 @@ from ._checks import (
 from .elastic import ELASTIC_TYPES, elastic_field, elastic_params, elastic_table
 from .toml import read_toml, toml_loads, write_toml
 
-# re-exported: the parsing API reads them from here
-_toml_loads = toml_loads
-
 __all__ = [
     "ELASTIC_TYPES",
     "HandTable",

@@ -1,4 +1,4 @@
-"""Shared by the reproductions: phalanx names, the phalanx axes, and the output writers.
+"""Shared by the reproductions: phalanx names and the output writers.
 
 Every reproduction writes its numbers with :func:`write_json` (and text with
 :func:`write_text`), atomically through :mod:`handmodel._io`, and its figures with

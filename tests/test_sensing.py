@@ -7,7 +7,7 @@ import pytest
 
 import handmodel as hm
 from handmodel.designs.softhand import DEFAULTS
-from handmodel.sensing import filters, imu, mahony, synthetic
+from handmodel.sensing import filters, imu, mahony, quaternion, synthetic
 
 G = (0.0, 0.0, -9.81)
 RATE = 200.0  # [Hz]
@@ -16,7 +16,7 @@ RATE = 200.0  # [Hz]
 def _random_rotations(rng, n):
     q = rng.normal(size=(n, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
-    return mahony.quat_to_matrix(q), q
+    return quaternion.quat_to_matrix(q), q
 
 
 @pytest.fixture(scope="module")
@@ -37,37 +37,39 @@ def _angle_error_deg(finger, quats, q, **kw):
 def test_quaternion_matrix_round_trip(rng):
     R, q = _random_rotations(rng, 200)
     assert np.allclose(R @ np.swapaxes(R, 1, 2), np.eye(3), atol=1e-12)
-    q2 = mahony.matrix_to_quat(R)
+    q2 = quaternion.matrix_to_quat(R)
     # same rotation up to the sign of the quaternion
     assert np.allclose(np.abs(np.sum(q * q2, axis=1)), 1.0, atol=1e-12)
-    assert np.allclose(mahony.quat_to_matrix(q2), R, atol=1e-12)
+    assert np.allclose(quaternion.quat_to_matrix(q2), R, atol=1e-12)
 
 
 def test_quaternion_product_composes_rotations(rng):
     Ra, qa = _random_rotations(rng, 50)
     Rb, qb = _random_rotations(rng, 50)
-    assert np.allclose(mahony.quat_to_matrix(mahony.quat_multiply(qa, qb)), Ra @ Rb, atol=1e-12)
+    assert np.allclose(
+        quaternion.quat_to_matrix(quaternion.quat_multiply(qa, qb)), Ra @ Rb, atol=1e-12
+    )
 
 
 def test_exp_log_inverse(rng):
     v = rng.normal(size=(100, 3))
     v *= (rng.uniform(0, np.pi - 1e-3, 100) / np.linalg.norm(v, axis=1))[:, None]
-    assert np.allclose(mahony.quat_log(mahony.quat_exp(v)), v, atol=1e-12)
+    assert np.allclose(quaternion.quat_log(quaternion.quat_exp(v)), v, atol=1e-12)
     # Rodrigues' formula, independently
     k = v[0] / np.linalg.norm(v[0])
     a = np.linalg.norm(v[0])
     K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
     R = np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K
-    assert np.allclose(mahony.quat_to_matrix(mahony.quat_exp(v[0])), R, atol=1e-12)
+    assert np.allclose(quaternion.quat_to_matrix(quaternion.quat_exp(v[0])), R, atol=1e-12)
 
 
 def test_twist_angle_ignores_swing():
     axis = np.array([0.0, 1.0, 0.0])
-    twist = mahony.quat_exp(np.array([0.0, 0.7, 0.0]))
-    swing = mahony.quat_exp(np.array([0.0, 0.0, 1e-3]))
+    twist = quaternion.quat_exp(np.array([0.0, 0.7, 0.0]))
+    swing = quaternion.quat_exp(np.array([0.0, 0.0, 1e-3]))
     assert imu.twist_angle(twist, axis) == pytest.approx(0.7, abs=1e-14)
     # a small swing about a perpendicular axis changes the twist only to second order
-    assert imu.twist_angle(mahony.quat_multiply(swing, twist), axis) == pytest.approx(
+    assert imu.twist_angle(quaternion.quat_multiply(swing, twist), axis) == pytest.approx(
         0.7, abs=1e-6
     )
 
@@ -79,7 +81,7 @@ def test_static_imus_read_gravity(softhand_finger):
     q = np.tile([0.2, 0.4, 0.6], (5, 1))
     s = synthetic.imu_readings(softhand_finger, t, q, G)
     assert np.allclose(s.gyr, 0.0, atol=1e-12)
-    Rw = mahony.quat_to_matrix(s.orientations)  # IMU -> inertial
+    Rw = quaternion.quat_to_matrix(s.orientations)  # IMU -> inertial
     up = np.einsum("nkji,j->nki", Rw, [0.0, 0.0, 9.81])
     assert np.allclose(s.acc, up, atol=1e-10)
 
@@ -91,8 +93,8 @@ def test_integrating_synthetic_gyro_reproduces_orientation(softhand_finger, clos
     Q, _ = mahony.MahonyFilter(k_P=0.0, k_I=0.0).run(
         s.gyr, s.acc, np.gradient(t), q0=s.orientations[0]
     )
-    d = mahony.quat_multiply(mahony.quat_conjugate(s.orientations), Q)
-    assert np.max(np.linalg.norm(mahony.quat_log(d), axis=-1)) < 1e-10
+    d = quaternion.quat_multiply(quaternion.quat_conjugate(s.orientations), Q)
+    assert np.max(np.linalg.norm(quaternion.quat_log(d), axis=-1)) < 1e-10
 
 
 def test_free_closure_balances(softhand_finger, closure):
@@ -135,7 +137,7 @@ def test_joint_angles_tilted_base_mounting_and_headings(softhand_finger, closure
     psi = rng.uniform(-np.pi, np.pi, m + 1)
     half = psi / 2
     heading = np.stack([np.cos(half), 0 * half, 0 * half, np.sin(half)], axis=-1)
-    Q = mahony.quat_multiply(heading[None], s.orientations)
+    Q = quaternion.quat_multiply(heading[None], s.orientations)
     err, post = _angle_error_deg(softhand_finger, Q, q, mounting=M, initial_posture=q[0], g_base=g)
     assert err.max() < 1e-9
     assert np.allclose(post.gravity, np.linalg.norm(g) * g / np.linalg.norm(g), atol=1e-9)
@@ -198,7 +200,8 @@ def test_mahony_matches_ahrs(softhand_finger, closure):
     def angle(a, b):
         return np.max(
             np.linalg.norm(
-                mahony.quat_log(mahony.quat_multiply(mahony.quat_conjugate(a), b)), axis=-1
+                quaternion.quat_log(quaternion.quat_multiply(quaternion.quat_conjugate(a), b)),
+                axis=-1,
             )
         )
 

@@ -3,6 +3,8 @@
 * :mod:`~handmodel.sensing.mahony`: the paper's passive complementary filter (eq. 27).
 * :mod:`~handmodel.sensing.filters`: one call to filter every IMU of a log (VQF,
   Mahony, ``ahrs``).
+* :mod:`~handmodel.sensing.quaternion`: batched unit quaternions ``[w, x, y, z]`` (on
+  scipy's ``Rotation``).
 * :mod:`~handmodel.sensing.imu`: joint angles and gravity from IMU orientations.
 * :mod:`~handmodel.sensing.synthetic`: the readings a known motion produces, and
   free-closure postures.
@@ -12,9 +14,10 @@
 
 from .chain import Measurements, measurements
 from .filters import DEFAULT_FILTER, FILTERS, orientations
-from .imu import Posture, joint_angles, twist_angle
+from .imu import Posture, joint_angles
 from .logs import Log, read_log, read_table, write_log, write_table
 from .mahony import MahonyFilter
+from .quaternion import twist_angle
 from .synthetic import (
     SyntheticIMU,
     free_closure,

@@ -19,13 +19,15 @@ an inertial frame with z up) from its gyroscope and accelerometer:
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from .._validation import check_finite
 from ..exceptions import InputError, OptionalDependencyError, ParameterError
-from .mahony import MahonyFilter, gravity_quat
+from .mahony import MahonyFilter
+from .quaternion import gravity_quat
 
-FILTERS = ("vqf", "mahony", "ahrs")
 DEFAULT_FILTER = "vqf"
 
 #: VQF settings used unless overridden (see the module docstring).
@@ -88,46 +90,73 @@ def orientations(
     if method not in FILTERS:
         raise ParameterError(f"unknown filter {method!r}; choose one of {', '.join(FILTERS)}")
     t, g, a = _readings(time, gyr, acc)
+    options = {"k_P": k_P, "k_I": k_I, "vqf_params": vqf_params, "progress": progress}
+    return _RUNNERS[method](t, g, a, **options)
+
+
+def _mahony(t, gyr, acc, *, k_P, k_I, progress, **_) -> np.ndarray:
+    """This package's Mahony filter (eq. 27)."""
     dt = np.diff(t)
-    if method == "mahony":
-        q, _ = MahonyFilter(k_P, k_I).run(g, a, np.concatenate([[dt[0]], dt]), progress=progress)
-        return q
-    if method == "vqf":
+    q, _ = MahonyFilter(k_P, k_I).run(gyr, acc, np.concatenate([[dt[0]], dt]), progress=progress)
+    return q
+
+
+def _sample_period(t: np.ndarray) -> float:
+    """The constant sample period [s] of ``t``, which VQF needs."""
+    dt = np.diff(t)
+    Ts = float(np.mean(dt))
+    dev = float(np.max(np.abs(dt - Ts)) / Ts)
+    if dev > RATE_TOLERANCE:
+        row = int(np.argmax(np.abs(dt - Ts))) + 1
+        raise InputError(
+            f"VQF needs a constant sample rate; interval before sample {row} deviates "
+            f"{100 * dev:.1f}% from the mean {Ts:.6g} s; resample the log or use "
+            "--filter mahony",
+            "time",
+        )
+    return Ts
+
+
+def _vqf(t, gyr, acc, *, vqf_params, **_) -> np.ndarray:
+    """VQF, offline, one IMU at a time."""
+    try:
+        from vqf import offlineVQF
+    except ImportError as e:
+        raise OptionalDependencyError("vqf", "sensing", "the VQF filter") from e
+    Ts = _sample_period(t)
+    params = {**VQF_PARAMS, **(vqf_params or {})}
+    out = np.empty((*gyr.shape[:2], 4))
+    for k in range(gyr.shape[1]):
         try:
-            from vqf import offlineVQF
-        except ImportError as e:
-            raise OptionalDependencyError("vqf", "sensing", "the VQF filter") from e
-        Ts = float(np.mean(dt))
-        dev = float(np.max(np.abs(dt - Ts)) / Ts)
-        if dev > RATE_TOLERANCE:
-            row = int(np.argmax(np.abs(dt - Ts))) + 1
-            raise InputError(
-                f"VQF needs a constant sample rate; interval before sample {row} deviates "
-                f"{100 * dev:.1f}% from the mean {Ts:.6g} s; resample the log or use "
-                "--filter mahony",
-                "time",
+            res = offlineVQF(
+                np.ascontiguousarray(gyr[:, k]), np.ascontiguousarray(acc[:, k]), None, Ts, params
             )
-        params = {**VQF_PARAMS, **(vqf_params or {})}
-        out = np.empty((*g.shape[:2], 4))
-        for k in range(g.shape[1]):
-            try:
-                res = offlineVQF(
-                    np.ascontiguousarray(g[:, k]), np.ascontiguousarray(a[:, k]), None, Ts, params
-                )
-            except (TypeError, ValueError, KeyError) as e:
-                raise ParameterError(f"VQF rejected its parameters {params}: {e}") from e
-            out[:, k] = res["quat6D"]
-        return out
+        except (TypeError, ValueError, KeyError) as e:
+            raise ParameterError(f"VQF rejected its parameters {params}: {e}") from e
+        out[:, k] = res["quat6D"]
+    return out
+
+
+def _ahrs(t, gyr, acc, *, k_P, k_I, **_) -> np.ndarray:
+    """The ``ahrs`` package's Mahony filter, one sample and one IMU at a time."""
     try:
         from ahrs.filters import Mahony
     except ImportError as e:
         raise OptionalDependencyError("ahrs", "sensing", "the ahrs Mahony filter") from e
-    out = np.empty((*g.shape[:2], 4))
-    for k in range(g.shape[1]):
+    dt = np.diff(t)
+    out = np.empty((*gyr.shape[:2], 4))
+    for k in range(gyr.shape[1]):
         f = Mahony(k_P=k_P, k_I=k_I, frequency=1.0 / float(np.mean(dt)))
-        q = gravity_quat(a[0, k])
+        q = gravity_quat(acc[0, k])
         out[0, k] = q
         for n in range(1, len(t)):
-            q = f.updateIMU(q, g[n, k], a[n, k], dt=float(dt[n - 1]))
+            q = f.updateIMU(q, gyr[n, k], acc[n, k], dt=float(dt[n - 1]))
             out[n, k] = q
     return out
+
+
+#: Filter name -> runner ``(time, gyr, acc, **options) -> (N, K, 4)``.
+_RUNNERS: dict[str, Callable[..., np.ndarray]] = {"vqf": _vqf, "mahony": _mahony, "ahrs": _ahrs}
+
+#: The filter names :func:`orientations` accepts.
+FILTERS = tuple(_RUNNERS)

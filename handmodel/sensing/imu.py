@@ -30,34 +30,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..exceptions import InputError
-from .mahony import gravity_quat, matrix_to_quat, quat_conjugate, quat_multiply
+from .quaternion import (
+    gravity_quat,
+    matrix_to_quat,
+    quat_conjugate,
+    quat_multiply,
+    rotate,
+    twist_angle,
+)
 
 STANDARD_GRAVITY = 9.80665
 _BLOCK = 32768
-
-
-def twist_angle(quat: np.ndarray, axis: np.ndarray) -> np.ndarray:
-    """Angle [rad] of the rotation about the unit ``axis`` in the swing-twist
-    decomposition of ``quat`` (..., 4); in (-pi, pi]."""
-    axis = np.asarray(axis, float) / np.linalg.norm(axis)
-    s = np.einsum("...i,i->...", quat[..., 1:], axis)
-    ang = 2 * np.arctan2(s, quat[..., 0])
-    return (ang + np.pi) % (2 * np.pi) - np.pi
-
-
-def _relative_twist(a: np.ndarray, b: np.ndarray, axis: np.ndarray) -> np.ndarray:
-    """``twist_angle(conj(a) b, axis)`` without forming the whole product."""
-    axis = np.asarray(axis, float) / np.linalg.norm(axis)
-    aw, av = a[..., 0], a[..., 1:]
-    bw, bv = b[..., 0], b[..., 1:]
-    ax, ay, az = axis
-    a1, a2, a3 = av[..., 0], av[..., 1], av[..., 2]
-    b1, b2, b3 = bv[..., 0], bv[..., 1], bv[..., 2]
-    w = aw * bw + a1 * b1 + a2 * b2 + a3 * b3
-    cross_axis = ax * (a2 * b3 - a3 * b2) + ay * (a3 * b1 - a1 * b3) + az * (a1 * b2 - a2 * b1)
-    s = aw * (bv @ axis) - bw * (av @ axis) - cross_axis
-    ang = 2 * np.arctan2(s, w)
-    return (ang + np.pi) % (2 * np.pi) - np.pi
+_EZ = np.array([0.0, 0.0, 1.0])
 
 
 def _rot_z(psi: np.ndarray) -> np.ndarray:
@@ -135,45 +119,21 @@ def joint_angles(
     Raises:
         InputError: The number of IMUs does not match the finger.
     """
-    Q = np.asarray(orientations, float)
     m = finger.m
-    K = m + 1 if base else m
-    if Q.ndim != 3 or Q.shape[1:] != (K, 4):
-        raise InputError(
-            f"orientations must have shape (N, {K}, 4) for a finger with {m} phalanges"
-            f"{' and a base IMU' if base else ''}, got {Q.shape}",
-            "orientations",
-        )
+    Q = _checked(orientations, m, base)
     N = len(Q)
     M = _mountings(mounting, m + 1)
     Mq = matrix_to_quat(M)  # IMU -> link
     g_mag = float(np.linalg.norm(g_base)) if gravity_magnitude is None else gravity_magnitude
-    base_imu = quat_multiply(base_orientation(g_base), Mq[0]) if not base else None
-
-    def block(a: int, b: int) -> np.ndarray:
-        """Unit quaternions of samples a..b, with the fixed base IMU added if absent."""
-        Qb = Q[a:b] / np.linalg.norm(Q[a:b], axis=-1, keepdims=True)
-        if base_imu is not None:
-            Qb = np.concatenate([np.broadcast_to(base_imu, (b - a, 1, 4)), Qb], axis=1)
-        return Qb
-
-    q0 = np.zeros(finger.n) if initial_posture is None else np.asarray(initial_posture, float)
-    _, R0, _ = finger.kinematics(np.zeros(finger.n))
-    zero = matrix_to_quat(np.concatenate([np.eye(3)[None], R0[0]], axis=0))  # (m+1, 4)
+    base_imu = None if base else quat_multiply(base_orientation(g_base), Mq[0])
     heading = None
     if align_heading:
-        _, Rq, _ = finger.kinematics(q0)
-        Rinit = matrix_to_quat(np.concatenate([np.eye(3)[None], Rq[0]], axis=0))
-        first = block(0, 1)[0]
-        # world-from-base at the first sample, from the base IMU
-        W = quat_multiply(first[0], quat_conjugate(Mq[0]))
-        pred = quat_multiply(W[None], quat_multiply(Rinit, Mq))  # (m+1, 4)
-        corr = quat_multiply(pred, quat_conjugate(first))
-        psi = twist_angle(corr, np.array([0.0, 0.0, 1.0]))
-        psi[0] = 0.0
-        heading = _rot_z(psi)[None]
+        q0 = np.zeros(finger.n) if initial_posture is None else np.asarray(initial_posture, float)
+        first = _unit_block(Q, 0, 1, base_imu)[0]
+        heading = _heading(first, Mq, _link_quats(finger, q0))[None]
     # link orientation relative to its zero posture, up to the common world rotation:
     # L_j = A_j M_j^T R_j(0)^T
+    zero = _link_quats(finger, np.zeros(finger.n))
     C = quat_multiply(quat_conjugate(Mq), quat_conjugate(zero))[None]
     Mb = quat_conjugate(Mq[0])
     theta = np.empty((N, m))
@@ -181,19 +141,56 @@ def joint_angles(
     aligned = np.empty((N, m + 1, 4))
     for a in range(0, N, _BLOCK):  # blocks that stay in cache
         b = min(a + _BLOCK, N)
-        Qb = block(a, b)
+        Qb = _unit_block(Q, a, b, base_imu)
         if heading is not None:
             Qb = quat_multiply(heading, Qb)
         aligned[a:b] = Qb
         L = quat_multiply(Qb, C)
-        theta[a:b] = _relative_twist(L[:, :-1], L[:, 1:], finger.flexion_axis)
-        # gravity in the base frame: R_base^T W^T (0, 0, -g), with W R_base M_0 = A_0;
-        # the third row of R_world_from_base is the world's z axis in the base frame
-        qb = quat_multiply(Qb[:, 0], Mb)
-        w, x, y, z = qb[:, 0], qb[:, 1], qb[:, 2], qb[:, 3]
-        gravity[a:b, 0] = -g_mag * 2 * (x * z - w * y)
-        gravity[a:b, 1] = -g_mag * 2 * (y * z + w * x)
-        gravity[a:b, 2] = -g_mag * (1 - 2 * (x * x + y * y))
+        theta[a:b] = twist_angle(
+            quat_multiply(quat_conjugate(L[:, :-1]), L[:, 1:]), finger.flexion_axis
+        )
+        # gravity in the base frame: R_base^T W^T (0, 0, -g), with W R_base M_0 = A_0
+        gravity[a:b] = -g_mag * rotate(quat_multiply(Qb[:, 0], Mb), _EZ, inverse=True)
     q = finger.from_relative_angles(theta)
-    Q = aligned
-    return Posture(theta=theta, q=q, gravity=gravity, orientations=Q)
+    return Posture(theta=theta, q=q, gravity=gravity, orientations=aligned)
+
+
+def _checked(orientations, m: int, base: bool) -> np.ndarray:
+    """The (N, K, 4) orientations, K = m + 1 with a base IMU, else m."""
+    Q = np.asarray(orientations, float)
+    K = m + 1 if base else m
+    if Q.ndim != 3 or Q.shape[1:] != (K, 4):
+        raise InputError(
+            f"orientations must have shape (N, {K}, 4) for a finger with {m} phalanges"
+            f"{' and a base IMU' if base else ''}, got {Q.shape}",
+            "orientations",
+        )
+    return Q
+
+
+def _unit_block(Q: np.ndarray, a: int, b: int, base_imu: np.ndarray | None) -> np.ndarray:
+    """Unit quaternions of samples a..b, with the fixed base IMU added if absent."""
+    Qb = Q[a:b] / np.linalg.norm(Q[a:b], axis=-1, keepdims=True)
+    if base_imu is not None:
+        Qb = np.concatenate([np.broadcast_to(base_imu, (b - a, 1, 4)), Qb], axis=1)
+    return Qb
+
+
+def _link_quats(finger, q: np.ndarray) -> np.ndarray:
+    """(m + 1, 4) orientations of the base (identity) and phalanx links at ``q``, in the
+    base frame."""
+    _, R, _ = finger.kinematics(q)
+    return matrix_to_quat(np.concatenate([np.eye(3)[None], R[0]], axis=0))
+
+
+def _heading(first: np.ndarray, Mq: np.ndarray, links: np.ndarray) -> np.ndarray:
+    """(m + 1, 4) turns about the inertial z axis that align each IMU's heading at the
+    first sample (``first``, (m + 1, 4)) with the link orientations ``links`` of the
+    initial posture; the base IMU's turn is zero."""
+    # world-from-base at the first sample, from the base IMU
+    W = quat_multiply(first[0], quat_conjugate(Mq[0]))
+    pred = quat_multiply(W[None], quat_multiply(links, Mq))  # (m+1, 4)
+    corr = quat_multiply(pred, quat_conjugate(first))
+    psi = twist_angle(corr, _EZ)
+    psi[0] = 0.0
+    return _rot_z(psi)

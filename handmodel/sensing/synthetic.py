@@ -26,7 +26,7 @@ import numpy as np
 from .._validation import as_batch, as_samples
 from ..exceptions import InputError, SolverError
 from .imu import base_orientation
-from .mahony import matrix_to_quat, quat_conjugate, quat_log, quat_multiply
+from .quaternion import matrix_to_quat, quat_conjugate, quat_log, quat_multiply
 
 
 @dataclass(frozen=True)
@@ -84,14 +84,38 @@ def imu_readings(
     """
     t = np.asarray(time, float)
     arr, _ = as_batch(q, finger.n, "q")
-    N, m = len(arr), finger.m
+    dt = _intervals(t, len(arr))
+    rng = np.random.default_rng(rng)
+    pos, RM = _imu_poses(finger, arr, mounting, points)
+    gb = np.asarray(g, float).reshape(3)
+    A = quat_multiply(base_orientation(gb), matrix_to_quat(RM))
+    gyr = _body_rates(A, dt)
+    accel = _second_derivative(pos, t) if linear_acceleration else np.zeros_like(pos)
+    acc = np.einsum("nkji,nkj->nki", RM, accel - gb)
+    bias = np.broadcast_to(np.asarray(gyr_bias, float), (finger.m + 1, 3)).copy()
+    gyr = gyr + bias
+    if gyr_noise:
+        gyr = gyr + rng.normal(0.0, gyr_noise, gyr.shape)
+    if acc_noise:
+        acc = acc + rng.normal(0.0, acc_noise, acc.shape)
+    return SyntheticIMU(t, acc, gyr, A, bias)
+
+
+def _intervals(t: np.ndarray, N: int) -> np.ndarray:
+    """The (N - 1,) sample intervals [s] of (N,) strictly increasing times, N >= 3."""
     if t.shape != (N,) or N < 3:
         raise InputError(f"time must have shape ({N},) with N >= 3, got {t.shape}", "time")
     dt = np.diff(t)
     if np.any(dt <= 0):
         raise InputError(f"time must increase strictly (sample {int(np.argmax(dt <= 0)) + 1})")
-    rng = np.random.default_rng(rng)
-    origins, rotations, _ = finger.kinematics(arr)
+    return dt
+
+
+def _imu_poses(finger, q: np.ndarray, mounting, points) -> tuple[np.ndarray, np.ndarray]:
+    """IMU positions (N, m + 1, 3) [m] and IMU-to-base rotations (N, m + 1, 3, 3) along
+    the (N, n) trajectory ``q``; the base IMU sits at the base origin."""
+    N, m = len(q), finger.m
+    origins, rotations, _ = finger.kinematics(q)
     R = np.concatenate([np.broadcast_to(np.eye(3), (N, 1, 3, 3)), rotations], axis=1)
     M = np.broadcast_to(np.eye(3), (m + 1, 3, 3)) if mounting is None else np.asarray(mounting)
     if M.shape != (m + 1, 3, 3):
@@ -103,28 +127,22 @@ def imu_readings(
     )
     pos = np.zeros((N, m + 1, 3))
     pos[:, 1:] = origins + np.einsum("nkij,kj->nki", rotations, pts)
-    RM = np.einsum("nkij,kjl->nkil", R, M)  # IMU -> base
-    gb = np.asarray(g, float).reshape(3)
-    W = base_orientation(gb)
-    A = quat_multiply(W, matrix_to_quat(RM))
-    # body rate over each interval
-    step = quat_multiply(quat_conjugate(A[:-1]), A[1:])
-    gyr = np.empty((N, m + 1, 3))
-    gyr[1:] = quat_log(step) / dt[:, None, None]
+    return pos, np.einsum("nkij,kjl->nkil", R, M)
+
+
+def _body_rates(A: np.ndarray, dt: np.ndarray) -> np.ndarray:
+    """Body rates (N, K, 3) [rad/s] over each interval of the (N, K, 4) orientations
+    ``A``: ``log(A_{n-1}^T A_n) / dt_n``; the first sample repeats the second."""
+    gyr = np.empty((*A.shape[:-1], 3))
+    gyr[1:] = quat_log(quat_multiply(quat_conjugate(A[:-1]), A[1:])) / dt[:, None, None]
     gyr[0] = gyr[1]
-    if linear_acceleration:
-        vel = np.gradient(pos, t, axis=0, edge_order=2)
-        accel = np.gradient(vel, t, axis=0, edge_order=2)
-    else:
-        accel = np.zeros_like(pos)
-    acc = np.einsum("nkji,nkj->nki", RM, accel - gb)
-    bias = np.broadcast_to(np.asarray(gyr_bias, float), (m + 1, 3)).copy()
-    gyr = gyr + bias
-    if gyr_noise:
-        gyr = gyr + rng.normal(0.0, gyr_noise, gyr.shape)
-    if acc_noise:
-        acc = acc + rng.normal(0.0, acc_noise, acc.shape)
-    return SyntheticIMU(t, acc, gyr, A, bias)
+    return gyr
+
+
+def _second_derivative(pos: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Second time derivative of (N, ...) positions [m/s^2], second-order differences."""
+    vel = np.gradient(pos, t, axis=0, edge_order=2)
+    return np.gradient(vel, t, axis=0, edge_order=2)
 
 
 def motor_current(f, motor, noise: float = 0.0, rng=None) -> np.ndarray:

@@ -161,6 +161,10 @@ def load(
 ) -> RobotDescription:
     """Read and validate a URDF and build its Pinocchio model, all joints independent.
 
+    Three steps: parse (the text, its XML, yourdfpy's reading of it), validate (what a
+    model of revolute chains needs: links, joint types, one root, axes, limits) and
+    build (the Pinocchio model).
+
     Args:
         source: Path to a ``.urdf`` file, or the XML itself with ``from_string=True``.
         package_dirs: Folders where ``package://NAME/...`` paths are looked up (the
@@ -172,23 +176,44 @@ def load(
             type this library does not model (prismatic, floating, planar), or
             Pinocchio cannot build it.
     """
-    import pinocchio as pin
-    import yourdfpy
-    from lxml import etree
-
     package_dirs = tuple(str(p) for p in (package_dirs or ()))
+    path, text, label = _read(source, from_string)
+    root = _parse_xml(text, label)
+    _check_elements(root, label)
+    urdf = _parse_urdf(text, path, package_dirs, label)
+    _check_one_root(urdf, label)
+    joints = {j.name: _joint_info(j, label) for j in urdf.robot.joints}
+    mimics = {m.joint: m for m in map(_mimic, urdf.robot.joints) if m is not None}
+    xml = _pinocchio_xml(root)
+    return RobotDescription(
+        path=path,
+        urdf=urdf,
+        model=_build_model(xml, label),
+        joints=joints,
+        mimics=mimics,
+        package_dirs=package_dirs,
+        xml=xml,
+    )
+
+
+# ---------------------------------------------------------------------- parse
+def _read(source: str | os.PathLike, from_string: bool) -> tuple[Path | None, str, str]:
+    """The file read (``None`` for a string), its text and its label for messages."""
     if from_string:
-        path, text = None, str(source)
-        label = "<string>"
-    else:
-        path = Path(source)
-        label = str(path)
-        if not path.is_file():
-            raise URDFError("no such file; give the path to a .urdf file", label)
-        try:
-            text = path.read_text()
-        except (OSError, UnicodeDecodeError) as e:
-            raise URDFError(f"cannot read the file ({e})", label) from e
+        return None, str(source), "<string>"
+    path = Path(source)
+    label = str(path)
+    if not path.is_file():
+        raise URDFError("no such file; give the path to a .urdf file", label)
+    try:
+        return path, path.read_text(), label
+    except (OSError, UnicodeDecodeError) as e:
+        raise URDFError(f"cannot read the file ({e})", label) from e
+
+
+def _parse_xml(text: str, label: str):
+    """The ``<robot>`` element of ``text`` (an lxml element)."""
+    from lxml import etree
 
     try:
         root = etree.fromstring(text.encode())
@@ -196,8 +221,38 @@ def load(
         raise URDFError(f"not well-formed XML: {e}", label) from e
     if root.tag != "robot":
         raise URDFError(f"the root element is <{root.tag}>, a URDF needs <robot>", label)
+    return root
 
-    # Structural checks yourdfpy would only log.
+
+def _parse_urdf(text: str, path: Path | None, package_dirs: tuple[str, ...], label: str):
+    """yourdfpy's URDF object, validated by yourdfpy (its log silenced meanwhile)."""
+    import yourdfpy
+
+    handler = _filename_handler(package_dirs, None if path is None else path.parent)
+    log = logging.getLogger("yourdfpy")
+    previous = log.level
+    log.setLevel(logging.CRITICAL)
+    try:
+        urdf = yourdfpy.URDF.load(
+            io.StringIO(text) if path is None else str(path),
+            build_scene_graph=False,
+            load_meshes=False,
+            filename_handler=handler,
+        )
+        ok, messages = urdf.validate(validation_fn=None), urdf.errors
+    except Exception as e:  # yourdfpy raises assorted types on malformed input
+        raise URDFError(f"yourdfpy cannot parse it: {e}", label) from e
+    finally:
+        log.setLevel(previous)
+    if not ok:
+        raise URDFError("invalid URDF: " + "; ".join(str(m) for m in messages), label)
+    return urdf
+
+
+# ---------------------------------------------------------------------- validate
+def _check_elements(root, label: str) -> None:
+    """Structural checks yourdfpy would only log: links exist, every joint's type is
+    modelled and its parent and child links are defined."""
     link_names = [e.get("name") for e in root.findall("link")]
     if not link_names:
         raise URDFError("the file has no <link>", label)
@@ -218,24 +273,9 @@ def load(
                     label,
                 )
 
-    handler = _filename_handler(package_dirs, None if path is None else path.parent)
-    log = logging.getLogger("yourdfpy")
-    previous = log.level
-    log.setLevel(logging.CRITICAL)
-    try:
-        urdf = yourdfpy.URDF.load(
-            io.StringIO(text) if path is None else str(path),
-            build_scene_graph=False,
-            load_meshes=False,
-            filename_handler=handler,
-        )
-        ok, messages = urdf.validate(validation_fn=None), urdf.errors
-    except Exception as e:  # yourdfpy raises assorted types on malformed input
-        raise URDFError(f"yourdfpy cannot parse it: {e}", label) from e
-    finally:
-        log.setLevel(previous)
-    if not ok:
-        raise URDFError("invalid URDF: " + "; ".join(str(m) for m in messages), label)
+
+def _check_one_root(urdf, label: str) -> None:
+    """Exactly one link is no joint's child."""
     children = {j.child for j in urdf.robot.joints}
     roots = [lk.name for lk in urdf.robot.links if lk.name not in children]
     if len(roots) != 1:
@@ -245,31 +285,51 @@ def load(
             label,
         )
 
-    joints: dict[str, JointInfo] = {}
-    mimics: dict[str, Mimic] = {}
-    for j in urdf.robot.joints:
-        axis = np.array([1.0, 0.0, 0.0]) if j.axis is None else np.asarray(j.axis, float)
-        norm = np.linalg.norm(axis)
-        if j.type in MOVABLE_TYPES and norm < 1e-12:
-            raise URDFError(f"joint {j.name!r} has a zero axis", label)
-        axis = axis / norm if norm > 0 else axis
-        if j.type == "continuous" or j.limit is None:
-            lower, upper = -np.inf, np.inf
-        else:
-            lower, upper = float(j.limit.lower), float(j.limit.upper)
-            if lower > upper:
-                raise URDFError(
-                    f"joint {j.name!r} has lower limit {lower} above upper limit {upper}",
-                    label,
-                )
-        origin = np.eye(4) if j.origin is None else np.asarray(j.origin, float)
-        joints[j.name] = JointInfo(j.name, j.type, j.parent, j.child, origin, axis, lower, upper)
-        if j.mimic is not None:
-            mult = 1.0 if j.mimic.multiplier is None else float(j.mimic.multiplier)
-            off = 0.0 if j.mimic.offset is None else float(j.mimic.offset)
-            mimics[j.name] = Mimic(j.name, j.mimic.joint, mult, off)
 
-    # Pinocchio: continuous -> revolute with wide limits, so nq == nv == joints.
+def _unit_axis(j, label: str) -> np.ndarray:
+    """The joint's unit axis (URDF default x); a movable joint's must not be zero."""
+    axis = np.array([1.0, 0.0, 0.0]) if j.axis is None else np.asarray(j.axis, float)
+    norm = np.linalg.norm(axis)
+    if j.type in MOVABLE_TYPES and norm < 1e-12:
+        raise URDFError(f"joint {j.name!r} has a zero axis", label)
+    return axis / norm if norm > 0 else axis
+
+
+def _limits(j, label: str) -> tuple[float, float]:
+    """Lower and upper limits [rad]; infinite for continuous joints and joints without."""
+    if j.type == "continuous" or j.limit is None:
+        return -np.inf, np.inf
+    lower, upper = float(j.limit.lower), float(j.limit.upper)
+    if lower > upper:
+        raise URDFError(
+            f"joint {j.name!r} has lower limit {lower} above upper limit {upper}", label
+        )
+    return lower, upper
+
+
+def _joint_info(j, label: str) -> JointInfo:
+    """The :class:`JointInfo` of a yourdfpy joint, validated."""
+    axis = _unit_axis(j, label)
+    lower, upper = _limits(j, label)
+    origin = np.eye(4) if j.origin is None else np.asarray(j.origin, float)
+    return JointInfo(j.name, j.type, j.parent, j.child, origin, axis, lower, upper)
+
+
+def _mimic(j) -> Mimic | None:
+    """The joint's ``<mimic>`` tag, with URDF defaults (multiplier 1, offset 0)."""
+    if j.mimic is None:
+        return None
+    mult = 1.0 if j.mimic.multiplier is None else float(j.mimic.multiplier)
+    off = 0.0 if j.mimic.offset is None else float(j.mimic.offset)
+    return Mimic(j.name, j.mimic.joint, mult, off)
+
+
+# ---------------------------------------------------------------------- build
+def _pinocchio_xml(root) -> str:
+    """The XML for Pinocchio: continuous joints become revolute with wide limits, so
+    that ``nq == nv ==`` the number of movable joints. ``root`` is edited in place."""
+    from lxml import etree
+
     for e in root.findall("joint"):
         if e.get("type") == "continuous":
             e.set("type", "revolute")
@@ -278,20 +338,17 @@ def load(
                 lim = etree.SubElement(e, "limit", effort="0", velocity="0")
             lim.set("lower", str(-_WIDE_LIMIT))
             lim.set("upper", str(_WIDE_LIMIT))
-    xml = etree.tostring(root, encoding="unicode")
+    return etree.tostring(root, encoding="unicode")
+
+
+def _build_model(xml: str, label: str):
+    """Pinocchio's model of ``xml``, fixed base, one coordinate per joint."""
+    import pinocchio as pin
+
     try:
         model = pin.buildModelFromXML(xml)
     except Exception as e:  # Pinocchio raises RuntimeError/ValueError with C++ text
         raise URDFError(f"Pinocchio cannot build a model from it: {e}", label) from e
     if model.nq != model.nv:
         raise URDFError("the model has joints with more than one coordinate", label)
-
-    return RobotDescription(
-        path=path,
-        urdf=urdf,
-        model=model,
-        joints=joints,
-        mimics=mimics,
-        package_dirs=package_dirs,
-        xml=xml,
-    )
+    return model

@@ -78,42 +78,14 @@ def planar_finger_urdf(
     """
     lengths = [float(v) for v in lengths]
     m = len(lengths)
-    if m < 1:
-        raise ParameterError("lengths must hold at least one phalanx length [m]")
-    for label, v in [*(("lengths", x) for x in lengths), ("width", width)]:
-        if not (np.isfinite(v) and v > 0):
-            raise ParameterError(f"{label} must be > 0 [m], got {v}")
-    for label, v in (("thickness", thickness), ("density", density)):
-        if not (np.isfinite(v) and v > 0):
-            raise ParameterError(f"{label} must be > 0, got {v}")
-    if rolling and not (np.isfinite(D) and D > 0):
-        raise ParameterError(f"a rolling joint needs D > 0 [m], got {D}")
-    couplings = list(couplings) if couplings is not None else [None] * m
-    if len(couplings) != m:
-        raise ParameterError(f"couplings needs {m} entries (one per joint), got {len(couplings)}")
-    for i, cpl in enumerate(couplings):
-        if cpl is None:
-            continue
-        if i == 0 or not (0 <= int(cpl[0]) < i):
-            raise ParameterError(
-                f"joint {i} can only follow an earlier joint (0..{i - 1}), got {cpl!r}"
-            )
-    default = (0.0, math.pi / 4) if rolling else (0.0, math.pi / 2)
-    limits = list(limits) if limits is not None else [default] * m
-    if len(limits) != m:
-        raise ParameterError(f"limits needs {m} (lower, upper) pairs, got {len(limits)}")
-    if part_names is None:
-        part_names = (
-            ("proximal", "middle", "distal")
-            if m == 3
-            else ("proximal", "distal")
-            if m == 2
-            else tuple(f"phalanx{i + 1}" for i in range(m))
-        )
-    if len(part_names) != m:
-        raise ParameterError(f"part_names needs {m} names, got {len(part_names)}")
+    _check_sizes(lengths, width, thickness, density, D if rolling else None)
+    couplings = None if couplings is None else list(couplings)
+    _check_couplings(couplings, m)
+    limits = _checked_limits(limits, m, rolling)
+    part_names = _part_names(part_names, m)
     gap = D if rolling else 0.0
     joint_names = [f"{name}_{p}_joint" for p in part_names]
+    mimics = _mimics(couplings, joint_names)
     out = [
         '<?xml version="1.0"?>',
         f'<robot name="{name}">',
@@ -125,51 +97,127 @@ def planar_finger_urdf(
     parent = f"{name}_base"
     for i, L in enumerate(lengths):
         link = f"{name}_{part_names[i]}_link"
-        joint = joint_names[i]
-        lo, hi = (float(v) for v in limits[i])
         x0 = 0.0 if i == 0 else lengths[i - 1]
-        cpl = couplings[i]
-        mimic = None if cpl is None else (joint_names[int(cpl[0])], float(cpl[1]), float(cpl[2]))
         if rolling:
             virt = f"{name}_{part_names[i]}_virtual_link"
-            out += [
-                _joint(joint, parent, virt, x0, lo, hi, mimic),
-                f'  <link name="{virt}"/>',
-                _joint(f"{joint}_mimic", virt, link, gap, lo, hi, (joint, 1.0, 0.0)),
-            ]
+            out += _rolling_joint(
+                joint_names[i], parent, virt, link, x0, gap, limits[i], mimics[i]
+            )
         else:
-            out.append(_joint(joint, parent, link, x0, lo, hi, mimic))
-        start = -gap / 2
+            out.append(_joint(joint_names[i], parent, link, x0, *limits[i], mimics[i]))
         stop = L + (gap / 2 if i < m - 1 else 0.0)
-        size = stop - start
-        mass = density * size * width * thickness
-        cx = (start + stop) / 2
-        ixx = mass * (width**2 + thickness**2) / 12
-        iyy = mass * (size**2 + thickness**2) / 12
-        izz = mass * (size**2 + width**2) / 12
-        out += [
-            f'  <link name="{link}">',
-            "    <inertial>",
-            f'      <origin xyz="{_f(cx)} 0 0" rpy="0 0 0"/>',
-            f'      <mass value="{_f(mass)}"/>',
-            f'      <inertia ixx="{_f(ixx)}" ixy="0" ixz="0" iyy="{_f(iyy)}" iyz="0" '
-            f'izz="{_f(izz)}"/>',
-            "    </inertial>",
-            _box(size, width, thickness, cx),
-            "  </link>",
-        ]
+        out += _phalanx_link(link, -gap / 2, stop, width, thickness, density)
         parent = link
-    out += [
+    out += _tip(name, parent, lengths[-1])
+    return "\n".join(out)
+
+
+def _check_sizes(
+    lengths: list[float], width: float, thickness: float, density: float, D: float | None
+) -> None:
+    """Positive finite sizes [m] and density [kg/m^3]; ``D`` for rolling joints only."""
+    if not lengths:
+        raise ParameterError("lengths must hold at least one phalanx length [m]")
+    named = [
+        *(("lengths", x, " [m]") for x in lengths),
+        ("width", width, " [m]"),
+        ("thickness", thickness, ""),
+        ("density", density, ""),
+    ]
+    for label, v, unit in named:
+        if not (np.isfinite(v) and v > 0):
+            raise ParameterError(f"{label} must be > 0{unit}, got {v}")
+    if D is not None and not (np.isfinite(D) and D > 0):
+        raise ParameterError(f"a rolling joint needs D > 0 [m], got {D}")
+
+
+def _checked_limits(limits, m: int, rolling: bool) -> list[tuple[float, float]]:
+    """``(lower, upper)`` [rad] per joint; default ``(0, pi/2)``, ``(0, pi/4)`` per
+    half of a rolling joint."""
+    default = (0.0, math.pi / 4) if rolling else (0.0, math.pi / 2)
+    limits = list(limits) if limits is not None else [default] * m
+    if len(limits) != m:
+        raise ParameterError(f"limits needs {m} (lower, upper) pairs, got {len(limits)}")
+    return [(float(lo), float(hi)) for lo, hi in limits]
+
+
+def _check_couplings(couplings, m: int) -> None:
+    """One entry per joint, each ``None`` or following an earlier joint."""
+    if couplings is None:
+        return
+    if len(couplings) != m:
+        raise ParameterError(f"couplings needs {m} entries (one per joint), got {len(couplings)}")
+    for i, cpl in enumerate(couplings):
+        if cpl is not None and (i == 0 or not (0 <= int(cpl[0]) < i)):
+            raise ParameterError(
+                f"joint {i} can only follow an earlier joint (0..{i - 1}), got {cpl!r}"
+            )
+
+
+def _mimics(couplings, joint_names: list[str]) -> list[tuple[str, float, float] | None]:
+    """The ``<mimic>`` (master joint, multiplier, offset) of each joint, or ``None``."""
+    if couplings is None:
+        return [None] * len(joint_names)
+    return [
+        None if c is None else (joint_names[int(c[0])], float(c[1]), float(c[2]))
+        for c in couplings
+    ]
+
+
+def _part_names(part_names: Sequence[str] | None, m: int) -> Sequence[str]:
+    """The phalanx names: given, or proximal/(middle/)distal, or ``phalanx1..``."""
+    if part_names is None:
+        defaults = {2: ("proximal", "distal"), 3: ("proximal", "middle", "distal")}
+        part_names = defaults.get(m, tuple(f"phalanx{i + 1}" for i in range(m)))
+    if len(part_names) != m:
+        raise ParameterError(f"part_names needs {m} names, got {len(part_names)}")
+    return part_names
+
+
+def _rolling_joint(joint, parent, virtual, child, x0, gap, limits, mimic) -> list[str]:
+    """A rolling joint: two revolute halves ``gap`` [m] apart, the second mimicking the
+    first, with the massless link between them."""
+    lo, hi = limits
+    return [
+        _joint(joint, parent, virtual, x0, lo, hi, mimic),
+        f'  <link name="{virtual}"/>',
+        _joint(f"{joint}_mimic", virtual, child, gap, lo, hi, (joint, 1.0, 0.0)),
+    ]
+
+
+def _phalanx_link(link, start, stop, width, thickness, density) -> list[str]:
+    """A phalanx link: a solid box from ``start`` to ``stop`` along x [m], its inertia."""
+    size = stop - start
+    mass = density * size * width * thickness
+    cx = (start + stop) / 2
+    ixx = mass * (width**2 + thickness**2) / 12
+    iyy = mass * (size**2 + thickness**2) / 12
+    izz = mass * (size**2 + width**2) / 12
+    return [
+        f'  <link name="{link}">',
+        "    <inertial>",
+        f'      <origin xyz="{_f(cx)} 0 0" rpy="0 0 0"/>',
+        f'      <mass value="{_f(mass)}"/>',
+        f'      <inertia ixx="{_f(ixx)}" ixy="0" ixz="0" iyy="{_f(iyy)}" iyz="0" '
+        f'izz="{_f(izz)}"/>',
+        "    </inertial>",
+        _box(size, width, thickness, cx),
+        "  </link>",
+    ]
+
+
+def _tip(name: str, parent: str, length: float) -> list[str]:
+    """The fixed ``<name>_tip`` link at the distal end, and the end of the file."""
+    return [
         f'  <joint name="{name}_tip_joint" type="fixed">',
         f'    <parent link="{parent}"/>',
         f'    <child link="{name}_tip"/>',
-        f'    <origin xyz="{_f(lengths[-1])} 0 0" rpy="0 0 0"/>',
+        f'    <origin xyz="{_f(length)} 0 0" rpy="0 0 0"/>',
         "  </joint>",
         f'  <link name="{name}_tip"/>',
         "</robot>",
         "",
     ]
-    return "\n".join(out)
 
 
 def openhand_finger_urdf(name: str = "openhand_finger") -> str:

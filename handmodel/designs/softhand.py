@@ -248,18 +248,7 @@ def gripper_urdf(
     """
     thickness = float(finger_kwargs.get("thickness", 0.014))
     width = float(finger_kwargs.get("width", 0.016))
-    if not (np.isfinite(spacing) and spacing > thickness):
-        raise ParameterError(
-            f"spacing must exceed the finger thickness {thickness} m so the fingers do not "
-            f"overlap, got {spacing}"
-        )
-    if not (np.isfinite(stagger) and stagger >= 0):
-        raise ParameterError(f"stagger must be >= 0 [m], got {stagger}")
-    if not (np.isfinite(palm_thickness) and palm_thickness > 0):
-        raise ParameterError(f"palm_thickness must be > 0 [m], got {palm_thickness}")
-    for key in ("name", "rolling"):
-        if key in finger_kwargs:
-            raise ParameterError(f"gripper_urdf sets the fingers' {key!r} itself; drop it")
+    _check_gripper(spacing, stagger, palm_thickness, thickness, finger_kwargs)
     palm = f"{name}_palm"
     size_x = spacing + thickness
     size_y = width + stagger
@@ -279,10 +268,6 @@ def gripper_urdf(
         ("right", spacing / 2, stagger / 2, f"0 {-math.pi / 2!r} 0"),
     )
     for side, x, y, rpy in mounts:
-        text = finger_urdf(phalanges, name=side, **finger_kwargs)
-        body = text.splitlines()
-        start = next(i for i, s in enumerate(body) if s.startswith("<robot")) + 1
-        stop = max(i for i, s in enumerate(body) if s.startswith("</robot>"))
         out += [
             f'  <joint name="{side}_mount" type="fixed">',
             f'    <parent link="{palm}"/>',
@@ -290,9 +275,35 @@ def gripper_urdf(
             f'    <origin xyz="{_f(x)} {_f(y)} 0" rpy="{rpy}"/>',
             "  </joint>",
         ]
-        out += [s for s in body[start:stop] if not s.lstrip().startswith("<!--")]
+        out += _robot_body(finger_urdf(phalanges, name=side, **finger_kwargs))
     out += ["</robot>", ""]
     return "\n".join(out)
+
+
+def _check_gripper(
+    spacing: float, stagger: float, palm_thickness: float, thickness: float, finger_kwargs
+) -> None:
+    """The gripper's sizes [m] and the finger options it leaves to the caller."""
+    if not (np.isfinite(spacing) and spacing > thickness):
+        raise ParameterError(
+            f"spacing must exceed the finger thickness {thickness} m so the fingers do not "
+            f"overlap, got {spacing}"
+        )
+    if not (np.isfinite(stagger) and stagger >= 0):
+        raise ParameterError(f"stagger must be >= 0 [m], got {stagger}")
+    if not (np.isfinite(palm_thickness) and palm_thickness > 0):
+        raise ParameterError(f"palm_thickness must be > 0 [m], got {palm_thickness}")
+    for key in ("name", "rolling"):
+        if key in finger_kwargs:
+            raise ParameterError(f"gripper_urdf sets the fingers' {key!r} itself; drop it")
+
+
+def _robot_body(text: str) -> list[str]:
+    """The lines between ``<robot ...>`` and ``</robot>`` of URDF text, comments dropped."""
+    body = text.splitlines()
+    start = next(i for i, s in enumerate(body) if s.startswith("<robot")) + 1
+    stop = max(i for i, s in enumerate(body) if s.startswith("</robot>"))
+    return [s for s in body[start:stop] if not s.lstrip().startswith("<!--")]
 
 
 def gripper_finger_chain(robot, side: str) -> list[str]:

@@ -266,26 +266,8 @@ def fit_ligament(
     """
     if method not in METHODS:
         raise ParameterError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
-    q = np.asarray(q, float)
-    if q.ndim != 2:
-        raise ParameterError(f"q must be (N, n), got shape {q.shape}")
-    N, n = q.shape
-    y, _ = as_batch(target, n, "target")
-    if len(y) != N:
-        raise ParameterError(f"target has {len(y)} samples, q has {N}")
-    if N < 2:
-        raise CalibrationError(f"a calibration needs samples along a closure; got {N}")
-    mask = np.ones((N, n), bool) if used is None else np.asarray(used, bool)
-    if mask.shape != (N, n):
-        raise ParameterError(f"used must have shape ({N}, {n}), got {mask.shape}")
-    for i in range(n):
-        if mask[:, i].sum() < 2:
-            label = names[i] if names is not None else f"joint {i + 1}"
-            raise CalibrationError(
-                f"joint {label!r}: fewer than 2 samples left to fit (the closure stays near "
-                "the joint's lower limit); record a closure that flexes every joint, or "
-                "lower min_angle"
-            )
+    q, y, mask = _samples(q, target, used, names)
+    n = q.shape[1]
     kb = _bounds(k_bounds, "k_bounds", 0.0)
     Pb = _bounds(P_bounds, "P_bounds", -np.inf)
     template = SoftHandLigament(np.ones(n), np.zeros(n), R, beta, ks)
@@ -296,17 +278,9 @@ def fit_ligament(
     basis = _Basis(q, Rv, bv, template.ks)
     names = list(names) if names is not None else [f"joint {i + 1}" for i in range(n)]
     evaluations = 0
+    lat = None
     if method == "fast":
-        k = np.empty(n)
-        P = np.empty(n)
-        at = np.zeros(n, bool)
-        for i in range(n):
-            s = mask[:, i]
-            u, v = basis.u[s, i], basis.v[s, i]
-            (ki, wi), _, at[i] = _fit_joint(y[s, i], u, v, kb, Pb, names[i])
-            k[i] = ki
-            P[i] = wi / ki if ki > 0 else Pb[0]
-        lat = None
+        k, P, at = _fast(basis, y, mask, kb, Pb, names)
     else:
         k, P, evaluations = _lattice(basis, y, mask, kb, Pb, lattice, chunk, progress)
         at = (
@@ -341,15 +315,62 @@ def fit_ligament(
     )
 
 
-def _lattice(basis, y, mask, kb, Pb, lattice, chunk, progress):
-    from scipy.optimize import minimize
+def _samples(q, target, used, names) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Checked (N, n) coordinates [rad], target torques [N m] and the mask of samples
+    each joint's cost uses (at least 2 per joint)."""
+    q = np.asarray(q, float)
+    if q.ndim != 2:
+        raise ParameterError(f"q must be (N, n), got shape {q.shape}")
+    N, n = q.shape
+    y, _ = as_batch(target, n, "target")
+    if len(y) != N:
+        raise ParameterError(f"target has {len(y)} samples, q has {N}")
+    if N < 2:
+        raise CalibrationError(f"a calibration needs samples along a closure; got {N}")
+    mask = np.ones((N, n), bool) if used is None else np.asarray(used, bool)
+    if mask.shape != (N, n):
+        raise ParameterError(f"used must have shape ({N}, {n}), got {mask.shape}")
+    for i in range(n):
+        if mask[:, i].sum() < 2:
+            label = names[i] if names is not None else f"joint {i + 1}"
+            raise CalibrationError(
+                f"joint {label!r}: fewer than 2 samples left to fit (the closure stays near "
+                "the joint's lower limit); record a closure that flexes every joint, or "
+                "lower min_angle"
+            )
+    return q, y, mask
 
+
+def _fast(basis, y, mask, kb, Pb, names) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The structured fit, joint by joint: k [N/m], P [-] and whether each is at a bound."""
+    n = y.shape[1]
+    k = np.empty(n)
+    P = np.empty(n)
+    at = np.zeros(n, bool)
+    for i in range(n):
+        s = mask[:, i]
+        u, v = basis.u[s, i], basis.v[s, i]
+        (ki, wi), _, at[i] = _fit_joint(y[s, i], u, v, kb, Pb, names[i])
+        k[i] = ki
+        P[i] = wi / ki if ki > 0 else Pb[0]
+    return k, P, at
+
+
+def _lattice_shape(lattice) -> tuple[int, int]:
+    """Points per axis (n_k, n_P), at least 2 each."""
     try:
         nk, nP = (int(v) for v in lattice)
     except (TypeError, ValueError):
         raise ParameterError(f"lattice must be (n_k, n_P), got {lattice!r}") from None
     if nk < 2 or nP < 2:
         raise ParameterError(f"lattice needs >= 2 points per axis, got {lattice!r}")
+    return nk, nP
+
+
+def _lattice(basis, y, mask, kb, Pb, lattice, chunk, progress):
+    """The paper's method: the best point of the (n_k n_P)^n lattice, refined by
+    L-BFGS-B; k [N/m], P [-] and the number of cost evaluations."""
+    nk, nP = _lattice_shape(lattice)
     N, n = y.shape
     kv = np.linspace(*kb, nk)
     Pv = np.linspace(*Pb, nP)
@@ -373,7 +394,16 @@ def _lattice(basis, y, mask, kb, Pb, lattice, chunk, progress):
             progress(min(start + block, total), total)
     digits = (best_idx // radix ** np.arange(n)) % radix
     x0 = np.concatenate([per_joint[digits, 0] / 1e3, per_joint[digits, 1]])  # k in N/mm
-    scale = max(best_cost, 1e-300)
+    x, count = _refine(basis, y, mask, kb, Pb, x0, max(best_cost, 1e-300))
+    return x[:n] * 1e3, x[n:], total + count
+
+
+def _refine(basis, y, mask, kb, Pb, x0, scale) -> tuple[np.ndarray, int]:
+    """L-BFGS-B from the lattice point ``x0`` = (k [N/mm], P), the cost divided by
+    ``scale``; the better of the two and the number of cost evaluations."""
+    from scipy.optimize import minimize
+
+    n = y.shape[1]
     count = [0]
 
     def f(x):
@@ -390,7 +420,7 @@ def _lattice(basis, y, mask, kb, Pb, lattice, chunk, progress):
         options={"ftol": 1e-15, "gtol": 1e-12, "maxiter": 20000, "maxfun": 200000},
     )
     x = sol.x if f(sol.x) <= f(x0) else x0
-    return x[:n] * 1e3, x[n:], total + count[0]
+    return x, count[0]
 
 
 def calibrate(

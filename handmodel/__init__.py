@@ -13,8 +13,8 @@ The data flow, one subpackage a step:
 * :mod:`handmodel.sim` and :mod:`handmodel.paper`: the forward models and the paper's
   reproductions, beside the library.
 
-Subpackages and the heavier names (:class:`ForceViewer`, :class:`QuasiStaticSolver`) are
-imported on first use.
+The exceptions are imported with the package; every other name and subpackage on first
+use, so ``import handmodel`` loads neither numpy nor Pinocchio nor any optional extra.
 """
 
 from __future__ import annotations
@@ -22,15 +22,6 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from .description.tree import Phalanx
-from .description.urdf import Mimic, RobotDescription
-from .estimation.calibration import Calibration, calibrate
-from .estimation.estimator import ContactEstimator
-from .estimation.hand import HandEstimate, HandEstimator
-from .estimation.problem import Estimate, EstimationProblem
-from .estimation.relaxed import PhalanxSurface
-from .estimation.streaming import StreamingEstimator
-from .estimation.uncertainty import Noise
 from .exceptions import (
     CalibrationError,
     ContactError,
@@ -49,29 +40,67 @@ from .exceptions import (
     URDFError,
     ViewerError,
 )
-from .model.contact import Contact
-from .model.coupling import Coupling
-from .model.finger import Finger
-from .model.hand import Hand
-from .model.plugins import SynergyPlugin
-from .model.roles import CouplingRoles, CouplingSplit
-from .terms.elastic import CustomField, ElasticField, LinearSpring, SoftHandLigament
-from .terms.transmission import HandTransmission, Motor, Transmission
 
 if TYPE_CHECKING:  # pragma: no cover
     from . import description, designs, modelfile, paper, sensing, sim, viz
+    from .description.tree import Phalanx
+    from .description.urdf import Mimic, RobotDescription
     from .designs import softhand
+    from .estimation.calibration import Calibration, calibrate
+    from .estimation.estimator import ContactEstimator
+    from .estimation.hand import HandEstimate, HandEstimator
+    from .estimation.problem import Estimate, EstimationProblem
+    from .estimation.relaxed import PhalanxSurface
+    from .estimation.streaming import StreamingEstimator
+    from .estimation.uncertainty import Noise
+    from .model.contact import Contact
+    from .model.coupling import Coupling
+    from .model.finger import Finger
+    from .model.hand import Hand
+    from .model.plugins import SynergyPlugin
+    from .model.roles import CouplingRoles, CouplingSplit
     from .sensing import Log, read_log, write_log
     from .sim import QuasiStaticSolver
+    from .terms.elastic import CustomField, ElasticField, LinearSpring, SoftHandLigament
+    from .terms.transmission import HandTransmission, Motor, Transmission
     from .viz import ForceViewer
 
 __version__ = "0.1.0"
 
-#: Names imported on first use: name -> (module, attribute or None for the module).
+#: Every name but the exceptions is imported on first use (numpy, Pinocchio and the
+#: optional extras load only when something needs them): name -> (module, attribute,
+#: or None for the module itself).
 _LAZY: dict[str, tuple[str, str | None]] = {
+    "Calibration": ("handmodel.estimation.calibration", "Calibration"),
+    "Contact": ("handmodel.model.contact", "Contact"),
+    "ContactEstimator": ("handmodel.estimation.estimator", "ContactEstimator"),
+    "Coupling": ("handmodel.model.coupling", "Coupling"),
+    "CouplingRoles": ("handmodel.model.roles", "CouplingRoles"),
+    "CouplingSplit": ("handmodel.model.roles", "CouplingSplit"),
+    "CustomField": ("handmodel.terms.elastic", "CustomField"),
+    "ElasticField": ("handmodel.terms.elastic", "ElasticField"),
+    "Estimate": ("handmodel.estimation.problem", "Estimate"),
+    "EstimationProblem": ("handmodel.estimation.problem", "EstimationProblem"),
+    "Finger": ("handmodel.model.finger", "Finger"),
     "ForceViewer": ("handmodel.viz", "ForceViewer"),
+    "Hand": ("handmodel.model.hand", "Hand"),
+    "HandEstimate": ("handmodel.estimation.hand", "HandEstimate"),
+    "HandEstimator": ("handmodel.estimation.hand", "HandEstimator"),
+    "HandTransmission": ("handmodel.terms.transmission", "HandTransmission"),
+    "LinearSpring": ("handmodel.terms.elastic", "LinearSpring"),
     "Log": ("handmodel.sensing", "Log"),
+    "Mimic": ("handmodel.description.urdf", "Mimic"),
+    "Motor": ("handmodel.terms.transmission", "Motor"),
+    "Noise": ("handmodel.estimation.uncertainty", "Noise"),
+    "Phalanx": ("handmodel.description.tree", "Phalanx"),
+    "PhalanxSurface": ("handmodel.estimation.relaxed", "PhalanxSurface"),
     "QuasiStaticSolver": ("handmodel.sim", "QuasiStaticSolver"),
+    "RobotDescription": ("handmodel.description.urdf", "RobotDescription"),
+    "SoftHandLigament": ("handmodel.terms.elastic", "SoftHandLigament"),
+    "StreamingEstimator": ("handmodel.estimation.streaming", "StreamingEstimator"),
+    "SynergyPlugin": ("handmodel.model.plugins", "SynergyPlugin"),
+    "Transmission": ("handmodel.terms.transmission", "Transmission"),
+    "calibrate": ("handmodel.estimation.calibration", "calibrate"),
     "description": ("handmodel.description", None),
     "designs": ("handmodel.designs.planar", None),
     "modelfile": ("handmodel.modelfile.schema", None),

@@ -241,3 +241,31 @@ def test_joint_angles_blocks_agree(softhand_finger, closure, monkeypatch):
     parts = imu.joint_angles(softhand_finger, Q[:, 1:], base=False)
     for name in ("theta", "q", "gravity", "orientations"):
         assert np.array_equal(getattr(whole, name), getattr(parts, name)), name
+
+
+def test_rotate_matches_matrices(rng):
+    R, q = _random_rotations(rng, 60)
+    v = rng.normal(size=(60, 3))
+    assert np.allclose(quaternion.rotate(q, v), np.einsum("nij,nj->ni", R, v), atol=1e-12)
+    back = quaternion.rotate(q, v, inverse=True)
+    assert np.allclose(back, np.einsum("nji,nj->ni", R, v), atol=1e-12)
+    # one vector, many rotations (broadcast over the leading axes)
+    Q = q.reshape(3, 20, 4)
+    one = quaternion.rotate(Q, [0.0, 0.0, 1.0])
+    assert one.shape == (3, 20, 3)
+    assert np.allclose(one.reshape(60, 3), R[:, :, 2], atol=1e-12)
+
+
+def test_rotation_round_trip_keeps_leading_shape(rng):
+    _, q = _random_rotations(rng, 24)
+    Q = q.reshape(2, 3, 4, 4)
+    back = quaternion.as_quat(quaternion.as_rotation(Q), Q.shape[:-1])
+    assert back.shape == Q.shape
+    assert np.allclose(np.abs(np.sum(back * Q, axis=-1)), 1.0, atol=1e-12)
+    M = quaternion.quat_to_matrix(Q)
+    assert M.shape == (2, 3, 4, 3, 3)
+    assert np.all(quaternion.matrix_to_quat(M)[..., 0] >= 0)
+
+
+def test_twist_angle_is_exported():
+    assert hm.sensing.twist_angle is quaternion.twist_angle is imu.twist_angle

@@ -114,6 +114,6 @@ def test_sensing_loads_scipy_on_first_use():
     loaded = _loaded_after("import handmodel.sensing")
     assert "scipy" not in loaded and "pinocchio" not in loaded
     loaded = _loaded_after(
-        "from handmodel.sensing import quaternion; quaternion.quat_exp([0.0, 0.0, 0.1])"
+        "from handmodel.sensing import quaternion; quaternion.quat_log([1.0, 0.0, 0.0, 0.0])"
     )
     assert "scipy" in loaded

@@ -269,3 +269,11 @@ def test_rotation_round_trip_keeps_leading_shape(rng):
 
 def test_twist_angle_is_exported():
     assert hm.sensing.twist_angle is quaternion.twist_angle is imu.twist_angle
+
+
+def test_relative_twist_is_the_twist_of_the_relative_rotation(rng):
+    _, a = _random_rotations(rng, 40)
+    _, b = _random_rotations(rng, 40)
+    axis = np.array([0.3, -1.0, 0.2])
+    full = imu.twist_angle(quaternion.quat_multiply(quaternion.quat_conjugate(a), b), axis)
+    assert np.allclose(quaternion.relative_twist(a, b, axis), full, atol=1e-12)

@@ -35,6 +35,7 @@ from .quaternion import (
     matrix_to_quat,
     quat_conjugate,
     quat_multiply,
+    relative_twist,
     rotate,
     twist_angle,
 )
@@ -146,9 +147,7 @@ def joint_angles(
             Qb = quat_multiply(heading, Qb)
         aligned[a:b] = Qb
         L = quat_multiply(Qb, C)
-        theta[a:b] = twist_angle(
-            quat_multiply(quat_conjugate(L[:, :-1]), L[:, 1:]), finger.flexion_axis
-        )
+        theta[a:b] = relative_twist(L[:, :-1], L[:, 1:], finger.flexion_axis)
         # gravity in the base frame: R_base^T W^T (0, 0, -g), with W R_base M_0 = A_0
         gravity[a:b] = -g_mag * rotate(quat_multiply(Qb[:, 0], Mb), _EZ, inverse=True)
     q = finger.from_relative_angles(theta)

@@ -2,13 +2,15 @@
 
 A quaternion here maps vectors of a body (IMU) frame to a reference frame, as the
 rotation matrix :func:`quat_to_matrix` returns. Conversions (matrices, rotation vectors:
-the exponential map and its inverse) and rotating vectors are scipy's
+the logarithm) and rotating vectors are scipy's
 :class:`~scipy.spatial.transform.Rotation` (vectorised); this module fixes the
 ``[w, x, y, z]`` convention and the broadcasting over leading axes (``(..., 4)``
-arrays). Three operations are written out: the product (:func:`quat_multiply`, faster
-than scipy's on large batches), the smallest rotation onto the vertical
-(:func:`gravity_quat`) and the swing-twist angle (:func:`twist_angle`), which scipy has
-no batched form of.
+arrays). Written out in numpy: the product (:func:`quat_multiply`, an order of
+magnitude faster than scipy's composition on large batches), the exponential
+(:func:`quat_exp`, taken once per filter step on a few IMUs, where scipy's per-call
+overhead dominates), and what scipy has no batched form of: the smallest rotation onto
+the vertical (:func:`gravity_quat`) and the swing-twist angle (:func:`twist_angle`,
+:func:`relative_twist`).
 
 scipy is imported on first use, so that importing :mod:`handmodel.sensing` stays light.
 """
@@ -82,16 +84,29 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
 
 
 def matrix_to_quat(R: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) rotation matrices -> (..., 4) unit quaternions with ``w >= 0``."""
+    """(..., 3, 3) rotation matrices -> (..., 4) unit quaternions with ``w >= 0``.
+
+    The matrices are taken as rotations (not re-orthogonalised).
+    """
     R = np.asarray(R, dtype=float)
-    q = as_quat(_rotation_class().from_matrix(_flat(R, 3, 3)), R.shape[:-2])
+    q = as_quat(_rotation_class().from_matrix(_flat(R, 3, 3), assume_valid=True), R.shape[:-2])
     return q * np.where(q[..., :1] < 0, -1.0, 1.0)
 
 
 def quat_exp(v: np.ndarray) -> np.ndarray:
-    """Unit quaternion of the rotation vector ``v`` (..., 3) [rad]."""
+    """Unit quaternion of the rotation vector ``v`` (..., 3) [rad]:
+    ``(cos(|v|/2), sin(|v|/2) v / |v|)``.
+
+    Written out rather than through ``Rotation.from_rotvec``: the Mahony filter takes
+    one exponential per sample on a handful of IMUs, where scipy's per-call overhead
+    doubles the cost of the step.
+    """
     v = np.asarray(v, dtype=float)
-    return as_quat(_rotation_class().from_rotvec(_flat(v, 3)), v.shape[:-1])
+    angle = np.linalg.norm(v, axis=-1, keepdims=True)
+    half = 0.5 * angle
+    with np.errstate(invalid="ignore", divide="ignore"):
+        k = np.where(angle > 1e-12, np.sin(half) / np.where(angle > 0, angle, 1.0), 0.5)
+    return np.concatenate([np.cos(half), k * v], axis=-1)
 
 
 def quat_log(q: np.ndarray) -> np.ndarray:
@@ -135,4 +150,21 @@ def twist_angle(quat: np.ndarray, axis: np.ndarray) -> np.ndarray:
     axis = np.asarray(axis, float) / np.linalg.norm(axis)
     s = np.einsum("...i,i->...", quat[..., 1:], axis)
     ang = 2 * np.arctan2(s, quat[..., 0])
+    return (ang + np.pi) % (2 * np.pi) - np.pi
+
+
+def relative_twist(a: np.ndarray, b: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """``twist_angle(conj(a) b, axis)`` [rad] for (..., 4) quaternions, from the two
+    parts of the product the twist needs (its scalar part and its projection on
+    ``axis``), without forming the rest."""
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    aw, av = a[..., 0], a[..., 1:]
+    bw, bv = b[..., 0], b[..., 1:]
+    ax, ay, az = axis
+    a1, a2, a3 = av[..., 0], av[..., 1], av[..., 2]
+    b1, b2, b3 = bv[..., 0], bv[..., 1], bv[..., 2]
+    w = aw * bw + a1 * b1 + a2 * b2 + a3 * b3
+    cross_axis = ax * (a2 * b3 - a3 * b2) + ay * (a3 * b1 - a1 * b3) + az * (a1 * b2 - a2 * b1)
+    s = aw * (bv @ axis) - bw * (av @ axis) - cross_axis
+    ang = 2 * np.arctan2(s, w)
     return (ang + np.pi) % (2 * np.pi) - np.pi

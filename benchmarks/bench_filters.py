@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 import handmodel as hm
-from handmodel.cli import main as cli
+from handmodel import cli
 from handmodel.designs.softhand import DEFAULTS
 from handmodel.sensing import filters, imu, logs, synthetic
 

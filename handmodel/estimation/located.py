@@ -50,10 +50,12 @@ from typing import NamedTuple
 import numpy as np
 
 from ..exceptions import ParameterError
-from .methods.located import CRITERIA
 from .relaxed import LEVELS, RelaxedSolution, SurfaceColumns, assemble, fit_model
 
 __all__ = ["CRITERIA", "contact_models", "solve_located"]
+
+#: Model-selection criteria (see the module docstring).
+CRITERIA = ("parameters", "contacts")
 
 
 class _Fit(NamedTuple):

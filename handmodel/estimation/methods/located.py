@@ -20,14 +20,13 @@ if TYPE_CHECKING:
     from ..estimator import ContactEstimator
     from ..problem import EstimationProblem
 
-__all__ = ["CRITERIA", "METHOD", "solve"]
-
-#: Model-selection criteria of :func:`handmodel.estimation.located.solve_located`.
-CRITERIA = ("parameters", "contacts")
+__all__ = ["METHOD", "solve"]
 
 
 def check_criterion(value) -> str:
-    """One of :data:`CRITERIA`."""
+    """One of :data:`handmodel.estimation.located.CRITERIA`."""
+    from ..located import CRITERIA
+
     if value not in CRITERIA:
         raise ParameterError(f"unknown criterion {value!r}; choose one of {', '.join(CRITERIA)}")
     return value

@@ -30,6 +30,10 @@ def describe(finger) -> str:
     """A plain-text description of a finger."""
     lines = [f"finger {finger.name!r}: {finger.n} coordinate(s), {finger.m} phalanges"]
     lines.append("  coordinates [rad]: " + ", ".join(finger.coordinate_names))
+    sign = "positive" if finger.closing.sign > 0 else "negative"
+    lines.append(
+        f"  closes toward {sign} angles (closing {finger.closing}; override with closing=)"
+    )
     lines += _coupling_lines(finger.coupling)
     lines.append("  phalanges (link frame; length [m], mass [kg]):")
     for p, c, mass in zip(finger.phalanx_info, finger.contacts, finger.masses):

@@ -195,7 +195,8 @@ class Phalanx:
         end: (3,) distal end: the next joint's axis, or the fingertip [m].
         axis: (3,) unit flexion axis in the link frame.
         direction: (3,) unit vector along the phalanx, in the flexion plane.
-        normal: (3,) unit palmar normal, ``axis x direction``.
+        normal: (3,) unit palmar normal, ``axis x direction`` as measured; a finger
+            turns it to its closing side (:mod:`handmodel.model.closing`).
         length: In-plane distance from ``start`` to ``end`` [m].
     """
 

@@ -16,12 +16,14 @@ from __future__ import annotations
 import io
 import logging
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..exceptions import UnknownNameError, URDFError
+from . import xacro as _xacro
 
 _WIDE_LIMIT = 1.0e3  # [rad] stand-in limit for continuous joints
 MOVABLE_TYPES = ("revolute", "continuous")
@@ -158,6 +160,7 @@ def load(
     package_dirs: tuple[str, ...] | list[str] | None = None,
     *,
     from_string: bool = False,
+    xacro_args: Mapping[str, object] | None = None,
 ) -> RobotDescription:
     """Read and validate a URDF and build its Pinocchio model, all joints independent.
 
@@ -166,18 +169,25 @@ def load(
     build (the Pinocchio model).
 
     Args:
-        source: Path to a ``.urdf`` file, or the XML itself with ``from_string=True``.
-        package_dirs: Folders where ``package://NAME/...`` paths are looked up (the
-            folder that *contains* ``NAME``). Only the viewer needs meshes.
+        source: Path to a ``.urdf`` file, a ``.xacro`` file (expanded first, see
+            :mod:`handmodel.description.xacro`; extra ``xacro``), or the XML itself with
+            ``from_string=True``.
+        package_dirs: Folders where ``package://NAME/...`` paths (and a xacro file's
+            ``$(find NAME)``) are looked up (the folder that *contains* ``NAME``). Only
+            the viewer needs meshes.
         from_string: Treat ``source`` as XML text.
+        xacro_args: ``{name: value}`` for a xacro file's ``<xacro:arg>``s; only with a
+            ``.xacro`` file.
 
     Raises:
         URDFError: The file is missing, is not XML, is not a valid URDF, has a joint
             type this library does not model (prismatic, floating, planar), or
-            Pinocchio cannot build it.
+            Pinocchio cannot build it; a xacro file cannot be expanded, or
+            ``xacro_args`` are given for a file that is not xacro.
+        OptionalDependencyError: A ``.xacro`` file without the ``xacro`` extra.
     """
     package_dirs = tuple(str(p) for p in (package_dirs or ()))
-    path, text, label = _read(source, from_string)
+    path, text, label = _read(source, from_string, xacro_args, package_dirs)
     root = _parse_xml(text, label)
     _check_elements(root, label)
     urdf = _parse_urdf(text, path, package_dirs, label)
@@ -197,12 +207,25 @@ def load(
 
 
 # ---------------------------------------------------------------------- parse
-def _read(source: str | os.PathLike, from_string: bool) -> tuple[Path | None, str, str]:
-    """The file read (``None`` for a string), its text and its label for messages."""
+def _read(
+    source: str | os.PathLike,
+    from_string: bool,
+    xacro_args: Mapping[str, object] | None = None,
+    package_dirs: tuple[str, ...] = (),
+) -> tuple[Path | None, str, str]:
+    """The file read (``None`` for a string), its (URDF) text and its label for messages."""
+    if xacro_args is not None and (from_string or not _xacro.is_xacro(source)):
+        raise URDFError(
+            "xacro_args are given but the source is not a .xacro file; drop xacro_args, "
+            "or give the .xacro file",
+            "<string>" if from_string else str(source),
+        )
     if from_string:
         return None, str(source), "<string>"
     path = Path(source)
     label = str(path)
+    if _xacro.is_xacro(path):
+        return path, _xacro.expand(path, xacro_args, package_dirs), label
     if not path.is_file():
         raise URDFError("no such file; give the path to a .urdf file", label)
     try:
@@ -234,7 +257,7 @@ def _parse_urdf(text: str, path: Path | None, package_dirs: tuple[str, ...], lab
     log.setLevel(logging.CRITICAL)
     try:
         urdf = yourdfpy.URDF.load(
-            io.StringIO(text) if path is None else str(path),
+            io.StringIO(text) if path is None or _xacro.is_xacro(path) else str(path),
             build_scene_graph=False,
             load_meshes=False,
             filename_handler=handler,

@@ -8,11 +8,14 @@ Frames and signs:
   (see :mod:`handmodel.model.coupling`); for a rolling (CORE) joint written as two revolute
   halves plus a ``<mimic>`` twin, it is the *half* angle, and its generalised force is
   the sum of the torques on both halves.
-* Joint axes are taken as written in the URDF: a positive joint angle flexes the finger.
-  The default contact normal of a phalanx is ``axis x u`` (``u`` the unit vector along
-  the phalanx), the side the phalanx moves toward as its joint angle grows: its palmar
-  side. Contact forces are the forces the phalanges exert on the object along that
-  normal; the object's reaction on the finger is their opposite.
+* Joint axes are taken as written in the URDF. A finger's *closing sign* ``s``
+  (:attr:`Finger.closing`, :mod:`handmodel.model.closing`) says whether its coordinates
+  grow (+1) or shrink (-1) as it closes, decided from the file or given. The default
+  contact normal of a phalanx is ``+-(axis x u)`` (``u`` the unit vector along the
+  phalanx), the side the phalanx moves toward as the finger closes: its palmar side
+  (``s (axis x u)`` for a phalanx turned by its own coordinate). Contact forces are the
+  forces the phalanges exert on the object along that normal; the object's reaction on
+  the finger is their opposite.
 * ``reduced_jacobian(q)[i, j]`` is the generalised force on coordinate ``i`` produced by
   a unit force on phalanx ``j`` at its contact point along its contact direction,
   ``(J_full S)^T n``: the matrix ``J_r^T`` of the paper's eq. (22). Equilibrium with
@@ -48,6 +51,7 @@ from .backends._choice import choose_backend, select_backend
 from .backends._frames import shift
 from .backends.base import ContactProblem, KinematicsBackend
 from .backends.pinocchio import PinocchioBackend
+from .closing import Closing, decide, orient
 from .contact import Contact, contacts_for
 from .coupling import Coupling, CouplingSpec, coupling_for
 
@@ -71,6 +75,8 @@ class Finger:
         backend: ``"auto"`` (default): the compiled planar chain where the finger
             compiles, else Pinocchio; ``"planar"``: the planar chain or an error;
             ``"pinocchio"``: Pinocchio only.
+        closing: The closing sign the phalanges' normals were oriented by (default
+            ``Closing()``: +1).
 
     Attributes:
         robot: The loaded URDF and its full Pinocchio model.
@@ -87,6 +93,8 @@ class Finger:
         contacts: One :class:`Contact` per phalanx, in the same order.
         base: The base frame's link (the URDF root).
         flexion_axis: (3,) unit flexion axis in the base frame.
+        closing: The :class:`~handmodel.model.closing.Closing` sign (+1: coordinates
+            grow as the finger closes) and the rule that decided it.
         lower: (n,) lower limit of each coordinate [rad], from the URDF limits of the
             finger joints that coordinate alone moves (``-inf`` where there is none).
         upper: (n,) upper limit of each coordinate [rad] (``inf`` where there is none).
@@ -115,6 +123,7 @@ class Finger:
         name: str = "finger",
         *,
         backend: str = "auto",
+        closing: Closing | None = None,
     ) -> None:
         joints, phalanges, contacts = tuple(joints), tuple(phalanges), tuple(contacts)
         if [c.link for c in contacts] != [p.link for p in phalanges]:
@@ -135,6 +144,7 @@ class Finger:
         self.contacts = contacts
         self.base = robot.root_link
         self.flexion_axis = flexion_axis
+        self.closing = closing if closing is not None else Closing()
         self.lower, self.upper = maps.lower, maps.upper
         self.reference = reference
         self.backend: KinematicsBackend = chosen
@@ -158,11 +168,13 @@ class Finger:
         tip: str | Sequence[float] | None = None,
         package_dirs: Sequence[str] | None = None,
         backend: str = "auto",
+        closing: int | Closing | None = None,
+        xacro_args: Mapping[str, object] | None = None,
     ) -> Finger:
-        """Load a planar under-actuated finger from a URDF file.
+        """Load a planar under-actuated finger from a URDF (or xacro) file.
 
         Args:
-            path: The ``.urdf`` file.
+            path: The ``.urdf`` file, or a ``.xacro`` file (extra ``xacro``).
             contacts: ``{link: (point_xyz, direction_xyz)}`` in the link frame [m], for
                 the phalanges whose contact is not the default (midpoint, palmar normal).
             coupling: A :class:`Coupling`, or ``{joint: (master, multiplier, offset)}``
@@ -176,18 +188,25 @@ class Finger:
             tip: The distal phalanx's far end: a link fixed to it, or a point in its frame
                 [m]. Default: a link fixed to the distal phalanx if there is exactly one,
                 else the farthest extent of its geometry along the finger.
-            package_dirs: Folders for ``package://`` paths (meshes).
+            package_dirs: Folders for ``package://`` paths (meshes) and a xacro file's
+                ``$(find pkg)``.
             backend: The kinematics backend, one of
                 :data:`~handmodel.model.backends.BACKENDS` (see :class:`Finger`).
+            closing: +1 if the finger closes toward positive coordinates, -1 toward
+                negative ones; default: decided from the file
+                (:mod:`handmodel.model.closing`).
+            xacro_args: ``{name: value}`` for a xacro file's ``<xacro:arg>``s.
 
         Raises:
-            URDFError: The file cannot be read or is not a valid URDF.
+            URDFError: The file cannot be read or is not a valid URDF (or xacro).
+            OptionalDependencyError: A ``.xacro`` file without the ``xacro`` extra.
+            ParameterError: ``closing`` is not +1 or -1.
             CouplingError: A coupling is inconsistent.
             FingerError: The chain branches, has no joint, or a phalanx has zero length.
             PlanarityError: The flexion axes are not parallel.
             ContactError: A contact names an unknown link or is malformed.
         """
-        robot = _urdf.load(path, package_dirs)
+        robot = _urdf.load(path, package_dirs, xacro_args=xacro_args)
         return cls.from_description(
             robot,
             contacts,
@@ -198,6 +217,7 @@ class Finger:
             phalanges=phalanges,
             tip=tip,
             backend=backend,
+            closing=closing,
         )
 
     @classmethod
@@ -215,6 +235,7 @@ class Finger:
         chain: Sequence[str] | None = None,
         name: str = "finger",
         backend: str = "auto",
+        closing: int | Closing | None = None,
     ) -> Finger:
         """Build a finger from an already loaded URDF (see :meth:`from_urdf`).
 
@@ -224,6 +245,8 @@ class Finger:
             name: A label for messages and viewers.
             backend: The kinematics backend, one of
                 :data:`~handmodel.model.backends.BACKENDS`.
+            closing: +1, -1 or a :class:`~handmodel.model.closing.Closing`; default:
+                decided from the joint limits (:mod:`handmodel.model.closing`).
         """
         joints = list(chain) if chain is not None else serial_chain(robot)
         if not joints:
@@ -238,10 +261,14 @@ class Finger:
             ignore_mimic=ignore_mimic,
             locked=locked,
         )
-        check_planar(robot, joints, full.c)
+        axes = check_planar(robot, joints, full.c)
         infos = measure_phalanges(robot, joints, phalanges, tip)
+        signs = np.sign(axes @ axes[0])
+        maps = chain_maps(robot, full, joints, infos, signs)
+        side = decide(Closing.coerce(closing), maps.lower, maps.upper)
+        infos = orient(robot, full, infos, side.sign)
         cts = contacts_for(infos, contacts, robot.urdf.link_map)
-        return cls(robot, full, joints, infos, cts, name=name, backend=backend)
+        return cls(robot, full, joints, infos, cts, name=name, backend=backend, closing=side)
 
     # ------------------------------------------------------------------ sizes, names
     @property

@@ -45,6 +45,7 @@ from ..description import urdf as _urdf
 from ..exceptions import CouplingError, FingerError, ParameterError, UnknownNameError
 from ..terms import transmission as _transmission
 from ..terms.transmission import HandTransmission
+from . import closing as _closing
 from .coupling import Coupling
 from .finger import Finger
 from .hand_spec import HandLayout, HandSpec
@@ -55,28 +56,58 @@ from .roles import CouplingRoles, CouplingSplit
 __all__ = ["Hand", "HandLayout", "HandSpec"]
 
 
-def _build_fingers(robot, full: Coupling, flexion, spec: HandSpec) -> dict[str, Finger]:
-    """One :class:`Finger` per flexion chain, sharing the hand coupling ``full``."""
+def _build_fingers(robot, full: Coupling, flexion, spec: HandSpec, split) -> dict[str, Finger]:
+    """One :class:`Finger` per flexion chain, sharing the hand coupling ``full``, each
+    on its closing side (:mod:`handmodel.model.closing`: given, synergy, limits, facing
+    the other fingers, default)."""
     tips = spec.tips if isinstance(spec.tips, Mapping) else {label: spec.tips for label in flexion}
-    for key, given in (("contacts", spec.contacts), ("tips", tips), ("phalanges", spec.phalanges)):
-        unknown = set(given) - set(flexion)
+    given = {k: _closing.Closing.coerce(v, f"closing[{k!r}]") for k, v in spec.closing.items()}
+    for key, named in (
+        ("contacts", spec.contacts),
+        ("tips", tips),
+        ("phalanges", spec.phalanges),
+        ("closing", given),
+    ):
+        unknown = set(named) - set(flexion)
         if unknown:
             raise UnknownNameError("finger", sorted(unknown)[0], flexion, f"in {key}=")
-    fingers = {}
-    for label, flex in flexion.items():
+
+    def build(label, side):
         try:
-            fingers[label] = Finger.from_description(
+            return Finger.from_description(
                 robot,
                 spec.contacts.get(label),
                 coupling=full,
-                chain=list(flex),
+                chain=list(flexion[label]),
                 name=label,
                 tip=tips.get(label),
                 phalanges=spec.phalanges.get(label),
+                closing=side,
             )
         except FingerError as e:
             raise type(e)(f"finger {label!r}: {e}", joint=e.joint, link=e.link) from e
+
+    fingers = {label: build(label, given.get(label)) for label in flexion}
+    for label, f in list(fingers.items()):
+        side = _decided(f, fingers, split, given.get(label))
+        if side.sign != f.closing.sign:
+            fingers[label] = build(label, side)
+        else:
+            f.closing = side
     return fingers
+
+
+def _decided(f: Finger, fingers: Mapping[str, Finger], split, given) -> _closing.Closing:
+    """A finger's closing side with the hand's evidence (synergy, other fingers)."""
+    synergy = _closing.vote(np.sign(split.ratios(f.coupling)))
+    q0 = np.zeros(f.n)
+    points = f.contact_points(q0)
+    normals = f.contact_directions(q0) * f.closing.sign  # the s = +1 normals
+    others = [g.contact_points(np.zeros(g.n)) for k, g in fingers.items() if g is not f]
+    facing = _closing.facing_vote(
+        points, normals, np.concatenate(others) if others else np.zeros((0, 3))
+    )
+    return _closing.decide(given, f.lower, f.upper, synergy=synergy, facing=facing)
 
 
 # ---------------------------------------------------------------------- the hand
@@ -148,11 +179,13 @@ class Hand:
         contacts: Mapping[str, Mapping[str, object]] | None = None,
         tips: Mapping[str, object] | None = None,
         phalanges: Mapping[str, Sequence[str]] | None = None,
+        closing: Mapping[str, int] | None = None,
+        xacro_args: Mapping[str, object] | None = None,
     ) -> Hand:
-        """Load a hand from a URDF file.
+        """Load a hand from a URDF (or xacro) file.
 
         Args:
-            path: The ``.urdf`` file.
+            path: The ``.urdf`` file, or a ``.xacro`` file (extra ``xacro``).
             couplings: A :class:`CouplingRoles`; or ``{joint: (master, multiplier,
                 offset)}`` rigid couplings added to the default roles; default
                 :class:`CouplingRoles()` (SoftHand-style names). When the file carries
@@ -170,15 +203,20 @@ class Hand:
                 (or one value for every finger), for fingers whose distal phalanx has no
                 tip link and no geometry.
             phalanges: ``{finger: [links]}`` to choose a finger's phalanges.
+            closing: ``{finger: +1 | -1}``: the side a finger closes toward (+1:
+                its coordinates grow); default: decided from the file
+                (:mod:`handmodel.model.closing`), see :attr:`Finger.closing`.
+            xacro_args: ``{name: value}`` for a xacro file's ``<xacro:arg>``s.
 
         Raises:
-            URDFError: The file cannot be read.
+            URDFError: The file cannot be read (or a xacro file cannot be expanded).
+            ParameterError: A ``closing`` value is not +1 or -1.
             CouplingError, UnknownNameError: A coupling spec is inconsistent or names an
                 unknown joint.
             FingerError: No finger found, a finger chain branches, a named palm does not
                 exist, or a phalanx cannot be measured.
         """
-        robot = _urdf.load(path, package_dirs)
+        robot = _urdf.load(path, package_dirs, xacro_args=xacro_args)
         return cls.from_description(
             robot,
             couplings,
@@ -188,6 +226,7 @@ class Hand:
             contacts=contacts,
             tips=tips,
             phalanges=phalanges,
+            closing=closing,
         )
 
     @classmethod
@@ -202,9 +241,11 @@ class Hand:
         contacts: Mapping[str, Mapping[str, object]] | None = None,
         tips: Mapping[str, object] | None = None,
         phalanges: Mapping[str, Sequence[str]] | None = None,
+        closing: Mapping[str, int] | None = None,
     ) -> Hand:
         """Build a hand from an already loaded URDF (see :meth:`from_urdf`)."""
         spec = HandSpec(
+            closing=closing or {},
             roles=couplings,
             locked=locked or {},
             inputs=inputs,
@@ -230,7 +271,7 @@ class Hand:
         for j, m in layout.followers.items():
             locked[j] = values[j] = m.multiplier * values[m.master] + m.offset
         full = layout.split.coupling(values)
-        fingers = _build_fingers(robot, full, layout.flexion, spec)
+        fingers = _build_fingers(robot, full, layout.flexion, spec, layout.split)
         # every finger's coordinates in the hand coupling, in finger order
         coords = [c for f in fingers.values() for c in f.coordinate_names]
         if len(set(coords)) != len(coords):

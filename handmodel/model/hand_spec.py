@@ -41,6 +41,8 @@ class HandSpec:
         tips: ``{finger: link name or (3,) point [m] in the distal link frame}``, or one
             value for every finger.
         phalanges: ``{finger: [links]}`` to choose a finger's phalanges.
+        closing: ``{finger: +1 | -1}``, the side a finger closes toward (default:
+            decided from the file, :mod:`handmodel.model.closing`).
 
     Raises:
         CouplingError: ``roles`` is neither a :class:`CouplingRoles` nor a mapping.
@@ -53,6 +55,7 @@ class HandSpec:
     contacts: Mapping[str, Mapping[str, object]] = field(default_factory=dict)
     tips: object = None
     phalanges: Mapping[str, Sequence[str]] = field(default_factory=dict)
+    closing: Mapping[str, int] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -62,6 +65,7 @@ class HandSpec:
         set_(self, "contacts", dict(self.contacts or {}))
         set_(self, "tips", _tips(self.tips))
         set_(self, "phalanges", dict(self.phalanges or {}))
+        set_(self, "closing", dict(self.closing or {}))
 
     def resolve(self, robot: _urdf.RobotDescription) -> HandLayout:
         """Lay the spec out on a description: roles, fingers, held joints.

@@ -14,7 +14,17 @@ import numpy as np
 from ..exceptions import HandModelError, ModelFileError
 
 #: Keys of the ``[model]`` table.
-_MODEL_KEYS = {"urdf", "name", "gravity", "phalanges", "tip", "package_dirs", "ignore_mimic"}
+_MODEL_KEYS = {
+    "urdf",
+    "name",
+    "gravity",
+    "phalanges",
+    "tip",
+    "package_dirs",
+    "ignore_mimic",
+    "closing",
+    "xacro_args",
+}
 
 
 def floats(value, where: str, size: int | None = None) -> tuple[float, ...]:

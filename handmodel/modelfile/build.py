@@ -12,6 +12,7 @@ the table.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 from ..exceptions import ContactError, HandModelError, ModelFileError
@@ -39,7 +40,10 @@ def _robot(mf: ModelFile) -> RobotDescription:
             f"{mf.path}: [model] urdf = {mf.urdf} does not exist (paths are relative "
             "to the model file)"
         )
-    return _urdf.load(mf.urdf, mf.package_dirs or None)
+    try:
+        return _urdf.load(mf.urdf, mf.package_dirs or None, xacro_args=mf.xacro_args)
+    except HandModelError as e:
+        raise ModelFileError(f"{mf.path}: [model] urdf: {e}") from e
 
 
 def merged_roles(mf: ModelFile) -> CouplingRoles | None:
@@ -88,6 +92,7 @@ def finger(mf: ModelFile) -> Finger:
         "phalanges": mf.phalanges,
         "tip": mf.tip,
         "name": mf.name,
+        "closing": mf.closing,
     }
     try:
         if mf.roles is None:
@@ -120,7 +125,20 @@ def hand_spec(mf: ModelFile) -> HandSpec:
         palm=ht.palm,
         tips=ht.tips,
         phalanges=dict(ht.phalanges),
+        closing=_hand_closing(mf),
     )
+
+
+def _hand_closing(mf: ModelFile) -> dict[str, Any]:
+    """``[model] closing`` of a hand file: a ``{finger: +1 | -1}`` table."""
+    if mf.closing is None:
+        return {}
+    if not isinstance(mf.closing, Mapping):
+        raise ModelFileError(
+            f"{mf.path}: [model] closing of a hand must be a table {{finger = 1 or -1}}, "
+            f"got {mf.closing!r}"
+        )
+    return dict(mf.closing)
 
 
 def _contacts_by_finger(mf: ModelFile, robot, layout: HandLayout) -> dict[str, dict[str, Any]]:

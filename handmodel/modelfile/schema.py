@@ -125,6 +125,9 @@ class ModelFile:
         coupling: ``{joint: [master, multiplier, offset]}``.
         locked: ``{joint: angle}`` [rad].
         phalanges, tip, package_dirs, ignore_mimic: Passed to :meth:`Finger.from_urdf`.
+        closing: +1/-1 for a finger, ``{finger: +1 | -1}`` for a hand (the side it
+            closes toward, :mod:`handmodel.model.closing`); ``None``: from the file.
+        xacro_args: ``{name: value}`` for a ``.xacro`` URDF's ``<xacro:arg>``s.
         hand_table: The ``[hand]`` table (:class:`HandTable`), ``None`` for a single
             finger.
         roles: The ``[roles]`` table as :class:`~handmodel.model.roles.CouplingRoles`
@@ -160,6 +163,8 @@ class ModelFile:
     masses: Mapping[str, float] = field(default_factory=dict)
     com: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
     inertia: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
+    closing: Any = None
+    xacro_args: Mapping[str, Any] | None = None
 
     def __post_init__(self) -> None:
         where = str(self.path or "model")
@@ -333,6 +338,9 @@ class ModelFile:
             model["package_dirs"] = list(self.package_dirs)
         if self.ignore_mimic:
             model["ignore_mimic"] = list(self.ignore_mimic)
+        for key in ("closing", "xacro_args"):
+            if getattr(self, key) is not None:
+                model[key] = getattr(self, key)
         return model
 
     def save(self, path: str | os.PathLike, header: str = _MODEL_HEADER) -> Path:
@@ -434,6 +442,8 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None) -> ModelFile
             masses=doc.get("masses", {}),
             com=doc.get("com", {}),
             inertia=doc.get("inertia", {}),
+            closing=model.get("closing"),
+            xacro_args=model.get("xacro_args"),
         )
     except (TypeError, ValueError) as e:
         raise ModelFileError(f"{where}: invalid value: {e}") from e

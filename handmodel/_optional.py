@@ -2,9 +2,26 @@
 
 from __future__ import annotations
 
+import importlib.util
 from collections.abc import Iterable
 
 from .exceptions import OptionalDependencyError
+
+
+def require(package: str, extra: str, feature: str) -> None:
+    """Check that ``package`` is installed, without importing it (for checks made before
+    any work starts).
+
+    Raises:
+        OptionalDependencyError: It is not; the message names ``feature`` and the pip
+            command installing ``handmodel[extra]``.
+    """
+    try:
+        found = importlib.util.find_spec(package) is not None
+    except (ImportError, ValueError):
+        found = False
+    if not found:
+        raise OptionalDependencyError(package, extra, feature)
 
 
 def pyplot(feature: str):

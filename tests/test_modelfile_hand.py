@@ -93,7 +93,7 @@ def test_hand_table_options_reach_the_hand(tmp_path):
 
 @requires_hands()
 def test_bundled_example_loads():
-    mf = modelfile.load(ROOT / "urdf" / "soft_hand.toml")
+    mf = modelfile.load(ROOT / "tests" / "data" / "soft_hand.toml")
     hand = mf.hand()
     assert {k: f.n for k, f in hand.fingers.items()} == {
         "thumb": 2,

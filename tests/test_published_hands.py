@@ -1,5 +1,10 @@
 """The published SoftHand-family URDFs load as a user finds them, with their fingers,
-independent coordinates and reduced quantities right (read from ../shared/hands)."""
+independent coordinates and reduced quantities right (read from ../shared/hands).
+
+What they add to the bundled hand's tests (tests/test_softhand_hand.py, which need
+nothing beside the checkout): files as their authors wrote them, with meshes through
+package:// paths, abduction joints that mimic the synergy, chained mimics and plugin
+blocks that Pinocchio's parser rejects or ignores, and hand-scaled masses."""
 
 from __future__ import annotations
 

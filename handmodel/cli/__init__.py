@@ -21,6 +21,7 @@ COMMAND_MODULES = (
     "handmodel.cli.estimate",
     "handmodel.cli.info",
     "handmodel.cli.view",
+    "handmodel.cli.plot",
 )
 
 

@@ -1,4 +1,5 @@
-"""Loading and progress helpers shared by the ``calibrate`` and ``estimate`` commands."""
+"""Loading and progress helpers shared by the ``calibrate`` and ``estimate`` commands
+(finger or hand: :mod:`handmodel.cli._target`)."""
 
 from __future__ import annotations
 
@@ -31,28 +32,31 @@ def bar(total: int, desc: str) -> Iterator[Any]:
 
 
 def load(args):
-    """``(model, finger, log)`` from ``--model``, ``--params`` and ``--log``."""
-    from .. import modelfile
+    """``(target, log)`` from ``--model`` (a finger or a hand), ``--params`` and ``--log``."""
     from ..sensing.logs import read_log
+    from ._target import load_target
 
-    model = modelfile.load(args.model)
-    if getattr(args, "params", None):
-        model = model.with_elastic(modelfile.load_params(args.params)["elastic"])
-    finger = model.finger()
-    log = read_log(args.log)
-    return model, finger, log
+    target = load_target(args.model, params=getattr(args, "params", None))
+    if target.model is None:
+        from ..exceptions import ModelFileError
+
+        raise ModelFileError(
+            f"--model {args.model}: give a model file (TOML), not a URDF: it holds the "
+            "transmission, motor and elastic terms"
+        )
+    return target, read_log(args.log)
 
 
-def measure(model, finger, log, filt):
-    """The log's :class:`~handmodel.sensing.chain.Measurements` (posture, tendon force)."""
-    from ..sensing.chain import measurements
+def measure(target, log, filt):
+    """The log's :class:`~handmodel.sensing.chain.Measurements` (posture, tendon force),
+    every finger's coordinates concatenated."""
+    from ._target import measure as _measure
 
+    model = target.model
     motor = model.motor() if log.force is None else None
     with bar(log.n_samples, "filtering") as b:
         callback = None if b is None else (lambda n: b.update(n - b.n))
-        meas = measurements(
-            finger, log, motor=motor, g_base=model.gravity, filter=filt, progress=callback
-        )
+        meas = _measure(target, log, filt, model.gravity, motor, progress=callback)
         if b is not None:
             b.update(log.n_samples - b.n)
     return meas

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .._optional import require
 from ..exceptions import ModelFileError, ParameterError
 from ._common import bar, load, measure
+from ._target import require_sensing
 
 
 def register(sub) -> None:
@@ -16,9 +18,12 @@ def register(sub) -> None:
         "calibrate",
         help="identify the ligament parameters k, P from a free-closure log",
         description="Fit k and P (paper eq. 28) to a free-closure log and write them to a "
-        "parameters file (TOML) for 'handmodel estimate --params'.",
+        "parameters file (TOML) for 'handmodel estimate --params'. A hand's model file "
+        "([hand] table) fits every finger under the one tendon force; the parameters file "
+        "then runs over the hand's coordinates, fingers in order (--plot writes one PNG "
+        "per finger, PLOT_<finger>.png).",
     )
-    p.add_argument("--model", required=True, help="model file (TOML)")
+    p.add_argument("--model", required=True, help="model file (TOML) of a finger or a hand")
     p.add_argument("--log", required=True, help="free-closure log (CSV or NPZ)")
     p.add_argument("--out", required=True, help="parameters file to write (TOML)")
     p.add_argument("--method", choices=("fast", "lattice"), default="fast")
@@ -49,7 +54,7 @@ def min_angle(text: str):
         ) from None
 
 
-def _fit(finger, model, meas, params, method: str, angle):
+def _fit(finger, r, q, meas, params, method: str, angle):
     from ..estimation.calibration import calibrate
 
     with bar(0, "lattice") as b:
@@ -61,9 +66,9 @@ def _fit(finger, model, meas, params, method: str, angle):
 
         return calibrate(
             finger,
-            meas.q,
+            q,
             meas.f,
-            model.transmission(),
+            r,
             R=params["R"],
             beta=params["beta"],
             ks=params.get("ks", 80.0),
@@ -74,36 +79,73 @@ def _fit(finger, model, meas, params, method: str, angle):
         )
 
 
+def _terms(target, params):
+    """``{finger: (moment arms [m], [elastic] table)}``: the hand's split per finger."""
+    model = target.model
+    if target.hand is None:
+        ((name, _),) = target.fingers.items()
+        return {name: (model.transmission(), params)}
+    from ..modelfile.hand_terms import split_elastic, split_transmission
+
+    r = split_transmission(model, target.hand)
+    tables = split_elastic(model, target.hand, params)
+    return {k: (r[k], tables[k]) for k in target.fingers}
+
+
+def _plot_path(path: str, finger: str, hand: bool) -> str:
+    if not hand:
+        return path
+    p = Path(path)
+    return str(p.with_name(f"{p.stem}_{finger}{p.suffix or '.png'}"))
+
+
 def run(args) -> int:
     """Fit, write the parameters file (and the plot); returns the exit code."""
     from .. import modelfile
+    from ..modelfile.elastic import elastic_table
+    from ..modelfile.hand_terms import join_elastic
 
-    model, finger, log = load(args)
-    params = model.elastic_params
+    require_sensing("calibrate", args.filter)
+    if args.plot:
+        require("matplotlib", "plot", "handmodel calibrate --plot")
+    angle = min_angle(args.min_angle)
+    target, log = load(args)
+    params = target.model.elastic_params
     if params is None or params.get("type") != "softhand_ligament":
         raise ModelFileError(
             f"{args.model}: calibration needs an [elastic] table of type "
             "'softhand_ligament' giving R [m] and beta [rad] (k and P are the unknowns; "
             "any starting values do)"
         )
-    angle = min_angle(args.min_angle)
-    meas = measure(model, finger, log, args.filter)
-    cal = _fit(finger, model, meas, params, args.method, angle)
+    terms = _terms(target, params)
+    meas = measure(target, log, args.filter)
+    cs = target.coordinate_slices
+    cals = {
+        k: _fit(f, terms[k][0], meas.q[:, cs[k]], meas, terms[k][1], args.method, angle)
+        for k, f in target.fingers.items()
+    }
+    values = list(cals.values())
     info = {
-        "method": cal.method,
+        "method": values[0].method,
         "log": str(Path(args.log)),
         "samples": int(log.n_samples),
-        "samples_used": [int(v) for v in cal.used.sum(axis=0)],
+        "samples_used": [int(v) for c in values for v in c.used.sum(axis=0)],
         "posture": meas.source,
-        "cost": cal.cost,
-        "rms": [float(v) for v in cal.rms],
-        "max_error": cal.max_error,
-        "at_bound": [bool(v) for v in cal.at_bound],
+        "cost": float(sum(c.cost for c in values)),
+        "rms": [float(v) for c in values for v in c.rms],
+        "max_error": float(max(c.max_error for c in values)),
+        "at_bound": [bool(v) for c in values for v in c.at_bound],
         "units": "k [N/m], P [-], R [m], beta [rad], ks [1/rad], cost [N^2 m^2], rms [N m]",
     }
-    modelfile.save_params(args.out, cal.elastic, info)
-    if args.plot:
-        cal.plot(args.plot, time=meas.time, names=finger.coordinate_names)
-    print(cal.summary())
+    if target.hand is not None:
+        info["fingers"] = target.describe_fingers()
+    elastic = join_elastic({k: elastic_table(c.elastic) for k, c in cals.items()})
+    modelfile.save_params(args.out, elastic, info)
+    hand = target.hand is not None
+    for k, c in cals.items():
+        if args.plot:
+            path = _plot_path(args.plot, k, hand)
+            c.plot(path, time=meas.time, names=target.fingers[k].coordinate_names)
+        print(f"finger {k}:\n{c.summary()}" if hand else c.summary())
     print(f"wrote {args.out}")
     return 0

@@ -9,6 +9,7 @@ import numpy as np
 from ..estimation.methods import method_names
 from ..exceptions import ModelFileError
 from ._common import BLOCK, bar, load, measure
+from ._target import estimate, require_sensing
 
 
 def register(sub) -> None:
@@ -19,9 +20,11 @@ def register(sub) -> None:
         "estimate",
         help="estimate contact forces for every sample of a log",
         description="Posture and tendon force from a log, then the contact force on each "
-        "phalanx; writes a CSV with one row per log sample (invalid samples flagged).",
+        "phalanx; writes a CSV with one row per log sample (invalid samples flagged). "
+        "A hand's model file ([hand] table) estimates every finger under the one tendon "
+        "force; its log and forces file number the phalanges across the hand.",
     )
-    p.add_argument("--model", required=True, help="model file (TOML)")
+    p.add_argument("--model", required=True, help="model file (TOML) of a finger or a hand")
     p.add_argument("--params", help="parameters file from 'handmodel calibrate' (TOML)")
     p.add_argument("--log", required=True, help="log (CSV or NPZ)")
     p.add_argument("--out", required=True, help="forces file to write (CSV, or .npz)")
@@ -41,16 +44,17 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def forces_table(finger, meas, est, rows=slice(None)) -> tuple[list[str], np.ndarray]:
+def forces_table(target, meas, est, rows=slice(None)) -> tuple[list[str], np.ndarray]:
     """Header and data of the forces file: one row per sample.
 
     Args:
-        finger: The finger.
+        target: The finger or hand (:class:`~handmodel.cli._target.Target`); phalanx
+            ``j`` runs over every finger's phalanges, fingers in order.
         meas: The :class:`~handmodel.sensing.chain.Measurements` of the log.
-        est: The batched :class:`~handmodel.estimation.estimator.Estimate` of samples ``rows``.
+        est: The :class:`~handmodel.cli._target.Combined` estimate of samples ``rows``.
         rows: Which samples of ``meas`` ``est`` covers.
     """
-    m = finger.m
+    m = target.m
     cols: list[tuple[str, np.ndarray]] = [
         ("time [s]", meas.time[rows]),
         ("force [N]", meas.f[rows]),
@@ -62,21 +66,21 @@ def forces_table(finger, meas, est, rows=slice(None)) -> tuple[list[str], np.nda
         ("valid [-]", est.valid.astype(float)),
         ("ill_conditioned [-]", est.ill_conditioned.astype(float)),
         ("out_of_limits [-]", est.out_of_limits.astype(float)),
-        ("clipped [-]", np.any(est.clipped, axis=1).astype(float)),
+        ("clipped [-]", est.clipped.astype(float)),
         ("condition [-]", est.condition),
-        ("residual [N m]", np.linalg.norm(est.residual, axis=1)),
+        ("residual [N m]", est.residual),
     ]
     return [c[0] for c in cols], np.column_stack([c[1] for c in cols])
 
 
-def _estimate_blocks(finger, meas, est, n: int) -> tuple[list[str], np.ndarray, int]:
+def _estimate_blocks(target, meas, estimators, n: int) -> tuple[list[str], np.ndarray, int]:
     """Header, rows and invalid count, estimating :data:`BLOCK` samples at a time."""
     header, blocks, nbad = [], [], 0
     with bar(n, "estimating") as b:
         for s in range(0, n, BLOCK):
             sl = slice(s, min(s + BLOCK, n))
-            res = est.estimate(meas.q[sl], meas.f[sl], g=meas.g[sl])
-            header, rows = forces_table(finger, meas, res, sl)
+            res = estimate(target, estimators, meas.q[sl], meas.f[sl], meas.g[sl])
+            header, rows = forces_table(target, meas, res, sl)
             blocks.append(rows)
             nbad += int(np.sum(~res.valid))
             if b is not None:
@@ -88,17 +92,18 @@ def run(args) -> int:
     """Estimate every sample and write the forces file; returns the exit code."""
     from ..sensing.logs import write_table
 
-    model, finger, log = load(args)
-    if model.elastic_params is None:
+    require_sensing("estimate", args.filter)
+    target, log = load(args)
+    if target.model.elastic_params is None:
         raise ModelFileError(
             f"{args.model}: no [elastic] table; pass --params PARAMS.toml from "
             "'handmodel calibrate'"
         )
-    meas = measure(model, finger, log, args.filter)
     options = {} if args.friction is None else {"friction": args.friction}
-    est = model.estimator(args.method, finger=finger, **options)
+    estimators = target.estimators(args.method, **options)
+    meas = measure(target, log, args.filter)
     N = log.n_samples
-    header, data, nbad = _estimate_blocks(finger, meas, est, N)
+    header, data, nbad = _estimate_blocks(target, meas, estimators, N)
     meta = {
         "handmodel": "estimated contact forces, SI units",
         "model": str(Path(args.model)),
@@ -106,7 +111,8 @@ def run(args) -> int:
         "log": str(Path(args.log)),
         "method": args.method,
         "posture": meas.source,
-        "phalanges": " ".join(finger.phalanges),
+        "phalanges": " ".join(target.phalanges),
+        "fingers": target.describe_fingers(),
         "lambda": "normal force each phalanx exerts on the object along its palmar normal",
     }
     write_table(args.out, header, data, meta)

@@ -71,36 +71,51 @@ def _print_held(hand) -> None:
 
 
 # ---------------------------------------------------------------------- model files
-def _info_hand(model, path) -> int:
-    """``info`` for a model file with a ``[hand]`` table: every finger of the hand."""
-    hand = model.hand()
-    print(
-        f"model file {path}: URDF {model.urdf}, a hand with {len(hand.fingers)} finger(s) "
-        f"leaving {list(hand.palms)}"
-    )
-    _print_held(hand)
-    if hand.inputs:
-        print("input joints [rad]: " + ", ".join(f"{j} = {v:.4g}" for j, v in hand.inputs.items()))
-    if model.masses:
-        print(f"masses replaced [kg]: {len(model.masses)} link(s)")
-    for f in hand.fingers.values():
-        print(describe(f))
-    return 0
+def _terms_lines(model, target) -> dict[str, list[str]]:
+    """Each finger's transmission, motor and elastic lines (a hand's split per finger)."""
+    from ..modelfile.hand_terms import split_elastic, split_transmission
+
+    names = list(target.fingers)
+    if target.hand is None:
+        r = {names[0]: model.r}
+        el = {names[0]: model.elastic_params}
+    else:
+        r = split_transmission(model, target.hand) if model.r is not None else {}
+        el = split_elastic(model, target.hand) if model.elastic_params else {}
+    out = {}
+    for k in names:
+        lines = [f"  transmission r [m]: {list(r[k]) if r.get(k) else '(none)'}"]
+        lines.append(f"  motor alpha [N/A]: {model.alpha if model.alpha else '(none)'}")
+        if el.get(k):
+            lines.append(f"  elastic: {dict(el[k])}")
+        out[k] = lines
+    return out
 
 
 def _info_model(path: Path) -> int:
-    from .. import modelfile
+    """``info`` for a model file, a finger's or a hand's (``[hand]`` table)."""
+    from ._target import load_target
 
-    model = modelfile.load(path)
-    if model.hand_table is not None:
-        return _info_hand(model, path)
-    finger = model.finger()
-    print(f"model file {path}: URDF {model.urdf}")
-    print(describe(finger))
-    print(f"  transmission r [m]: {list(model.r) if model.r else '(none)'}")
-    print(f"  motor alpha [N/A]: {model.alpha if model.alpha else '(none)'}")
-    if model.elastic_params:
-        print(f"  elastic: {dict(model.elastic_params)}")
+    target = load_target(str(path))
+    model = target.model
+    hand = target.hand
+    if hand is None:
+        print(f"model file {path}: URDF {model.urdf}")
+    else:
+        print(
+            f"model file {path}: URDF {model.urdf}, a hand with {len(hand.fingers)} "
+            f"finger(s) leaving {list(hand.palms)}"
+        )
+        _print_held(hand)
+        if hand.inputs:
+            held = ", ".join(f"{j} = {v:.4g}" for j, v in hand.inputs.items())
+            print("input joints [rad]: " + held)
+        if model.masses:
+            print(f"masses replaced [kg]: {len(model.masses)} link(s)")
+    terms = _terms_lines(model, target)
+    for k, f in target.fingers.items():
+        print(describe(f))
+        print("\n".join(terms[k]))
     return 0
 
 

@@ -1,14 +1,15 @@
-"""Sub-command ``view``: the finger and its forces in the browser, live or as a page."""
+"""Sub-command ``view``: a finger or hand and its forces in the browser, live or as a page."""
 
 from __future__ import annotations
 
+import re
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
 from ..exceptions import InputError, LogFormatError, ModelFileError
+from ._target import load_target
 
 #: At most this many animation frames; longer logs are decimated evenly.
 MAX_FRAMES = 2000
@@ -23,9 +24,14 @@ def register(sub) -> None:
         "contact force. With --log, replay the log as an animation: a forces file from "
         "'handmodel estimate' (theta{j} and lambda{j} columns) is shown as is; a sensor log "
         "is run through the sensing chain and the model's estimator first. The live server "
-        "listens on 127.0.0.1 unless --host says otherwise.",
+        "listens on 127.0.0.1 unless --host says otherwise. A forces file must belong to the "
+        "model (its lambda columns and recorded phalanges match the model's), else it is "
+        "refused, naming the mismatch.",
     )
-    p.add_argument("--model", required=True, help="model file (TOML) or URDF")
+    p.add_argument("--model", required=True, help="model file (TOML) or URDF, finger or hand")
+    p.add_argument(
+        "--params", help="parameters file from 'handmodel calibrate' (a sensor log's estimate)"
+    )
     p.add_argument("--log", help="forces file from 'handmodel estimate', or a sensor log")
     p.add_argument("--out", metavar="HTML", help="write a self-contained page here")
     p.add_argument("--host", default="127.0.0.1", help="interface to serve on (127.0.0.1)")
@@ -52,59 +58,92 @@ def register(sub) -> None:
     p.set_defaults(func=_view)
 
 
-def load_finger(path: str, package_dirs=()):
-    """A finger and its model file (``None`` for a plain URDF) from ``--model``.
-
-    A ``.toml`` file is read with :mod:`handmodel.modelfile.schema`; anything else is taken as
-    a URDF.
-    """
-    from ..model.finger import Finger
-
-    p = Path(path)
-    if p.suffix.lower() == ".toml":
-        try:
-            from .. import modelfile
-        except ImportError as e:  # pragma: no cover - shipped with the package
-            raise ModelFileError(f"{p}: model files need handmodel.modelfile.schema ({e})") from e
-        model = modelfile.load(p)
-        return model.finger(), model
-    return Finger.from_urdf(p, package_dirs=list(package_dirs) or None), None
-
-
-def trajectory(finger, model, log_path: str):
-    """Time [s], coordinates (T, n) [rad], forces (T, m) [N] from a forces file or log.
+def trajectory(target, log_path: str):
+    """Time [s], coordinates (T, n) [rad], forces (T, m) [N] from a forces file or log
+    (every finger's, concatenated in finger order).
 
     Raises:
-        LogFormatError: The file has neither the forces-file columns nor a sensor log's.
+        LogFormatError: A forces file of another model (its phalanges or columns do not
+            match), or a file with neither the forces-file columns nor a sensor log's.
         ModelFileError: A sensor log needs a model file with elastic parameters.
     """
     from ..sensing.logs import read_table
 
     table = read_table(log_path)
-    if all(f"lambda{j + 1}" in table.names for j in range(finger.m)):
-        return _forces_file(finger, table, log_path)
-    if model is None:
+    if any(_LAMBDA.fullmatch(c) for c in table.names):
+        return _forces_file(target, table, log_path)
+    if target.model is None:
         raise ModelFileError(
             f"{log_path} is a sensor log (no lambda{{j}} columns): estimating its forces "
             "needs a model file (TOML) with [transmission] and [elastic], not a URDF; or "
             "pass the forces file 'handmodel estimate' writes"
         )
-    from ..sensing.chain import measurements
     from ..sensing.logs import read_log
+    from ._target import estimate, measure, require_sensing
 
     log = read_log(log_path)
-    meas = measurements(
-        finger, log, motor=None if log.force is not None else model.motor(), g_base=model.gravity
+    if log.theta is None:
+        require_sensing("view", "vqf")
+    motor = None if log.force is not None else target.model.motor()
+    meas = measure(target, log, "vqf", target.model.gravity, motor)
+    est = estimate(target, target.estimators(), meas.q, meas.f, meas.g)
+    return meas.time, meas.q, est.forces
+
+
+_LAMBDA = re.compile(r"lambda(\d+)")
+
+
+def check_forces_file(target, table, log_path: str) -> None:
+    """The forces file belongs to the model: one ``lambda{j}`` column per phalanx of the
+    model and, where the file records them (``# phalanges:``, written by ``handmodel
+    estimate``), the same phalanx links in the same order.
+
+    Raises:
+        LogFormatError: The mismatch, named (the column, the file's and the model's
+            phalanx), and the fix.
+    """
+    m = target.m
+    have = sorted(int(g.group(1)) for c in table.names if (g := _LAMBDA.fullmatch(c)))
+    fix = (
+        "view it with the model it was estimated with, or re-run 'handmodel estimate "
+        f"--model {target.path}'"
     )
-    est = model.estimator(finger=finger).estimate(meas.q, meas.f, g=meas.g)
-    return meas.time, meas.q, np.atleast_2d(est.forces)
+    if have != list(range(1, m + 1)):
+        extra = sorted(set(have) - set(range(1, m + 1)))
+        missing = sorted(set(range(1, m + 1)) - set(have))
+        col = f"lambda{extra[0] if extra else missing[0]}"
+        raise LogFormatError(
+            f"the forces file has {len(have)} lambda column(s) but {target.path} has {m} "
+            f"phalanges ({target.describe_fingers()}); {fix}",
+            log_path,
+            col,
+        )
+    recorded = table.meta.get("phalanges")
+    if recorded is None:
+        return
+    theirs = tuple(recorded.split())
+    ours = target.phalanges
+    if theirs != ours:
+        j = next(
+            (i for i, (a, b) in enumerate(zip(theirs, ours)) if a != b),
+            min(len(theirs), len(ours)),
+        )
+        a = theirs[j] if j < len(theirs) else "(none)"
+        b = ours[j] if j < len(ours) else "(none)"
+        raise LogFormatError(
+            f"lambda{j + 1} is phalanx {a!r} in the forces file but {b!r} in {target.path}: "
+            f"the forces belong to another model; {fix}",
+            log_path,
+            f"lambda{j + 1}",
+        )
 
 
-def _forces_file(finger, table, log_path: str):
+def _forces_file(target, table, log_path: str):
     """Time [s], coordinates [rad], forces [N] of a forces file (its columns in SI)."""
     from ..sensing.logs import UNITS
 
-    m = finger.m
+    check_forces_file(target, table, log_path)
+    m = target.m
     theta_cols = [f"theta{j + 1}" for j in range(m)]
     for c in [*theta_cols, "time"]:
         if c not in table.names:
@@ -124,7 +163,7 @@ def _forces_file(finger, table, log_path: str):
 
     theta = np.column_stack([si(c, "angle") for c in theta_cols])
     forces = np.column_stack([table.column(f"lambda{j + 1}") for j in range(m)])
-    return si("time", "time"), finger.from_relative_angles(theta), forces
+    return si("time", "time"), target.from_relative_angles(theta), forces
 
 
 def _view(args) -> int:
@@ -132,16 +171,15 @@ def _view(args) -> int:
 
     if args.no_serve and not args.out:
         raise InputError("--no-serve writes nothing without --out PAGE.html", "--out")
-    finger, model = load_finger(args.model, args.package_dir)
-    traj = None if args.log is None else trajectory(finger, model, args.log)
+    target = load_target(args.model, args.package_dir, args.params)
+    traj = None if args.log is None else trajectory(target, args.log)
     style = _style(args.scale, None if traj is None else traj[2])
-    viewer = ForceViewer(finger, args.host, args.port, serve=not args.no_serve, style=style)
+    viewer = ForceViewer(target.drawn, args.host, args.port, serve=not args.no_serve, style=style)
     try:
         if traj is None:
-            q = np.where(
-                np.isfinite(finger.lower + finger.upper), 0.5 * (finger.lower + finger.upper), 0.0
-            )
-            viewer.show(q, np.zeros(finger.m))
+            lo, hi = target.lower, target.upper
+            q = np.where(np.isfinite(lo + hi), 0.5 * (lo + hi), 0.0)
+            viewer.show(q, np.zeros(target.m))
         else:
             _replay(viewer, *traj)
         if args.out:

@@ -51,6 +51,7 @@ def planar_finger_urdf(
     density: float = 1050.0,
     name: str = "finger",
     part_names: Sequence[str] | None = None,
+    synergy: tuple[str, Sequence[float]] | None = None,
 ) -> str:
     """URDF text of a planar serial finger.
 
@@ -71,10 +72,15 @@ def planar_finger_urdf(
         name: Robot name and link-name prefix.
         part_names: Names of the phalanges (default proximal/middle/distal or
             ``phalanx1..``).
+        synergy: ``(joint, ratios)``: every independent joint (the first half of a
+            rolling joint) gets ``<mimic joint="joint" multiplier="ratio">``, one ratio
+            [rad per unit of synergy] per joint: the synergy of a whole hand, a joint
+            outside this finger (see :func:`handmodel.designs.softhand_hand.hand_urdf`).
 
     Raises:
         ParameterError: A non-positive size, a coupling that names a later joint or
-            itself, or lists of the wrong length.
+            itself, a joint both coupled and on the synergy, or lists of the wrong
+            length.
     """
     lengths = [float(v) for v in lengths]
     m = len(lengths)
@@ -86,6 +92,8 @@ def planar_finger_urdf(
     gap = D if rolling else 0.0
     joint_names = [f"{name}_{p}_joint" for p in part_names]
     mimics = _mimics(couplings, joint_names)
+    if synergy is not None:
+        mimics = _synergy_mimics(mimics, synergy)
     out = [
         '<?xml version="1.0"?>',
         f'<robot name="{name}">',
@@ -162,6 +170,27 @@ def _mimics(couplings, joint_names: list[str]) -> list[tuple[str, float, float] 
         None if c is None else (joint_names[int(c[0])], float(c[1]), float(c[2]))
         for c in couplings
     ]
+
+
+def _synergy_mimics(mimics, synergy) -> list[tuple[str, float, float] | None]:
+    """``mimics`` with every independent joint following the synergy joint."""
+    joint, ratios = synergy
+    ratios = [float(r) for r in ratios]
+    if len(ratios) != len(mimics):
+        raise ParameterError(
+            f"synergy needs {len(mimics)} ratios (one per joint), got {len(ratios)}"
+        )
+    out = []
+    for i, (m, ratio) in enumerate(zip(mimics, ratios)):
+        if m is not None:
+            raise ParameterError(
+                f"joint {i} is coupled to joint {m[0]!r} already; it cannot also mimic the "
+                f"synergy joint {joint!r}"
+            )
+        if not np.isfinite(ratio):
+            raise ParameterError(f"synergy ratio {i} must be finite, got {ratio}")
+        out.append((str(joint), ratio, 0.0))
+    return out
 
 
 def _part_names(part_names: Sequence[str] | None, m: int) -> Sequence[str]:

@@ -100,6 +100,8 @@ def finger_urdf(
     thickness: float = 0.014,
     density: float = 1050.0,
     name: str = "softhand_finger",
+    part_names: tuple[str, ...] | None = None,
+    synergy: tuple[str, tuple[float, ...]] | None = None,
 ) -> str:
     """URDF text of a planar SoftHand-style finger.
 
@@ -119,6 +121,10 @@ def finger_urdf(
         thickness: Box size along the palmar normal [m].
         density: Material density for the masses [kg/m^3].
         name: Robot name and link-name prefix.
+        part_names: Phalanx names (default proximal/middle/distal for 3 phalanges,
+            else ``phalanx1..``).
+        synergy: ``(joint, ratios)``: each joint's first half mimics this synergy joint
+            (see :func:`~handmodel.designs.planar.planar_finger_urdf`).
 
     Raises:
         ParameterError: A non-positive count, length or size.
@@ -126,7 +132,7 @@ def finger_urdf(
     if int(phalanges) < 1:
         raise ParameterError(f"phalanges must be >= 1, got {phalanges}")
     lengths = np.broadcast_to(np.asarray(L, dtype=float), (int(phalanges),))
-    names = (
+    names = part_names or (
         ("proximal", "middle", "distal")
         if phalanges == 3
         else tuple(f"phalanx{i + 1}" for i in range(phalanges))
@@ -141,6 +147,7 @@ def finger_urdf(
         density=density,
         name=name,
         part_names=names,
+        synergy=synergy,
     )
 
 

@@ -42,11 +42,12 @@ file. Example (the bundled ``urdf/softhand_finger.toml``)::
 
 A *whole hand* (:class:`~handmodel.model.hand.Hand`) is described by the same ``[model]`` table
 (``urdf``, ``package_dirs``, ``gravity``) plus a ``[hand]`` table; :meth:`ModelFile.hand`
-builds it. Example (``urdf/soft_hand.toml``)::
+builds it. Example (the published SoftHand; ``urdf/softhand_hand.toml`` is the bundled
+hand's)::
 
     [model]
-    urdf = "../../shared/hands/soft_hand_description/soft_hand.urdf"
-    package_dirs = ["../../shared/hands"]  # package:// meshes (fingertips from geometry)
+    urdf = "hands/soft_hand_description/soft_hand.urdf"
+    package_dirs = ["hands"]           # package:// meshes (fingertips from geometry)
 
     [hand]                             # present (even empty): the file describes a hand
     # palm = "soft_hand_palm_link"     # optional: keep the fingers leaving this link
@@ -74,6 +75,9 @@ builds it. Example (``urdf/soft_hand.toml``)::
 ``[locked]`` (joint = angle [rad], synergy joints included), ``[coupling]`` (rigid
 couplings added to ``[roles]``) and ``[contacts.<link>]`` (each link assigned to the
 finger it belongs to) apply to hands too. ``[roles]`` also applies to a single finger.
+In a hand's file, ``[transmission] r`` and the vectors of ``[elastic]`` run over the
+hand's coordinates, fingers in order (:mod:`handmodel.modelfile.hand_terms`;
+:meth:`ModelFile.hand_estimator`).
 """
 
 from .elastic import ELASTIC_TYPES, elastic_field, elastic_params, elastic_table

@@ -274,6 +274,24 @@ class ModelFile:
         """
         return _build.estimator(self, method, finger, **kwargs)
 
+    def hand_estimator(self, method: str = "paper", hand=None, **kwargs):
+        """A :class:`~handmodel.estimation.hand.HandEstimator` for a ``[hand]`` file: its
+        ``[transmission]`` and ``[elastic]`` vectors run over the hand's coordinates,
+        fingers in order (:mod:`handmodel.modelfile.hand_terms`).
+
+        Args:
+            method: A registered method.
+            hand: A hand already built from this file (saves a reload).
+            **kwargs: Passed to every finger's estimator.
+
+        Raises:
+            ModelFileError: No ``[hand]``, ``[elastic]`` or ``[transmission]`` table, or
+                vectors not of one value per coordinate.
+        """
+        from .hand_terms import hand_estimator
+
+        return hand_estimator(self, method, hand, **kwargs)
+
     def with_elastic(self, elastic) -> ModelFile:
         """A copy with another ``[elastic]`` table: a field, a table, or a parameters
         file's contents (see :func:`load_params`)."""
@@ -488,10 +506,13 @@ def save_params(
 ) -> Path:
     """Write a parameters file (``[elastic]`` and ``[calibration]``) atomically.
 
+    ``elastic`` is a field or an ``[elastic]`` table (a hand's, over its coordinates).
+
     Raises:
         OutputError: The file cannot be written.
     """
-    doc: dict[str, dict[str, Any]] = {"elastic": elastic_table(elastic)}
+    table = dict(elastic) if isinstance(elastic, Mapping) else elastic_table(elastic)
+    doc: dict[str, dict[str, Any]] = {"elastic": table}
     if calibration:
         doc["calibration"] = dict(calibration)
     return write_toml(path, doc, _PARAMS_HEADER, what="parameters file")

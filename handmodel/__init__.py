@@ -48,6 +48,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .designs import softhand
     from .estimation.calibration import Calibration, calibrate
     from .estimation.estimator import ContactEstimator
+    from .estimation.fit_elastic import FieldCalibration, calibrate_elastic
     from .estimation.hand import HandEstimate, HandEstimator
     from .estimation.problem import Estimate, EstimationProblem
     from .estimation.relaxed import PhalanxSurface
@@ -72,6 +73,7 @@ __version__ = "0.1.0"
 #: or None for the module itself).
 _LAZY: dict[str, tuple[str, str | None]] = {
     "Calibration": ("handmodel.estimation.calibration", "Calibration"),
+    "FieldCalibration": ("handmodel.estimation.fit_elastic", "FieldCalibration"),
     "Contact": ("handmodel.model.contact", "Contact"),
     "ContactEstimator": ("handmodel.estimation.estimator", "ContactEstimator"),
     "Coupling": ("handmodel.model.coupling", "Coupling"),
@@ -101,6 +103,7 @@ _LAZY: dict[str, tuple[str, str | None]] = {
     "SynergyPlugin": ("handmodel.model.plugins", "SynergyPlugin"),
     "Transmission": ("handmodel.terms.transmission", "Transmission"),
     "calibrate": ("handmodel.estimation.calibration", "calibrate"),
+    "calibrate_elastic": ("handmodel.estimation.fit_elastic", "calibrate_elastic"),
     "description": ("handmodel.description", None),
     "designs": ("handmodel.designs", None),
     "modelfile": ("handmodel.modelfile", None),
@@ -144,6 +147,7 @@ __all__ = [
     "ElasticField",
     "Estimate",
     "EstimationProblem",
+    "FieldCalibration",
     "Finger",
     "FingerError",
     "ForceViewer",
@@ -178,6 +182,7 @@ __all__ = [
     "ViewerError",
     "__version__",
     "calibrate",
+    "calibrate_elastic",
     "description",
     "designs",
     "modelfile",

@@ -8,6 +8,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from .._optional import progress
+from ..exceptions import ParameterError
 
 #: Samples per estimation block (progress granularity, memory).
 BLOCK = 20000
@@ -39,8 +40,29 @@ def load(args):
     if getattr(args, "params", None):
         model = model.with_elastic(modelfile.load_params(args.params)["elastic"])
     finger = model.finger()
-    log = read_log(args.log)
+    log = _bag_log(args, finger) if getattr(args, "bag", None) else read_log(_log_path(args))
     return model, finger, log
+
+
+def _log_path(args) -> str:
+    if getattr(args, "log", None) is None:
+        raise ParameterError("give the log: --log FILE (CSV or NPZ), or --bag FILE")
+    return args.log
+
+
+def _bag_log(args, finger):
+    """The log of ``--bag`` with ``--joints`` and ``--current``."""
+    from ..sensing.ros import read_bag
+
+    if getattr(args, "log", None):
+        raise ParameterError("give --log or --bag, not both")
+    missing = [f for f in ("joints", "current") if not getattr(args, f, None)]
+    if missing:
+        raise ParameterError(
+            "--bag needs " + " and ".join(f"--{f}" for f in missing) + " (--joints TOPIC: "
+            "the sensor_msgs/JointState topic; --current TOPIC/FIELD: the motor current [A])"
+        )
+    return read_bag(args.bag, finger, args.joints, args.current)
 
 
 def measure(model, finger, log, filt):

@@ -23,7 +23,19 @@ def register(sub) -> None:
     )
     p.add_argument("--model", required=True, help="model file (TOML)")
     p.add_argument("--params", help="parameters file from 'handmodel calibrate' (TOML)")
-    p.add_argument("--log", required=True, help="log (CSV or NPZ)")
+    p.add_argument("--log", help="log (CSV or NPZ); or --bag")
+    p.add_argument(
+        "--bag",
+        help="ROS 2 bag folder (sqlite3 or MCAP) or ROS 1 .bag file instead of --log "
+        "(needs handmodel[ros]); with --joints and --current",
+    )
+    p.add_argument("--joints", metavar="TOPIC", help="sensor_msgs/JointState topic of --bag")
+    p.add_argument(
+        "--current",
+        metavar="TOPIC/FIELD",
+        help="motor current [A] in --bag, e.g. /motor/current/data; interpolated onto the "
+        "joint-state stamps",
+    )
     p.add_argument("--out", required=True, help="forces file to write (CSV, or .npz)")
     p.add_argument(
         "--method",
@@ -62,6 +74,7 @@ def forces_table(finger, meas, est, rows=slice(None)) -> tuple[list[str], np.nda
         ("valid [-]", est.valid.astype(float)),
         ("ill_conditioned [-]", est.ill_conditioned.astype(float)),
         ("out_of_limits [-]", est.out_of_limits.astype(float)),
+        ("at_limit [-]", np.any(est.at_limit != 0, axis=1).astype(float)),
         ("clipped [-]", np.any(est.clipped, axis=1).astype(float)),
         ("condition [-]", est.condition),
         ("residual [N m]", np.linalg.norm(est.residual, axis=1)),
@@ -103,11 +116,12 @@ def run(args) -> int:
         "handmodel": "estimated contact forces, SI units",
         "model": str(Path(args.model)),
         "params": str(args.params or "(model file)"),
-        "log": str(Path(args.log)),
+        "log": str(Path(args.log or args.bag)),
         "method": args.method,
         "posture": meas.source,
         "phalanges": " ".join(finger.phalanges),
         "lambda": "normal force each phalanx exerts on the object along its palmar normal",
+        **{k: v for k, v in log.meta.items() if k.startswith("ros_")},
     }
     write_table(args.out, header, data, meta)
     print(f"{N} samples, {N - nbad} valid, {nbad} flagged invalid; wrote {args.out}")

@@ -8,11 +8,14 @@
 * :mod:`~handmodel.estimation.hand`: a whole hand under one tendon;
 * :mod:`~handmodel.estimation.streaming`: one sample at a time, preallocated;
 * :mod:`~handmodel.estimation.uncertainty`: covariances by linearisation;
-* :mod:`~handmodel.estimation.calibration`: identifying the elastic field.
+* :mod:`~handmodel.estimation.calibration`: identifying the SoftHand ligament (eq. 28);
+* :mod:`~handmodel.estimation.fit_elastic`: calibrating any elastic field;
+* :mod:`~handmodel.estimation.stops`: samples on a joint stop.
 """
 
 from .calibration import Calibration, calibrate
 from .estimator import ContactEstimator
+from .fit_elastic import FieldCalibration, calibrate_elastic
 from .hand import HandEstimate, HandEstimator
 from .methods import METHODS, method_names
 from .problem import Estimate, EstimationProblem, PinvDetails, RelaxedDetails
@@ -25,6 +28,7 @@ __all__ = [
     "ContactEstimator",
     "Estimate",
     "EstimationProblem",
+    "FieldCalibration",
     "HandEstimate",
     "HandEstimator",
     "Noise",
@@ -32,5 +36,6 @@ __all__ = [
     "RelaxedDetails",
     "StreamingEstimator",
     "calibrate",
+    "calibrate_elastic",
     "method_names",
 ]

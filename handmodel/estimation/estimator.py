@@ -31,6 +31,7 @@ from ..exceptions import InputError, ParameterError
 from ..model.finger import Finger
 from ..terms.elastic import ElasticField, field_size
 from ..terms.transmission import Transmission
+from . import stops
 from .methods import get_method, method_names, resolve_options
 from .problem import Estimate, EstimationProblem
 
@@ -52,6 +53,9 @@ class ContactEstimator:
         max_condition: Contact maps with a larger condition number are flagged.
         clip_tol: Components of ``raw`` above ``-clip_tol`` [N] are not reported as
             clipped (round-off).
+        limit_tol: A coordinate within this of one of its limits [rad] is at a joint
+            stop (``Estimate.at_limit``); its stop reaction becomes an unknown (see
+            :class:`Estimate`). Raise it to the posture's noise for measured data.
         surfaces: ``{link: PhalanxSurface | (start, end)}`` overriding the palmar
             segments read from the collision geometry
             (:func:`handmodel.estimation.relaxed.phalanx_surfaces`), used by the methods
@@ -79,6 +83,7 @@ class ContactEstimator:
         *,
         max_condition: float = 1e6,
         clip_tol: float = 1e-9,
+        limit_tol: float = 1e-6,
         surfaces=None,
         **options: Any,
     ) -> None:
@@ -92,6 +97,8 @@ class ContactEstimator:
         self.method = method
         self.max_condition = float(max_condition)
         self.clip_tol = float(clip_tol)
+        self.limit_tol = float(limit_tol)
+        stops.at_limit(np.zeros((0, finger.n)), finger.lower, finger.upper, self.limit_tol)
         self._options = resolve_options(entry, options)
         self._method = entry
         self._surface_spec = surfaces
@@ -180,20 +187,43 @@ class ContactEstimator:
         if residual is None:
             residual = np.einsum("nij,nj->ni", A, forces) - tau
         out_of_limits = ~problem.within_limits
+        at = stops.at_limit(problem.q, self.finger.lower, self.finger.upper, self.limit_tol)
+        raw = sol.raw
+        reaction = np.zeros_like(tau)
+        span = np.stack([forces, forces], axis=-1)
+        determined = np.ones(forces.shape, bool)
+        rows = np.flatnonzero(np.any(at != 0, axis=1))
+        if len(rows) and self._method.stops:
+            st = stops.solve_at_stops(A[rows], tau[rows], at[rows])
+            forces, raw, residual = forces.copy(), raw.copy(), residual.copy()
+            forces[rows] = raw[rows] = st.forces
+            residual[rows] = st.residual
+            reaction[rows] = st.reaction
+            span[rows] = np.stack([st.lower, st.upper], axis=-1)
+            determined[rows] = st.determined
+        elif len(rows):
+            determined[rows] = False
         result = Estimate(
             method=self.method,
             forces=forces,
-            raw=sol.raw,
+            raw=raw,
             tau=tau,
             residual=residual,
             condition=problem.condition,
             ill_conditioned=ill,
             out_of_limits=out_of_limits,
-            clipped=sol.raw < -self.clip_tol,
-            valid=~ill & ~out_of_limits & np.all(np.isfinite(forces), axis=1),
+            clipped=raw < -self.clip_tol,
+            valid=~ill
+            & ~out_of_limits
+            & np.all(np.isfinite(forces), axis=1)
+            & np.all(determined, axis=1),
             points=problem.points if sol.points is None else sol.points,
             directions=problem.directions,
             details=sol.details,
+            at_limit=at,
+            determined=determined,
+            reaction=reaction,
+            force_range=span,
         )
         return _unbatch(result) if problem.single else result
 

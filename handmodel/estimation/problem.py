@@ -113,7 +113,8 @@ class Estimate:
             non-square contact map (more or fewer phalanges than coordinates).
         out_of_limits: (N,) a joint is outside its URDF limits.
         clipped: (N, m) a component of ``raw`` was negative and set to zero.
-        valid: (N,) well conditioned and within limits.
+        valid: (N,) well conditioned, within limits, finite, and, at a joint stop,
+            every force determined (see below).
         points: (N, m, 3) contact points in the base frame [m].
         directions: (N, m, 3) contact directions in the base frame.
         details: What only this estimate's method computes, of that method's
@@ -122,6 +123,25 @@ class Estimate:
             without details.
         covariance: (N, m, m) covariance of ``forces`` [N^2] by linearisation, when
             requested (:mod:`handmodel.estimation.uncertainty`); ``None`` otherwise.
+        at_limit: (N, n) int8 per coordinate: ``-1`` within the estimator's
+            ``limit_tol`` [rad] of (or below) its lower limit, ``+1`` of its upper limit,
+            ``0`` free.
+        determined: (N, m) whether the torques fix each phalanx's force.
+        reaction: (N, n) joint-stop reaction ``rho`` [N m] of the solution (``>= 0`` at
+            a lower stop, ``<= 0`` at an upper one, 0 off the stops).
+        force_range: (N, m, 2) least and greatest force of each phalanx over the
+            solutions that explain the torques as well [N] (both ``forces`` off the stops).
+
+    Joint stops: a coordinate at a stop carries an unknown stop reaction, so the
+    balance becomes ``A forces - reaction = tau`` and may no longer fix every force.
+    For the methods whose model is the normal forces at the paper's points
+    (``"paper"``, ``"nnls"``) such a sample is re-solved with the reactions as extra
+    non-negative unknowns (:mod:`handmodel.estimation.stops`): ``forces`` is one
+    non-negative solution, ``force_range`` bounds each force over all of them,
+    ``determined`` marks those it fixes (``residual`` includes the reaction), and the
+    sample is ``valid`` only if every force is determined. For the other methods a
+    sample at a stop has ``determined`` all False and is never valid. Off the stops
+    ``determined`` is all True and ``reaction`` zero.
     """
 
     method: str
@@ -138,6 +158,10 @@ class Estimate:
     directions: np.ndarray
     details: PinvDetails | RelaxedDetails | None = None
     covariance: np.ndarray | None = None
+    at_limit: np.ndarray | None = None
+    determined: np.ndarray | None = None
+    reaction: np.ndarray | None = None
+    force_range: np.ndarray | None = None
 
     @property
     def residual_norm(self) -> np.ndarray:

@@ -14,7 +14,9 @@ maps are solved by Gaussian elimination with partial pivoting.
 Allocation-free paths: the ``"paper"`` method with a square contact map, no elastic
 field, :class:`~handmodel.SoftHandLigament` or :class:`~handmodel.LinearSpring`. Other
 elastic fields are called as usual (their own allocations), the ``"nnls"`` method calls
-SciPy, a non-square map or an exactly singular sample uses the pseudo-inverse.
+SciPy, a non-square map or an exactly singular sample uses the pseudo-inverse. A sample
+with a coordinate at a joint stop is solved with the stop reactions as unknowns, as the
+batch path does (:mod:`handmodel.estimation.stops`; SciPy, allocating).
 
 Example::
 
@@ -33,6 +35,7 @@ from .. import _linalg
 from ..exceptions import FingerError, InputError, ParameterError
 from ..model.backends.planar import PlanarChain
 from ..terms.elastic import LinearSpring, SoftHandLigament
+from . import stops
 from .estimator import ContactEstimator
 from .methods import METHODS
 
@@ -105,6 +108,9 @@ class StreamingEstimator:
         self.raw = np.zeros(m)
         self.forces = np.zeros(m)
         self._rf = np.array(estimator.transmission.r, float).tolist()
+        self._lo = [lo + estimator.limit_tol for lo in np.asarray(fg.lower, float).tolist()]
+        self._hi = [hi - estimator.limit_tol for hi in np.asarray(fg.upper, float).tolist()]
+        self._determined = True
         self._square = n == m
         pattern = np.asarray(mats["pattern"])
         if self._square and not np.any(np.tril(pattern, -1)):
@@ -237,7 +243,22 @@ class StreamingEstimator:
                 x = (np.linalg.pinv(self.A) @ self.tau).tolist()
             self.raw[:] = x
         np.maximum(self.raw, 0.0, out=self.forces)
+        self._determined = True
+        if any(h <= lo or h >= hi for h, lo, hi in zip(qf, self._lo, self._hi)):
+            self._solve_at_stop()
         return self.forces
+
+    def at_limit(self) -> np.ndarray:
+        """(n,) int8 joint-stop codes of the last posture (``Estimate.at_limit``)."""
+        fg, tol = self.finger, self.estimator.limit_tol
+        return stops.at_limit(self._q[None], fg.lower, fg.upper, tol)[0]
+
+    def _solve_at_stop(self) -> None:
+        """Re-solve the last sample with its stop reactions as unknowns."""
+        st = stops.solve_at_stops(self.A[None], self.tau[None], self.at_limit()[None])
+        self.raw[:] = st.forces[0]
+        self.forces[:] = st.forces[0]
+        self._determined = bool(np.all(st.determined))
 
     def _solve_square(self, flat: list, t: list) -> list | None:
         """``A^-1 tau`` on Python floats (``None`` if a pivot is exactly zero)."""
@@ -303,10 +324,11 @@ class StreamingEstimator:
         return bool(self.finger.within_limits(self._q, tol))
 
     def valid(self) -> bool:
-        """The last sample is well conditioned, square, within limits and finite (the
-        batch :attr:`Estimate.valid`)."""
+        """The last sample is well conditioned, square, within limits, finite and, at a
+        joint stop, every force determined (the batch :attr:`Estimate.valid`)."""
         return (
-            self._square
+            self._determined
+            and self._square
             and self.condition() <= self.estimator.max_condition
             and self.within_limits()
             and bool(np.all(np.isfinite(self.forces)))

@@ -11,9 +11,10 @@ here, returned as (..., n, n)), which the quasi-static solver needs.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
+from types import MappingProxyType
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -194,31 +195,87 @@ class LinearSpring(_Diagonal):
         return np.broadcast_to(self.k, q.shape).copy()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class CustomField:
     """A user-defined field from a function.
 
     Attributes:
-        func: ``func(q) -> E`` for q of shape (N, n), returning (N, n) [N m].
+        func: ``func(q) -> E`` for q of shape (N, n), returning (N, n) [N m]; with
+            declared ``params``, ``func(q, **params)``.
         n: Number of coordinates.
-        jacobian: Optional ``jacobian(q) -> (N, n, n)`` [N m/rad]; by default central
-            finite differences with step ``step``.
+        jacobian: Optional ``jacobian(q) -> (N, n, n)`` [N m/rad] (``jacobian(q,
+            **params)`` with ``params``); by default central finite differences with
+            step ``step``.
         step: Finite-difference step [rad].
+        params: Optional ``{name: initial value}`` (numbers or arrays, in the units
+            ``func`` expects): the parameters calibration fits
+            (:func:`~handmodel.estimation.fit_elastic.calibrate_elastic`). Read back as
+            read-only float arrays; :meth:`with_parameters` gives a copy with new values.
+
+    Example::
+
+        CustomField(lambda q, k, q0: k * (q - q0) ** 3, n=2, params={"k": [1, 1], "q0": 0.0})
     """
 
-    func: Callable[[np.ndarray], np.ndarray]
+    func: Callable[..., np.ndarray]
     n: int
-    jacobian: Callable[[np.ndarray], np.ndarray] | None = None
+    jacobian: Callable[..., np.ndarray] | None = None
     step: float = 1e-6
+    params: Mapping[str, Any] | None = None
 
     def __post_init__(self) -> None:
         if not callable(self.func):
             raise ParameterError("CustomField needs a callable func(q) -> E")
         if int(self.n) < 1:
             raise ParameterError(f"n must be >= 1, got {self.n}")
+        if self.params is None:
+            return
+        if not isinstance(self.params, Mapping) or not self.params:
+            raise ParameterError(
+                f"params must be a non-empty mapping {{name: initial value}}, got {self.params!r}"
+            )
+        out = {}
+        for name, value in self.params.items():
+            if not (isinstance(name, str) and name.isidentifier()):
+                raise ParameterError(f"parameter name {name!r} is not a Python identifier")
+            a = np.array(value, dtype=float)
+            if not np.all(np.isfinite(a)):
+                raise ParameterError(f"parameter {name!r} holds a non-finite value: {a}")
+            a.setflags(write=False)
+            out[name] = a
+        object.__setattr__(self, "params", MappingProxyType(out))
+
+    @property
+    def parameters(self) -> Mapping[str, np.ndarray]:
+        """The declared parameters (read-only arrays); empty if none were declared."""
+        return self.params if self.params is not None else MappingProxyType({})
+
+    def with_parameters(self, **values) -> CustomField:
+        """A copy with new values of declared parameters (same shapes).
+
+        Raises:
+            ParameterError: An undeclared name or a changed shape.
+        """
+        current = dict(self.parameters)
+        for name, v in values.items():
+            if name not in current:
+                declared = ", ".join(current) or "none"
+                raise ParameterError(
+                    f"CustomField has no parameter {name!r}; declared: {declared}"
+                )
+            a = np.asarray(v, dtype=float)
+            if a.shape != current[name].shape:
+                raise ParameterError(
+                    f"parameter {name!r} has shape {current[name].shape}, got {a.shape}"
+                )
+            current[name] = a
+        return replace(self, params=current)
+
+    def _kwargs(self) -> dict[str, np.ndarray]:
+        return dict(self.params) if self.params is not None else {}
 
     def _eval(self, arr: np.ndarray) -> np.ndarray:
-        out = np.asarray(self.func(arr), dtype=float)
+        out = np.asarray(self.func(arr, **self._kwargs()), dtype=float)
         if out.shape != arr.shape:
             raise ParameterError(
                 f"the custom field returned shape {out.shape} for q of shape {arr.shape}"
@@ -233,7 +290,7 @@ class CustomField:
     def stiffness(self, q) -> np.ndarray:
         arr, single = as_batch(q, self.n, "q")
         if self.jacobian is not None:
-            out = np.asarray(self.jacobian(arr), dtype=float)
+            out = np.asarray(self.jacobian(arr, **self._kwargs()), dtype=float)
         else:
             out = np.empty((len(arr), self.n, self.n))
             for i in range(self.n):

@@ -111,6 +111,10 @@ class Method:
             model): ``conditional(problem, estimator, details) -> forces`` (N, m) [N]
             with the choice in ``details`` held fixed, used to linearise the estimate
             (:mod:`handmodel.estimation.uncertainty`); ``None`` otherwise.
+        stops: Its model is the normal forces at the paper's points (``A = J_r^T``), so
+            that a sample with a coordinate at a joint stop is re-solved with the stop's
+            reaction as an extra unknown (:mod:`handmodel.estimation.stops`); for the
+            other methods such a sample is flagged and never marked valid.
     """
 
     name: str
@@ -121,6 +125,7 @@ class Method:
     streamable: bool = False
     surfaces: bool = False
     conditional: Conditional | None = None
+    stops: bool = False
 
     def __post_init__(self) -> None:
         if not self.name.isidentifier():

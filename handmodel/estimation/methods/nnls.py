@@ -42,4 +42,5 @@ METHOD = Method(
     "model with the sign inside the solve",
     solve=solve,
     streamable=True,
+    stops=True,
 )

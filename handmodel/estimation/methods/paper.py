@@ -36,4 +36,5 @@ METHOD = Method(
     "negative components clipped",
     solve=solve,
     streamable=True,
+    stops=True,
 )

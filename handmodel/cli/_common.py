@@ -9,6 +9,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from .._optional import progress
+from ..exceptions import ModelFileError, ParameterError
 
 #: Samples per estimation block (progress granularity, memory).
 BLOCK = 20000
@@ -38,13 +39,39 @@ def load(args):
 
     target = load_target(args.model, params=getattr(args, "params", None))
     if target.model is None:
-        from ..exceptions import ModelFileError
-
         raise ModelFileError(
             f"--model {args.model}: give a model file (TOML), not a URDF: it holds the "
             "transmission, motor and elastic terms"
         )
-    return target, read_log(args.log)
+    log = _bag_log(args, target) if getattr(args, "bag", None) else read_log(_log_path(args))
+    return target, log
+
+
+def _log_path(args) -> str:
+    if getattr(args, "log", None) is None:
+        raise ParameterError("give the log: --log FILE (CSV or NPZ), or --bag FILE")
+    return args.log
+
+
+def _bag_log(args, target):
+    """The log of ``--bag`` with ``--joints`` and ``--current`` (a single finger)."""
+    from ..sensing.ros import read_bag
+
+    if getattr(args, "log", None):
+        raise ParameterError("give --log or --bag, not both")
+    missing = [f for f in ("joints", "current") if not getattr(args, f, None)]
+    if missing:
+        raise ParameterError(
+            "--bag needs " + " and ".join(f"--{f}" for f in missing) + " (--joints TOPIC: "
+            "the sensor_msgs/JointState topic; --current TOPIC/FIELD: the motor current [A])"
+        )
+    if target.hand is not None:
+        raise ParameterError(
+            f"--bag reads one finger's joint states, and {args.model} describes a hand; "
+            "give a finger's model file, or convert the bag to a hand log (--log)"
+        )
+    finger = next(iter(target.fingers.values()))
+    return read_bag(args.bag, finger, args.joints, args.current)
 
 
 def measure(target, log, filt):

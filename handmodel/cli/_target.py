@@ -184,7 +184,8 @@ class Combined:
     Attributes:
         forces, raw: (N, m) [N].
         valid: (N,) every finger's estimate valid.
-        ill_conditioned, out_of_limits, clipped: (N,) any finger flagged.
+        ill_conditioned, out_of_limits, at_limit, clipped: (N,) any finger flagged
+            (``at_limit``: a coordinate on a joint stop).
         condition: (N,) the largest condition number of the fingers.
         residual: (N,) norm of every finger's residual together [N m].
     """
@@ -194,6 +195,7 @@ class Combined:
     valid: np.ndarray
     ill_conditioned: np.ndarray
     out_of_limits: np.ndarray
+    at_limit: np.ndarray
     clipped: np.ndarray
     condition: np.ndarray
     residual: np.ndarray
@@ -217,6 +219,7 @@ def estimate(target: Target, estimators: Mapping[str, Any], q, f, g) -> Combined
         valid=each("valid", np.all),
         ill_conditioned=each("ill_conditioned", np.any),
         out_of_limits=each("out_of_limits", np.any),
+        at_limit=np.any(cat("at_limit") != 0, axis=1),
         clipped=np.any(cat("clipped"), axis=1),
         condition=each("condition", np.max),
         residual=np.linalg.norm(cat("residual"), axis=1),

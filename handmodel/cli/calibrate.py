@@ -16,9 +16,11 @@ def register(sub) -> None:
 
     p = sub.add_parser(
         "calibrate",
-        help="identify the ligament parameters k, P from a free-closure log",
-        description="Fit k and P (paper eq. 28) to a free-closure log and write them to a "
-        "parameters file (TOML) for 'handmodel estimate --params'. A hand's model file "
+        help="identify the elastic field's parameters from a free-closure log",
+        description="Fit the model file's [elastic] field to a free-closure log (the "
+        "ligament's k and P, paper eq. 28; a linear spring's k and q0) and write it to a "
+        "parameters file (TOML) for 'handmodel estimate --params'. Samples with a "
+        "coordinate on a joint stop are left out of that coordinate's fit. A hand's model file "
         "([hand] table) fits every finger under the one tendon force; the parameters file "
         "then runs over the hand's coordinates, fingers in order (--plot writes one PNG "
         "per finger, PLOT_<finger>.png).",
@@ -79,6 +81,13 @@ def _fit(finger, r, q, meas, params, method: str, angle):
         )
 
 
+def _fit_spring(finger, r, q, meas, table):
+    from ..estimation.fit_elastic import calibrate_elastic
+    from ..modelfile.elastic import elastic_field
+
+    return calibrate_elastic(finger, q, meas.f, r, elastic_field(table), g=meas.g)
+
+
 def _terms(target, params):
     """``{finger: (moment arms [m], [elastic] table)}``: the hand's split per finger."""
     model = target.model
@@ -111,19 +120,28 @@ def run(args) -> int:
     angle = min_angle(args.min_angle)
     target, log = load(args)
     params = target.model.elastic_params
-    if params is None or params.get("type") != "softhand_ligament":
+    kind = None if params is None else params.get("type")
+    if kind not in ("softhand_ligament", "linear_spring"):
         raise ModelFileError(
-            f"{args.model}: calibration needs an [elastic] table of type "
-            "'softhand_ligament' giving R [m] and beta [rad] (k and P are the unknowns; "
-            "any starting values do)"
+            f"{args.model}: calibration needs an [elastic] table: type 'softhand_ligament' "
+            "giving R [m] and beta [rad] (k and P are the unknowns; any starting values "
+            "do), or type 'linear_spring' (k [N m/rad] and q0 [rad] are the unknowns)"
         )
     terms = _terms(target, params)
     meas = measure(target, log, args.filter)
     cs = target.coordinate_slices
-    cals = {
-        k: _fit(f, terms[k][0], meas.q[:, cs[k]], meas, terms[k][1], args.method, angle)
-        for k, f in target.fingers.items()
-    }
+    if kind == "softhand_ligament":
+        cals = {
+            k: _fit(f, terms[k][0], meas.q[:, cs[k]], meas, terms[k][1], args.method, angle)
+            for k, f in target.fingers.items()
+        }
+        units = "k [N/m], P [-], R [m], beta [rad], ks [1/rad]"
+    else:
+        cals = {
+            k: _fit_spring(f, terms[k][0], meas.q[:, cs[k]], meas, terms[k][1])
+            for k, f in target.fingers.items()
+        }
+        units = "k [N m/rad], q0 [rad]"
     values = list(cals.values())
     info = {
         "method": values[0].method,
@@ -134,9 +152,10 @@ def run(args) -> int:
         "cost": float(sum(c.cost for c in values)),
         "rms": [float(v) for c in values for v in c.rms],
         "max_error": float(max(c.max_error for c in values)),
-        "at_bound": [bool(v) for c in values for v in c.at_bound],
-        "units": "k [N/m], P [-], R [m], beta [rad], ks [1/rad], cost [N^2 m^2], rms [N m]",
+        "units": units + ", cost [N^2 m^2], rms [N m]",
     }
+    if kind == "softhand_ligament":
+        info["at_bound"] = [bool(v) for c in values for v in c.at_bound]
     if target.hand is not None:
         info["fingers"] = target.describe_fingers()
     elastic = join_elastic({k: elastic_table(c.elastic) for k, c in cals.items()})

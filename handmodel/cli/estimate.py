@@ -26,7 +26,19 @@ def register(sub) -> None:
     )
     p.add_argument("--model", required=True, help="model file (TOML) of a finger or a hand")
     p.add_argument("--params", help="parameters file from 'handmodel calibrate' (TOML)")
-    p.add_argument("--log", required=True, help="log (CSV or NPZ)")
+    p.add_argument("--log", help="log (CSV or NPZ); or --bag")
+    p.add_argument(
+        "--bag",
+        help="ROS 2 bag folder (sqlite3 or MCAP) or ROS 1 .bag file instead of --log "
+        "(needs handmodel[ros]); with --joints and --current",
+    )
+    p.add_argument("--joints", metavar="TOPIC", help="sensor_msgs/JointState topic of --bag")
+    p.add_argument(
+        "--current",
+        metavar="TOPIC/FIELD",
+        help="motor current [A] in --bag, e.g. /motor/current/data; interpolated onto the "
+        "joint-state stamps",
+    )
     p.add_argument("--out", required=True, help="forces file to write (CSV, or .npz)")
     p.add_argument(
         "--method",
@@ -66,6 +78,7 @@ def forces_table(target, meas, est, rows=slice(None)) -> tuple[list[str], np.nda
         ("valid [-]", est.valid.astype(float)),
         ("ill_conditioned [-]", est.ill_conditioned.astype(float)),
         ("out_of_limits [-]", est.out_of_limits.astype(float)),
+        ("at_limit [-]", est.at_limit.astype(float)),
         ("clipped [-]", est.clipped.astype(float)),
         ("condition [-]", est.condition),
         ("residual [N m]", est.residual),
@@ -108,12 +121,13 @@ def run(args) -> int:
         "handmodel": "estimated contact forces, SI units",
         "model": str(Path(args.model)),
         "params": str(args.params or "(model file)"),
-        "log": str(Path(args.log)),
+        "log": str(Path(args.log or args.bag)),
         "method": args.method,
         "posture": meas.source,
         "phalanges": " ".join(target.phalanges),
         "fingers": target.describe_fingers(),
         "lambda": "normal force each phalanx exerts on the object along its palmar normal",
+        **{k: v for k, v in log.meta.items() if k.startswith("ros_")},
     }
     write_table(args.out, header, data, meta)
     print(f"{N} samples, {N - nbad} valid, {nbad} flagged invalid; wrote {args.out}")

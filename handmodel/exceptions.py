@@ -187,3 +187,23 @@ class OptionalDependencyError(HandModelError, ImportError):
             f"{feature} needs the package {package!r}; install it with "
             f"pip install 'handmodel[{extra}]'"
         )
+
+
+class HandModelWarning(UserWarning):
+    """Root of every warning handmodel issues: the input is used, under a documented
+    rule, but something in it is suspect."""
+
+
+class LimitsWarning(HandModelWarning):
+    """A file's joint limits contradict its own couplings; the contradicting limits are
+    ignored (see :func:`handmodel.model.finger.Finger`'s ``lower``/``upper``).
+
+    Attributes:
+        joint: The follower whose limits are ignored.
+        master: The coordinate (master joint) they contradict.
+    """
+
+    def __init__(self, message: str, joint: str | None = None, master: str | None = None):
+        self.joint = joint
+        self.master = master
+        super().__init__(message)

@@ -140,8 +140,11 @@ def test_bundled_finger_uses_the_planar_chain():
 
 
 def _tilted() -> hm.Finger:
-    """Axes 1e-8 rad off parallel: planar enough for the finger, not for the compiler."""
-    text = softhand.finger_urdf(3).replace('<axis xyz="0 -1 0"/>', '<axis xyz="1e-8 -1 0"/>', 3)
+    """Axes 1e-8 rad off parallel, written to 5 digits (more than their rounding):
+    planar enough for the finger, not for the compiler."""
+    text = softhand.finger_urdf(3).replace(
+        '<axis xyz="0 -1 0"/>', '<axis xyz="1.0000e-8 -1 0"/>', 3
+    )
     return hm.Finger.from_description(hm.description.load(text, from_string=True))
 
 

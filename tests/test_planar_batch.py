@@ -259,7 +259,7 @@ def test_axis_off_parallel_falls_back_to_pinocchio(rng):
     """An axis 1e-8 rad off parallel passes the planarity check but is not compiled: the
     finger keeps working through Pinocchio and says why."""
     text = softhand.finger_urdf(3).replace(
-        '<axis xyz="0 -1 0"/>', '<axis xyz="1e-8 -1 0"/>', 3
+        '<axis xyz="0 -1 0"/>', '<axis xyz="1.0000e-8 -1 0"/>', 3
     )  # the first three revolute joints tilted
     finger = hm.Finger.from_description(hm.description.load(text, from_string=True))
     assert finger.backend is finger.reference

@@ -10,6 +10,7 @@ Nothing here evaluates a posture other than the reference one.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -18,6 +19,7 @@ import numpy as np
 from ..exceptions import FingerError, PlanarityError, UnknownNameError
 from . import urdf as _urdf
 from .geometry import geometry_points
+from .precision import axis_tolerance
 
 #: Sine of the largest angle between two joint axes still taken as parallel.
 PARALLEL_TOL = 1e-6
@@ -121,36 +123,104 @@ def joint_axes(
     return np.array(axes, float).reshape(len(axes), 3)
 
 
+def chain_tolerance(robot: _urdf.RobotDescription, joints: Sequence[str]) -> float:
+    """The parallel-axis tolerance of a chain (sine of the angle): the misalignment the
+    file's rounding explains (:func:`~handmodel.description.precision.axis_rounding`),
+    at least :data:`PARALLEL_TOL`, at most
+    :data:`~handmodel.description.precision.AXIS_TOL_CEILING`."""
+    return axis_tolerance(robot, joints, PARALLEL_TOL)
+
+
 def check_planar(
-    robot: _urdf.RobotDescription, joints: Sequence[str], q_full: np.ndarray | None = None
+    robot: _urdf.RobotDescription,
+    joints: Sequence[str],
+    q_full: np.ndarray | None = None,
+    tol: float | None = None,
 ) -> np.ndarray:
     """The base-frame axes of a chain's joints (see :func:`joint_axes`), checked parallel.
 
+    Args:
+        robot: The loaded description.
+        joints: The chain's moving joints, base to tip.
+        q_full: The model's joint vector [rad] (held joints at their values).
+        tol: Sine of the largest angle taken as parallel; default
+            :func:`chain_tolerance`.
+
     Raises:
-        PlanarityError: A joint's axis is not parallel to the first one's (within
-            :data:`PARALLEL_TOL`).
+        PlanarityError: A joint's axis is not parallel to the first one's.
     """
     axes = joint_axes(robot, joints, q_full)
+    tol = chain_tolerance(robot, joints) if tol is None else tol
     for j, axis in zip(joints[1:], axes[1:]):
-        if np.linalg.norm(np.cross(axes[0], axis)) > PARALLEL_TOL:
+        if np.linalg.norm(np.cross(axes[0], axis)) > tol:
             raise PlanarityError(
                 f"joint {j!r} flexes about {np.round(axis, 6).tolist()} in the base frame, "
                 f"not parallel to {joints[0]!r} ({np.round(axes[0], 6).tolist()}); a planar "
-                "finger needs parallel flexion axes: lock the out-of-plane joint "
-                "(locked={...}) or fix its <axis>",
+                f"finger needs parallel flexion axes: hold the out-of-plane joint "
+                f"(locked={{{j!r}: 0.0}}) or fix its <axis>",
                 joint=j,
             )
     return axes
 
 
 def flexion_suffix(robot, chain: Sequence[str]) -> list[str]:
-    """The distal joints of a chain whose axes are parallel to the last one's."""
+    """The distal joints of a chain whose axes are parallel to the last one's (all
+    joints at zero)."""
     axes = joint_axes(robot, chain)
     ref = axes[-1]
+    tol = chain_tolerance(robot, chain)
     k = len(chain) - 1
-    while k > 0 and np.linalg.norm(np.cross(ref, axes[k - 1])) <= PARALLEL_TOL:
+    while k > 0 and np.linalg.norm(np.cross(ref, axes[k - 1])) <= tol:
         k -= 1
     return list(chain[k:])
+
+
+def flexion_joints(
+    robot: _urdf.RobotDescription,
+    chain: Sequence[str],
+    q_full: np.ndarray | None = None,
+    fixed: Sequence[str] = (),
+) -> tuple[list[str], dict[str, str]]:
+    """Which joints of a chain flex the finger at its held configuration, and why the
+    others are held.
+
+    The flexion axis is the distal joint's. Evaluated with every joint at ``q_full``
+    (the held joints at their held values), a joint whose axis is parallel to it (within
+    :func:`chain_tolerance`) is a flexion joint, wherever it sits in the chain: a held
+    abduction joint between the knuckle flexion joint and the rest of the finger (LEAP
+    hand) leaves the knuckle joint parallel to the others. A joint in ``fixed`` (already
+    held: a synergy joint, a follower of a held joint, a joint the caller holds) is
+    never a flexion joint. The others are held, each with its reason.
+
+    Args:
+        robot: The loaded description.
+        chain: The chain's movable joints, base to tip.
+        q_full: The model's joint vector [rad] at the held configuration; default zero.
+        fixed: Joints held whatever their axis.
+
+    Returns:
+        The flexion joints (base to tip) and ``{held joint: reason}``.
+    """
+    chain = list(chain)
+    fixed = set(fixed)
+    axes = joint_axes(robot, chain, q_full)
+    ref = axes[-1]
+    tol = chain_tolerance(robot, chain)
+    flex: list[str] = []
+    held: dict[str, str] = {}
+    for j, axis in zip(chain, axes):
+        if j in fixed:
+            continue
+        off = float(np.linalg.norm(np.cross(ref, axis)))
+        if off <= tol:
+            flex.append(j)
+        else:
+            held[j] = (
+                f"its axis is {np.degrees(np.arcsin(min(off, 1.0))):.3g} deg off the "
+                f"flexion axis of {chain[-1]!r} at the held configuration (tolerance "
+                f"{tol:.2g}): abduction/rotation, not flexion"
+            )
+    return flex, held
 
 
 def _common_prefix(names: Sequence[str]) -> str:
@@ -165,17 +235,136 @@ def _common_prefix(names: Sequence[str]) -> str:
     return prefix[: cut + 1] if cut >= 0 else ""
 
 
-def finger_names(chains: Sequence[Sequence[str]]) -> list[str]:
-    """Names from the joints: each chain's common prefix, less the hand's common part."""
+#: Finger words read from joint and link names, whole tokens (case-insensitive), and the
+#: name each gives: anatomical names, the Shadow hand's two-letter prefixes (``ff``
+#: first/index, ``mf``, ``rf``, ``lf``, ``th``, also ``ffj3``, ``ffknuckle``, ...),
+#: and the sides of a two-finger gripper.
+FINGER_WORDS: dict[str, str] = {
+    "thumb": "thumb",
+    "index": "index",
+    "middle": "middle",
+    "ring": "ring",
+    "little": "little",
+    "pinky": "little",
+    "pinkie": "little",
+    "th": "thumb",
+    "ff": "index",
+    "mf": "middle",
+    "rf": "ring",
+    "lf": "little",
+    "left": "left",
+    "right": "right",
+}
+_SHADOW = re.compile(
+    r"(th|ff|mf|rf|lf)(j\d+|knuckle|proximal|middle|distal|tip|base|hub|metacarpal)"
+)
+_TOKEN = re.compile(r"[a-z]+|\d+")
+
+
+def _tokens(name: str) -> list[str]:
+    """Lower-case tokens of a name: split at separators and at case and digit changes
+    (``rh_FFJ3`` -> ``rh``, ``ffj3``; ``mcp_joint_2`` -> ``mcp``, ``joint``, ``2``)."""
+    out = []
+    for part in re.split(r"[^A-Za-z0-9]+", name):
+        low = part.lower()
+        if _SHADOW.fullmatch(low):
+            out.append(low)
+        else:
+            out.extend(_TOKEN.findall(re.sub(r"(?<=[a-z])(?=[A-Z])", " ", part).lower()))
+    return out
+
+
+def _word(names: Sequence[str]) -> str | None:
+    """The one finger word the names carry (the most frequent; ``None`` on a tie)."""
+    counts: dict[str, int] = {}
+    for name in names:
+        for tok in _tokens(name):
+            shadow = _SHADOW.fullmatch(tok)
+            word = FINGER_WORDS.get(shadow.group(1) if shadow else tok)
+            if word is not None:
+                counts[word] = counts.get(word, 0) + 1
+    if not counts:
+        return None
+    best = max(counts.values())
+    top = [w for w, c in counts.items() if c == best]
+    return top[0] if len(top) == 1 else None
+
+
+def _chain_names(robot, chain: Sequence[str]) -> list[str]:
+    """The names that belong to one finger: its joints, their child links, and every
+    joint and link fixed below its distal link (tip frames)."""
+    names = list(chain)
+    names += [robot.joint(j).child for j in chain]
+    stack = [robot.joint(chain[-1]).child]
+    while stack:
+        for j in robot.child_joints(stack.pop()):
+            if j.type not in _urdf.MOVABLE_TYPES:
+                names += [j.name, j.child]
+                stack.append(j.child)
+    return names
+
+
+def _number(chains: Sequence[Sequence[str]]) -> list[str] | None:
+    """``finger_<n>`` from the first number that tells the chains apart in their joint
+    names' common prefix (``bh_j32_joint`` -> ``finger_3``; ``joint_f1_1`` ->
+    ``finger_1``), or ``None``."""
+    out = []
+    for chain in chains:
+        names = list(chain)
+        prefix = names[0]
+        for other in names[1:]:
+            k = 0
+            while k < min(len(prefix), len(other)) and prefix[k] == other[k]:
+                k += 1
+            prefix = prefix[:k]
+        if len(names) == 1:
+            prefix = re.sub(r"\d+\D*$", "", prefix) or prefix
+        nums = re.findall(r"\d+", prefix)
+        if not nums:
+            return None
+        out.append(nums[-1])
+    return [f"finger_{n}" for n in out] if len(set(out)) == len(out) else None
+
+
+def finger_names(chains: Sequence[Sequence[str]], robot=None) -> list[str]:
+    """Names for the fingers of a hand, from the file, stable across files of one hand.
+
+    In order, the first rule that names every finger distinctly wins:
+
+    1. a finger word (:data:`FINGER_WORDS`: thumb, index, middle, ring, little, the
+       Shadow hand's ``th``/``ff``/``mf``/``rf``/``lf``, left/right) in the names of the
+       finger's joints, links and tip frames (needs ``robot``);
+    2. each chain's common joint-name prefix, less the part every finger shares
+       (``soft_hand_index_...`` -> ``index``, ``joint_f1_...`` -> ``f1``);
+    3. ``finger_<n>``, from the number that tells the chains' joint names apart
+       (``bh_j32_joint``, ``bh_j33_joint`` -> ``finger_3``);
+    4. ``finger0``, ``finger1``, ... as a last resort.
+
+    Args:
+        chains: Each finger's movable joints, base to tip.
+        robot: The loaded description (for rule 1); ``None``: joint names only.
+    """
+    chains = [list(c) for c in chains]
+    if robot is not None:
+        words = [_word(_chain_names(robot, c)) for c in chains]
+        if all(words) and len(set(words)) == len(words):
+            return [str(w) for w in words]
+    elif chains:
+        words = [_word(c) for c in chains]
+        if all(words) and len(set(words)) == len(words):
+            return [str(w) for w in words]
     own = []
     for chain in chains:
         p = _common_prefix(chain) if len(chain) > 1 else chain[0].rsplit("_joint", 1)[0] + "_"
         own.append(p)
     shared = _common_prefix(own) if len(own) > 1 else ""
-    out = []
-    for i, p in enumerate(own):
-        label = p[len(shared) :].strip("_") or f"finger{i}"
-        out.append(label)
+    labels = [p[len(shared) :].strip("_") for p in own]
+    if all(labels) and len(set(labels)) == len(labels):
+        return labels
+    numbered = _number(chains) if len(chains) > 1 else None
+    if numbered is not None:
+        return numbered
+    out = [label or f"finger{i}" for i, label in enumerate(labels)]
     seen: dict[str, int] = {}
     for i, label in enumerate(out):
         if out.count(label) > 1:
@@ -248,6 +437,7 @@ def measure_phalanges(
     joints: Sequence[str],
     phalanges: Sequence[str] | None,
     tip,
+    q_full: np.ndarray | None = None,
 ) -> list[Phalanx]:
     """Phalanx geometry from the chain: each phalanx spans its joint to the next.
 
@@ -258,8 +448,11 @@ def measure_phalanges(
             finger joint that has geometry (else, without any geometry, every one
             carrying more than 1 % of the heaviest one's mass).
         tip: The distal phalanx's far end: a link fixed to it, a (3,) point in its frame
-            [m], or ``None`` (a link fixed to it if there is exactly one, else the
+            [m], or ``None`` (a link fixed to it if there is exactly one, or one named
+            like a tip, and its origin is off the distal joint's axis; else the
             farthest extent of its geometry along the finger).
+        q_full: The model's joint vector [rad] at which joints held between two
+            finger joints are placed; default zero.
 
     Raises:
         UnknownNameError: A phalanx is not the child link of a finger joint.
@@ -270,9 +463,33 @@ def measure_phalanges(
     joints = list(joints)
     parent_joint = {robot.joint(j).child: j for j in joints}
     out: list[Phalanx] = []
+    placed = _Placed(robot, q_full)
     for link in _choose_phalanges(robot, joints, phalanges):
-        out.append(_measure(robot, joints, link, parent_joint[link], tip, out))
+        out.append(_measure(placed, joints, link, parent_joint[link], tip, out))
     return out
+
+
+class _Placed:
+    """The model's frames at one configuration (the held one), for measuring."""
+
+    def __init__(self, robot: _urdf.RobotDescription, q_full: np.ndarray | None) -> None:
+        import pinocchio as pin
+
+        self.robot = robot
+        model = robot.model
+        self.data = model.createData()
+        q = np.zeros(model.nq) if q_full is None else np.asarray(q_full, float)
+        pin.framesForwardKinematics(model, self.data, q)
+
+    def link(self, name: str):
+        """World placement of link ``name``'s frame."""
+        import pinocchio as pin
+
+        return self.data.oMf[self.robot.model.getFrameId(name, pin.BODY)]
+
+    def joint(self, name: str):
+        """World placement of joint ``name``'s frame."""
+        return self.data.oMi[self.robot.model.getJointId(name)]
 
 
 def _choose_phalanges(
@@ -319,7 +536,7 @@ def _mass(link) -> float:
 
 
 def _measure(
-    robot: _urdf.RobotDescription,
+    placed: _Placed,
     joints: list[str],
     link: str,
     joint: str,
@@ -329,6 +546,7 @@ def _measure(
     """One phalanx: from its joint's axis to the next joint's, or to the fingertip."""
     import pinocchio as pin
 
+    robot = placed.robot
     model = robot.model
     jid = model.getJointId(joint)
     M_link = model.frames[model.getFrameId(link, pin.BODY)].placement
@@ -336,15 +554,15 @@ def _measure(
     start = np.zeros(3)
     nxt = joints.index(joint) + 1
     if nxt < len(joints):
-        # next movable joint's origin, in this link frame
+        # next movable joint's origin, in this link frame (held joints between placed)
         njid = model.getJointId(joints[nxt])
-        if model.parents[njid] != jid:
+        if jid not in _ancestor_ids(model, njid):
             raise FingerError(
-                f"joint {joints[nxt]!r} does not follow {joint!r} directly", joint=joint
+                f"joint {joints[nxt]!r} is not below {joint!r} in the tree", joint=joint
             )
-        end = M_link.actInv(model.jointPlacements[njid]).translation
+        end = placed.link(link).actInv(placed.joint(joints[nxt])).translation
     else:
-        end = _tip_point(robot, link, M_link, tip, previous)
+        end = _tip_point(placed, link, M_link, tip, previous)
     v = end - start
     v_plane = v - (v @ axis) * axis
     length = float(np.linalg.norm(v_plane))
@@ -359,18 +577,36 @@ def _measure(
     return Phalanx(link, joint, start, end, axis, u, np.cross(axis, u), length)
 
 
-def _tip_point(robot, link, M_link, tip, previous) -> np.ndarray:
+def _ancestor_ids(model, j: int) -> list[int]:
+    out = []
+    while j > 0:
+        j = model.parents[j]
+        out.append(j)
+    return out
+
+
+def _tip_point(placed: _Placed, link, M_link, tip, previous) -> np.ndarray:
     """The distal phalanx's far end in its link frame [m] (see :func:`measure_phalanges`)."""
+    robot = placed.robot
     if tip is not None and not isinstance(tip, str):
         end = np.asarray(tip, float).reshape(-1)
         if end.shape != (3,) or not np.all(np.isfinite(end)):
             raise FingerError(f"tip must be a link name or 3 numbers [m], got {tip!r}")
         return end
-    if tip is None:
-        tip = _default_tip_link(robot, link)
-    if tip is None:
-        return _geometry_tip(robot, link, previous)
-    return _tip_link_point(robot, link, M_link, tip)
+    if tip is not None:
+        return _tip_link_point(robot, link, M_link, tip)
+    name = _default_tip_link(robot, link)
+    if name is not None:
+        end = _tip_link_point(robot, link, M_link, name)
+        axis = M_link.rotation.T @ robot.parent_joint(link).axis
+        if np.linalg.norm(end - (end @ axis) * axis) > _ON_AXIS:
+            return end
+        # a frame at the joint origin (on its axis) is no fingertip: use the geometry
+    return _geometry_tip(placed, link, previous)
+
+
+#: A tip frame closer than this to the distal joint's axis [m] is taken as on it.
+_ON_AXIS = 1e-6
 
 
 def _default_tip_link(robot, link) -> str | None:
@@ -396,9 +632,10 @@ def _tip_link_point(robot, link, M_link, tip: str) -> np.ndarray:
     return M_link.actInv(model.frames[fid].placement).translation
 
 
-def _geometry_tip(robot, link, previous) -> np.ndarray:
-    """The farthest extent of ``link``'s geometry along the finger's extended direction."""
-    pts = geometry_points(robot, link)
+def _geometry_tip(placed: _Placed, link, previous) -> np.ndarray:
+    """The farthest extent of the geometry fixed to ``link`` (its own, and that of links
+    fixed to it) along the finger's extended direction, in ``link``'s frame [m]."""
+    pts = _rigid_geometry_points(placed, link)
     if len(pts) == 0:
         raise FingerError(
             f"cannot find the length of the distal phalanx {link!r}: it has no tip link and "
@@ -406,7 +643,7 @@ def _geometry_tip(robot, link, previous) -> np.ndarray:
             link=link,
         )
     if previous:
-        u = _extended_direction(robot, link, previous[-1])
+        u = _extended_direction(placed, link, previous[-1])
     else:
         centre = pts.mean(axis=0)
         u = centre / max(np.linalg.norm(centre), 1e-12)
@@ -414,13 +651,25 @@ def _geometry_tip(robot, link, previous) -> np.ndarray:
     return u * float(along.max())
 
 
-def _extended_direction(robot, link, prev: Phalanx) -> np.ndarray:
-    """The previous phalanx's direction in ``link``'s frame with all joints at zero."""
-    import pinocchio as pin
-
-    model = robot.model
-    data = model.createData()
-    pin.framesForwardKinematics(model, data, pin.neutral(model))
-    Ra = data.oMf[model.getFrameId(prev.link, pin.BODY)].rotation
-    Rb = data.oMf[model.getFrameId(link, pin.BODY)].rotation
+def _extended_direction(placed: _Placed, link, prev: Phalanx) -> np.ndarray:
+    """The previous phalanx's direction in ``link``'s frame, the finger joints at zero
+    (held joints at their values)."""
+    Ra = placed.link(prev.link).rotation
+    Rb = placed.link(link).rotation
     return Rb.T @ Ra @ prev.direction
+
+
+def _rigid_geometry_points(placed: _Placed, link: str) -> np.ndarray:
+    """Points on ``link``'s geometry and on that of every link fixed to it (through
+    fixed joints), in ``link``'s frame [m]."""
+    robot = placed.robot
+    M = placed.link(link)
+    out, stack = [], [link]
+    while stack:
+        name = stack.pop()
+        pts = geometry_points(robot, name)
+        if len(pts):
+            rel = M.actInv(placed.link(name)) if name != link else None
+            out.append(pts if rel is None else pts @ rel.rotation.T + rel.translation)
+        stack.extend(j.child for j in robot.child_joints(name) if j.type == "fixed")
+    return np.vstack(out) if out else np.zeros((0, 3))

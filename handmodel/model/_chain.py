@@ -3,10 +3,21 @@
 Computed once when a :class:`~handmodel.Finger` is built, from its description,
 coupling and phalanges: the URDF limits of the chain joints, the coordinate limits they
 imply, and the relative phalanx angles.
+
+Contradictory limits: a follower joint (a joint one coordinate moves through a
+multiplier ``a`` and offset ``b``) whose URDF range, mapped to the coordinate, leaves
+nothing (or a single point) of the range the coordinate's own master joint allows, as
+on the Robotiq 2F-85 (``left_inner_finger_joint`` mimics ``finger_joint`` with
+multiplier -1 but has limits [0, 0.8757]: the allowed range collapses to [0, 0]), is
+taken as a sign error of the file. Rule: the follower's limits are ignored (for
+:attr:`~handmodel.Finger.lower`/``upper`` and ``within_limits``), the master's range
+stands, and a :class:`~handmodel.exceptions.LimitsWarning` names both joints.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -14,7 +25,11 @@ import numpy as np
 
 from ..description import urdf as _urdf
 from ..description.tree import Phalanx
+from ..exceptions import LimitsWarning
 from .coupling import Coupling
+
+#: A range narrower than this [rad] after intersecting with the master's is collapsed.
+_COLLAPSED = 1e-9
 
 
 @dataclass(frozen=True)
@@ -49,6 +64,7 @@ def chain_maps(
     joints: Sequence[str],
     phalanges: Sequence[Phalanx],
     axis_sign: np.ndarray,
+    name: str = "finger",
 ) -> ChainMaps:
     """The maps of a chain (see :class:`ChainMaps`).
 
@@ -58,10 +74,18 @@ def chain_maps(
         joints: The chain's movable joints, base to tip.
         phalanges: Its phalanges, base to tip.
         axis_sign: (k,) sign of each joint's axis along the flexion axis.
+        name: The finger's name, for the warning.
+
+    Warns:
+        LimitsWarning: A follower's limits contradict its master's (see the module
+            docstring); they are ignored.
     """
     model = robot.model
     vidx = np.array([model.joints[model.getJointId(j)].idx_v for j in joints])
-    infos = [robot.joint(j) for j in joints]
+    infos = [
+        _consistent_limits(robot, coupling, info, v, name)
+        for info, v in zip([robot.joint(j) for j in joints], vidx)
+    ]
     lower, upper = _coordinate_limits(coupling, infos, vidx)
     relative, offset = _relative_matrix(coupling, joints, phalanges, vidx, axis_sign)
     return ChainMaps(
@@ -74,6 +98,38 @@ def chain_maps(
         relative,
         offset,
     )
+
+
+def _consistent_limits(robot, coupling: Coupling, info, v: int, name: str):
+    """``info``, or a copy with infinite limits when they contradict the master's."""
+    row = coupling.S[v]
+    nz = np.flatnonzero(np.abs(row) > 1e-15)
+    if len(nz) != 1 or not (np.isfinite(info.lower) or np.isfinite(info.upper)):
+        return info
+    k = int(nz[0])
+    master = coupling.coordinate_names[k]
+    if master == info.name or master not in robot.joints:
+        return info
+    m = robot.joint(master)
+    a, b = row[k], coupling.c[v]
+    lo, hi = sorted(((info.lower - b) / a, (info.upper - b) / a))
+    width_master = m.upper - m.lower
+    common = min(hi, m.upper) - max(lo, m.lower)
+    if not (np.isfinite(width_master) and width_master > _COLLAPSED) or common > _COLLAPSED:
+        return info
+    warnings.warn(
+        LimitsWarning(
+            f"finger {name!r}: joint {info.name!r} follows {master!r} as {a:g} * "
+            f"{master} + {b:g}, so its limits [{info.lower:g}, {info.upper:g}] allow "
+            f"{master} only [{lo:g}, {hi:g}], which leaves nothing of {master}'s own range "
+            f"[{m.lower:g}, {m.upper:g}]; the file contradicts itself (a sign?): "
+            f"{info.name}'s limits are ignored, {master}'s range stands",
+            joint=info.name,
+            master=master,
+        ),
+        stacklevel=4,
+    )
+    return dataclasses.replace(info, lower=-np.inf, upper=np.inf)
 
 
 def _coordinate_limits(coupling: Coupling, infos, vidx) -> tuple[np.ndarray, np.ndarray]:

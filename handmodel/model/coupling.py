@@ -167,6 +167,7 @@ class Coupling:
         names = tuple(joint_names)
         ignore = set(ignore)
         locked = dict(locked or {})
+        _check_held_followers(names, mimics, ignore, locked)
         active = _active_mimics(names, mimics, ignore, locked)
         roots = {j: _root(j, active) for j in names}
         all_roots = [j for j in names if roots[j][0] == j and j not in locked]
@@ -232,6 +233,44 @@ def _active_mimics(
     for j, m in active.items():
         _check_mimic(names, known, j, m)
     return active
+
+
+def _check_held_followers(
+    names: tuple[str, ...],
+    mimics: Mapping[str, Mimic],
+    ignore: set[str],
+    locked: Mapping[str, float],
+) -> None:
+    """A held joint that mimics another must be held where its master puts it.
+
+    URDF semantics: a ``<mimic>`` joint always follows its master. Holding the follower
+    alone would break that, so it is refused unless its master (the root of its chain)
+    is held too, at the value that gives the follower's.
+
+    Raises:
+        CouplingError: A held follower whose master is free or held elsewhere; the
+            message gives the ``locked=`` entry that holds the master instead.
+    """
+    active = {j: m for j, m in mimics.items() if j not in ignore and j in set(names)}
+    for j, value in locked.items():
+        if j not in active or active[j].master not in set(names):
+            continue
+        root, a, b = _root(j, {k: m for k, m in active.items() if k not in locked or k == j})
+        if root in locked:
+            expected = a * float(locked[root]) + b
+            if abs(expected - float(value)) <= 1e-9 * max(1.0, abs(expected)):
+                continue
+        fix = (
+            f"locked={{{root!r}: {(float(value) - b) / a:.9g}}}"
+            if abs(a) > 1e-15
+            else f"drop {j!r} from locked="
+        )
+        raise CouplingError(
+            f"joint {j!r} follows {root!r} through its <mimic> (q = {a:g} * {root} + {b:g}) "
+            f"and cannot be held at {float(value):g} on its own; hold its master instead: "
+            f"{fix}",
+            joint=j,
+        )
 
 
 def _check_mimic(names: tuple[str, ...], known: set[str], j: str, m: Mimic) -> None:

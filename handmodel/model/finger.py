@@ -31,8 +31,10 @@ import numpy as np
 
 from .._validation import as_batch, as_vectors
 from ..description import urdf as _urdf
+from ..description.precision import axis_rounding
 from ..description.tree import (
     Phalanx,
+    chain_tolerance,
     check_planar,
     joint_axes,
     measure_phalanges,
@@ -71,6 +73,8 @@ class Finger:
         backend: ``"auto"`` (default): the compiled planar chain where the finger
             compiles, else Pinocchio; ``"planar"``: the planar chain or an error;
             ``"pinocchio"``: Pinocchio only.
+        held_reasons: ``{joint: reason}`` for the held joints whose reason the builder
+            knows (see :attr:`held_reasons`).
 
     Attributes:
         robot: The loaded URDF and its full Pinocchio model.
@@ -97,6 +101,15 @@ class Finger:
             compiles and agrees with the reference, else :attr:`reference`.
         planar_reason: Why there is no planar chain (empty when :attr:`backend` is
             one); a planar chain without gravity says why in its ``gravity_reason``.
+        axis_tolerance: Sine of the largest angle between two of its joint axes taken
+            as parallel, scaled to the file's written precision
+            (:func:`~handmodel.description.tree.chain_tolerance`); the compiled planar
+            chain admits the file's own rounding
+            (:func:`~handmodel.description.precision.axis_rounding`).
+        held: ``{joint: value}`` [rad] of every movable joint above a phalanx that
+            no coordinate of the finger moves (abduction joints, joints above the palm,
+            followers of held joints), at its true value.
+        held_reasons: ``{joint: reason}`` for every joint of :attr:`held`.
 
     Raises:
         ContactError: The contacts are not one per phalanx, in phalanx order.
@@ -115,15 +128,22 @@ class Finger:
         name: str = "finger",
         *,
         backend: str = "auto",
+        held_reasons: Mapping[str, str] | None = None,
     ) -> None:
         joints, phalanges, contacts = tuple(joints), tuple(phalanges), tuple(contacts)
         if [c.link for c in contacts] != [p.link for p in phalanges]:
             raise ContactError("contacts must be given one per phalanx, in phalanx order")
         axes = joint_axes(robot, joints, coupling.c)
-        flexion_axis = axes[0] / np.linalg.norm(axes[0])
+        rows = [coupling.S[coupling.joint_names.index(j)] for j in joints]
+        first = next((k for k, r in enumerate(rows) if np.any(r != 0)), 0)
+        flexion_axis = axes[first] / np.linalg.norm(axes[first])
         reference = PinocchioBackend(robot, coupling, phalanges)
-        chosen, reason = choose_backend(reference, flexion_axis, backend, name)
-        maps = chain_maps(robot, coupling, joints, phalanges, np.sign(axes @ flexion_axis))
+        held = _held_above(robot, coupling, phalanges)
+        rounding = axis_rounding(robot, joints[first:])
+        chosen, reason = choose_backend(reference, flexion_axis, backend, name, rounding)
+        maps = chain_maps(
+            robot, coupling, joints, phalanges, np.sign(axes @ flexion_axis), name=name
+        )
 
         self.robot = robot
         self.model = robot.model
@@ -139,6 +159,13 @@ class Finger:
         self.reference = reference
         self.backend: KinematicsBackend = chosen
         self.planar_reason = reason
+        self.axis_tolerance = chain_tolerance(robot, joints[first:])
+        self.held = held
+        given = dict(held_reasons or {})
+        self.held_reasons = {
+            j: given.get(j, "held fixed by the coupling (locked=, or no coordinate moves it)")
+            for j in held
+        }
         self._maps = maps
         self._contact_points = _frozen([c.point for c in contacts])
         self._contact_directions = _frozen([c.direction for c in contacts])
@@ -158,6 +185,7 @@ class Finger:
         tip: str | Sequence[float] | None = None,
         package_dirs: Sequence[str] | None = None,
         backend: str = "auto",
+        chain: Sequence[str] | None = None,
     ) -> Finger:
         """Load a planar under-actuated finger from a URDF file.
 
@@ -179,6 +207,8 @@ class Finger:
             package_dirs: Folders for ``package://`` paths (meshes).
             backend: The kinematics backend, one of
                 :data:`~handmodel.model.backends.BACKENDS` (see :class:`Finger`).
+            chain: The finger's movable joints, base to tip (one serial chain of a
+                file that branches); default: the model's only serial chain.
 
         Raises:
             URDFError: The file cannot be read or is not a valid URDF.
@@ -198,6 +228,7 @@ class Finger:
             phalanges=phalanges,
             tip=tip,
             backend=backend,
+            chain=chain,
         )
 
     @classmethod
@@ -215,21 +246,35 @@ class Finger:
         chain: Sequence[str] | None = None,
         name: str = "finger",
         backend: str = "auto",
+        held_reasons: Mapping[str, str] | None = None,
     ) -> Finger:
-        """Build a finger from an already loaded URDF (see :meth:`from_urdf`).
+        """Build a finger from an already loaded URDF
+        (:func:`handmodel.description.load`): what :meth:`from_urdf` does after reading
+        the file, and what :class:`~handmodel.Hand` does for each of its fingers.
 
         Args:
+            robot: The loaded description.
+            contacts, coupling, use_mimic, ignore_mimic, locked, phalanges, tip: As
+                :meth:`from_urdf`.
             chain: The finger's movable joints, base to tip; default: the model's only
-                serial chain of movable joints.
+                serial chain of movable joints. Joints of it that no coordinate moves
+                (``locked=``, or followers of locked joints) are held at their value,
+                listed in :attr:`held`, and need not be parallel to the others.
             name: A label for messages and viewers.
             backend: The kinematics backend, one of
                 :data:`~handmodel.model.backends.BACKENDS`.
+            held_reasons: ``{joint: reason}`` shown for held joints (:attr:`held_reasons`).
+
+        Raises:
+            FingerError, PlanarityError, CouplingError, ContactError: As :meth:`from_urdf`.
         """
         joints = list(chain) if chain is not None else serial_chain(robot)
         if not joints:
             raise FingerError(
                 "the model has no revolute joint; a finger needs at least one flexion joint"
             )
+        for j in joints:
+            robot.joint(j)  # an unknown name raises UnknownNameError
         full = coupling_for(
             robot,
             joints,
@@ -238,10 +283,19 @@ class Finger:
             ignore_mimic=ignore_mimic,
             locked=locked,
         )
-        check_planar(robot, joints, full.c)
-        infos = measure_phalanges(robot, joints, phalanges, tip)
+        names = robot.movable_joints
+        moving = [j for j in joints if np.any(full.S[names.index(j)] != 0)]
+        if not moving:
+            raise FingerError(
+                f"no joint of the chain {joints} moves: every one is held; unlock one",
+                joint=joints[0],
+            )
+        check_planar(robot, moving, full.c)
+        infos = measure_phalanges(robot, joints, phalanges, tip, full.c)
         cts = contacts_for(infos, contacts, robot.urdf.link_map)
-        return cls(robot, full, joints, infos, cts, name=name, backend=backend)
+        return cls(
+            robot, full, joints, infos, cts, name=name, backend=backend, held_reasons=held_reasons
+        )
 
     # ------------------------------------------------------------------ sizes, names
     @property
@@ -523,6 +577,26 @@ class Finger:
 
 
 # ---------------------------------------------------------------------- helpers
+def _held_above(robot, coupling: Coupling, phalanges: Sequence[Phalanx]) -> dict[str, float]:
+    """``{joint: value}`` [rad] of the movable joints above the phalanges that no
+    coordinate moves, base to tip."""
+    model = robot.model
+    names = coupling.joint_names
+    out: list[str] = []
+    for p in phalanges:
+        j = model.getJointId(p.joint)
+        path = []
+        while j > 0:
+            path.append(model.names[j])
+            j = model.parents[j]
+        out += [n for n in reversed(path) if n not in out]
+    return {
+        n: float(coupling.c[names.index(n)])
+        for n in out
+        if n in names and not np.any(coupling.S[names.index(n)] != 0)
+    }
+
+
 def _gravity_vectors(g, count: int) -> np.ndarray:
     """Validated gravity: (3,) for one vector, else (count, 3) [m/s^2]."""
     if np.ndim(g) == 1:

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import re
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -55,7 +56,9 @@ from .roles import CouplingRoles, CouplingSplit
 __all__ = ["Hand", "HandLayout", "HandSpec"]
 
 
-def _build_fingers(robot, full: Coupling, flexion, spec: HandSpec) -> dict[str, Finger]:
+def _build_fingers(
+    robot, full: Coupling, flexion, spec: HandSpec, reasons: Mapping[str, str]
+) -> dict[str, Finger]:
     """One :class:`Finger` per flexion chain, sharing the hand coupling ``full``."""
     tips = spec.tips if isinstance(spec.tips, Mapping) else {label: spec.tips for label in flexion}
     for key, given in (("contacts", spec.contacts), ("tips", tips), ("phalanges", spec.phalanges)):
@@ -73,10 +76,42 @@ def _build_fingers(robot, full: Coupling, flexion, spec: HandSpec) -> dict[str, 
                 name=label,
                 tip=tips.get(label),
                 phalanges=spec.phalanges.get(label),
+                held_reasons=reasons,
             )
         except FingerError as e:
-            raise type(e)(f"finger {label!r}: {e}", joint=e.joint, link=e.link) from e
+            message = _hand_fix(str(e), label)
+            raise type(e)(f"finger {label!r}: {message}", joint=e.joint, link=e.link) from e
     return fingers
+
+
+def _hand_fix(message: str, label: str) -> str:
+    """A finger's error message with its suggested keywords as :meth:`Hand.from_urdf`
+    takes them: ``tip=X`` -> ``tips={label: X}``, ``phalanges=[...]`` ->
+    ``phalanges={label: [...]}``, ``contacts={...}`` -> ``contacts={label: {...}}``."""
+    key = repr(label)
+    message = re.sub(r"\btip=(\([^)]*\)|'[^']*'|\.\.\.)", rf"tips={{{key}: \1}}", message)
+    message = re.sub(r"\bphalanges=(\[[^\]]*\])", rf"phalanges={{{key}: \1}}", message)
+    return re.sub(r"\bcontacts=(\{[^}]*\})", rf"contacts={{{key}: \1}}", message)
+
+
+def _held(coupling: Coupling, inputs, reasons, split, rest):
+    """``{joint: value}`` [rad] of every joint no coordinate moves (inputs aside), at
+    its true value in ``coupling``, and ``{joint: reason}``."""
+    values, why = {}, {}
+    for i, j in enumerate(coupling.joint_names):
+        if j in inputs or np.any(coupling.S[i] != 0):
+            continue
+        values[j] = float(coupling.c[i])
+        m = split.rigid.get(j)
+        if j in reasons:
+            why[j] = reasons[j]
+        elif j in rest:
+            why[j] = "moves no finger's phalanges"
+        elif m is not None:
+            why[j] = f"follows {m.master!r} (<mimic>), which is held"
+        else:
+            why[j] = "moves no finger's phalanges"
+    return values, why
 
 
 # ---------------------------------------------------------------------- the hand
@@ -95,7 +130,9 @@ class Hand:
             independent coordinates, the other joints held at their values.
         split: How the couplings were sorted (rigid constraints, synergies).
         locked: ``{joint: value}`` [rad] of every movable joint held fixed that is not
-            an input: synergy joints, abduction joints, joints above the palm.
+            an input: synergy joints, abduction joints, joints above the palm, and every
+            joint that follows a held joint (``<mimic>``), each at its true value.
+        held_reasons: ``{joint: reason}``, why each joint of :attr:`locked` is held.
         inputs: ``{joint: value}`` [rad] of the joints the caller drives (see
             :meth:`with_inputs`).
         palms: The links the fingers leave.
@@ -124,6 +161,7 @@ class Hand:
         self.coupling = coupling
         self.split = split
         self.locked = dict(locked)
+        self.held_reasons = {j: "held" for j in self.locked}
         self.inputs = dict(inputs)
         self.palms = tuple(palms)
         self.plugins = tuple(plugins)
@@ -230,7 +268,7 @@ class Hand:
         for j, m in layout.followers.items():
             locked[j] = values[j] = m.multiplier * values[m.master] + m.offset
         full = layout.split.coupling(values)
-        fingers = _build_fingers(robot, full, layout.flexion, spec)
+        fingers = _build_fingers(robot, full, layout.flexion, spec, layout.reasons)
         # every finger's coordinates in the hand coupling, in finger order
         coords = [c for f in fingers.values() for c in f.coordinate_names]
         if len(set(coords)) != len(coords):
@@ -241,12 +279,13 @@ class Hand:
                 joint=dup,
             )
         rest = {c: 0.0 for c in full.coordinate_names if c not in coords}
-        locked.update(rest)  # free joints of no finger: held at 0, and reported
-        return cls(
+        coupling = full.select(coords, rest)  # free joints of no finger: held at 0
+        locked, reasons = _held(coupling, spec.inputs, layout.reasons, layout.split, rest)
+        hand = cls(
             robot,
             fingers,
             layout.chains,
-            full.select(coords, rest),
+            coupling,
             layout.split,
             locked,
             spec.inputs,
@@ -254,6 +293,8 @@ class Hand:
             layout.plugins,
             spec=spec,
         )
+        hand.held_reasons = reasons
+        return hand
 
     # ------------------------------------------------------------------ variants
     def with_inputs(self, values: Mapping[str, float]) -> Hand:

@@ -16,8 +16,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..description import urdf as _urdf
-from ..description.tree import find_fingers, finger_names, flexion_suffix
+from ..description.tree import find_fingers, finger_names, flexion_joints
 from ..exceptions import CouplingError, FingerError, UnknownNameError
+from .coupling import Coupling
 from .plugins import SynergyPlugin, read_synergy_plugins
 from .roles import CouplingRoles, CouplingSplit
 
@@ -77,8 +78,18 @@ class HandSpec:
         roles = _with_plugin_ratios(self.roles, plugins)
         split = roles.resolve(names, robot.mimics)
         _check_held_names(self.locked, self.inputs, names)
+        _check_held_followers(split, self.locked, self.inputs)
         palms, found, above = _finger_chains(robot, split, self.palm)
-        chains, flexion, held = _flexion(robot, found)
+        reasons: dict[str, str] = {}
+        for j in above:
+            reasons[j] = "above the palm: it moves several fingers"
+        for j in split.synergy_joints:
+            reasons[j] = "synergy joint: the motor's reference posture, not a body"
+        for j in self.locked:
+            reasons[j] = "held by the caller (locked=)"
+        preheld = set(reasons) | set(self.inputs)
+        q0 = _held_configuration(split, self.locked, self.inputs)
+        chains, flexion, held = _flexion(robot, found, q0, preheld, split, reasons)
         held.update(above)
         held.update(split.synergy_joints)
         free = set(self.locked) | set(self.inputs)
@@ -88,12 +99,52 @@ class HandSpec:
             for j, m in split.synergy.items()
             if j in held and j not in free and m.master in split.synergy_joints
         }
+        for j, m in followers.items():
+            reasons[j] = f"follows the synergy joint {m.master!r}, which is held"
         locked = {
             j: self.locked.get(j, 0.0)
             for j in names
-            if j not in self.inputs and (j in self.locked or j in held)
+            if j not in self.inputs and (j in self.locked or j in held) and j not in split.rigid
         }
-        return HandLayout(roles, split, plugins, tuple(palms), chains, flexion, locked, followers)
+        return HandLayout(
+            roles, split, plugins, tuple(palms), chains, flexion, locked, followers, reasons
+        )
+
+
+def _held_configuration(split: CouplingSplit, locked, inputs) -> np.ndarray:
+    """The model's joint vector [rad] where the held joints are: the caller's values,
+    synergy joints at theirs (default 0), every joint that follows a synergy joint where
+    it puts it, the rigid followers where their masters put them, the rest at 0."""
+    values = {j: 0.0 for j in split.synergy_joints}
+    values.update(locked)
+    values.update(inputs)
+    for j, m in split.synergy.items():
+        if j not in values and m.master in values:
+            values[j] = m.multiplier * values[m.master] + m.offset
+    values = {j: v for j, v in values.items() if j not in split.rigid}
+    cp = Coupling.from_mimics(split.joint_names, split.rigid, locked=values)
+    return cp.c.copy()
+
+
+def _check_held_followers(split: CouplingSplit, locked, inputs) -> None:
+    """A rigid follower cannot be held or driven on its own (URDF: a mimic joint always
+    follows its master).
+
+    Raises:
+        CouplingError: ``locked=`` or ``inputs=`` names a rigid follower; the message
+            names its master and the entry that holds it instead.
+    """
+    for key, given in (("locked", locked), ("inputs", inputs)):
+        for j in given:
+            if j in split.rigid:
+                m = split.rigid[j]
+                value = (given[j] - m.offset) / m.multiplier if m.multiplier else 0.0
+                raise CouplingError(
+                    f"joint {j!r} follows {m.master!r} ({m.multiplier:g} * {m.master} + "
+                    f"{m.offset:g}, a rigid coupling) and cannot be held on its own; "
+                    f"hold its master instead: {key}={{{m.master!r}: {value:.9g}}}",
+                    joint=j,
+                )
 
 
 def _input_values(inputs) -> dict[str, float]:
@@ -120,14 +171,41 @@ def _with_plugin_ratios(roles: CouplingRoles, plugins) -> CouplingRoles:
     return dataclasses.replace(roles, synergy=ratios)
 
 
-def _flexion(robot, found):
-    """``({finger: chain}, {finger: flexion joints}, held joints)`` from the chains."""
+def _flexion(robot, found, q0, preheld, split: CouplingSplit, reasons: dict[str, str]):
+    """``({finger: chain}, {finger: flexion joints}, held joints)`` from the chains, the
+    axes judged at the held configuration ``q0``; ``reasons`` gets why each chain joint
+    that is not a flexion joint is held."""
     chains, flexion, held = {}, {}, set()
-    for (_p, chain), label in zip(found, finger_names([chain for _, chain in found])):
+    for (_p, chain), label in zip(found, finger_names([chain for _, chain in found], robot)):
         chains[label] = tuple(chain)
-        flexion[label] = tuple(flexion_suffix(robot, chain))
-        held.update(chain[: len(chain) - len(flexion[label])])
+        fixed = set(preheld)
+        for j in chain:
+            m = split.rigid.get(j)
+            root = _rigid_root(j, split.rigid)
+            if m is not None and root in preheld:
+                fixed.add(j)
+                reasons[j] = f"follows {m.master!r} (<mimic>), which is held"
+        flex, why = flexion_joints(robot, chain, q0, fixed)
+        # a rigid follower of a held joint is held with it
+        for j in chain:
+            m = split.rigid.get(j)
+            if m is not None and j in flex and _rigid_root(j, split.rigid) in why:
+                flex.remove(j)
+                reasons[j] = f"follows {m.master!r} (<mimic>), which is held"
+        reasons.update(why)
+        flexion[label] = tuple(flex)
+        held.update(j for j in chain if j not in flex)
     return chains, flexion, held
+
+
+def _rigid_root(j: str, rigid) -> str:
+    seen = {j}
+    while j in rigid:
+        j = rigid[j].master
+        if j in seen:
+            break
+        seen.add(j)
+    return j
 
 
 def _as_roles(couplings) -> CouplingRoles:
@@ -191,6 +269,7 @@ class HandLayout:
         locked: ``{joint: value}`` [rad] of every held joint that is not an input,
             followers of a synergy not yet placed (see :attr:`followers`).
         followers: ``{joint: Mimic}`` held joints that follow a synergy joint's value.
+        reasons: ``{joint: reason}``, why each held joint is held.
     """
 
     roles: CouplingRoles
@@ -201,6 +280,7 @@ class HandLayout:
     flexion: Mapping[str, tuple[str, ...]]
     locked: Mapping[str, float]
     followers: Mapping[str, object]
+    reasons: Mapping[str, str] = field(default_factory=dict)
 
     def owner(self, robot: _urdf.RobotDescription, link: str) -> str | None:
         """The finger whose chain moves ``link`` (the first movable joint above it), or

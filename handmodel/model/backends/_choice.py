@@ -25,7 +25,11 @@ def unknown_backend(backend: str) -> ParameterError:
 
 
 def choose_backend(
-    reference: PinocchioBackend, axis: np.ndarray, backend: str, name: str
+    reference: PinocchioBackend,
+    axis: np.ndarray,
+    backend: str,
+    name: str,
+    rounding: float = 0.0,
 ) -> tuple[KinematicsBackend, str]:
     """The backend a finger uses for ``backend="auto"``, and why it is not the planar
     chain (empty when it is).
@@ -35,6 +39,9 @@ def choose_backend(
         axis: (3,) flexion axis in the base frame.
         backend: One of :data:`BACKENDS`.
         name: The finger's name, for messages.
+        rounding: How far [rad] the file's written precision lets the joint axes stray
+            from parallel (:func:`~handmodel.description.precision.axis_rounding`): the
+            planar chain admits that much.
 
     Raises:
         ParameterError: ``backend`` is unknown.
@@ -44,7 +51,7 @@ def choose_backend(
         raise unknown_backend(backend)
     if backend == "pinocchio":
         return reference, "the finger was built with backend='pinocchio'"
-    chain, reason = compile_planar(reference, axis)
+    chain, reason = compile_planar(reference, axis, axis_tol=rounding)
     if chain is not None:
         return chain, ""
     if backend == "planar":

@@ -16,7 +16,10 @@ import numpy as np
 from ._frames import skew
 
 #: How far from parallel to the flexion axis a moving joint axis may be (sine of the
-#: angle) for the chain to be compiled; looser axes fall back to Pinocchio.
+#: angle) for the chain to be compiled, at least; a file whose written precision
+#: explains more (:func:`~handmodel.description.precision.axis_rounding`) earns that
+#: much, up to :data:`~handmodel.description.precision.AXIS_TOL_CEILING`. Looser axes
+#: fall back to Pinocchio.
 AXIS_TOL = 1e-12
 
 
@@ -93,7 +96,7 @@ def _ancestors(model, j: int) -> Iterator[int]:
         j = model.parents[j]
 
 
-def _joint_angle(model, data, S, z, j: int) -> tuple[np.ndarray | None, str]:
+def _joint_angle(model, data, S, z, j: int, axis_tol: float) -> tuple[np.ndarray | None, str]:
     """Joint ``j``'s contribution ``s_j S_j`` to its body's angle row, or ``None`` and
     why it cannot be compiled (a zero row for a joint no coordinate moves)."""
     import pinocchio as pin
@@ -111,7 +114,7 @@ def _joint_angle(model, data, S, z, j: int) -> tuple[np.ndarray | None, str]:
     if np.linalg.norm(lin) > AXIS_TOL or abs(np.linalg.norm(ang) - 1.0) > 1e-9:
         return None, f"joint {name!r} is not a revolute joint about its origin"
     w = data.oMi[j].rotation @ ang
-    if np.linalg.norm(np.cross(w, z)) > AXIS_TOL:
+    if np.linalg.norm(np.cross(w, z)) > axis_tol:
         return None, (
             f"joint {name!r} moves with the coordinates and its axis "
             f"{np.round(w, 9).tolist()} is not parallel to the flexion axis"
@@ -119,7 +122,7 @@ def _joint_angle(model, data, S, z, j: int) -> tuple[np.ndarray | None, str]:
     return np.sign(w @ z) * row, ""
 
 
-def _body_angles(model, data, S, z) -> tuple[np.ndarray, np.ndarray, list[str]]:
+def _body_angles(model, data, S, z, axis_tol) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Per body: its angle row ``Phi_j`` (nj, n), whether its placement compiles, and
     why not."""
     nj, n = model.njoints, S.shape[1]
@@ -129,7 +132,7 @@ def _body_angles(model, data, S, z) -> tuple[np.ndarray, np.ndarray, list[str]]:
     for j in range(1, nj):
         p = model.parents[j]
         ok[j], why[j] = ok[p], why[p]
-        step, reason = _joint_angle(model, data, S, z, j)
+        step, reason = _joint_angle(model, data, S, z, j, axis_tol)
         if step is None:
             ok[j], why[j] = False, reason
         elif not np.any(step != 0):
@@ -235,6 +238,7 @@ def chain_terms(
     joint_ids,
     link_translations,
     link_rotations,
+    axis_tol: float = AXIS_TOL,
 ) -> ChainTerms:
     """Compile the planar kinematics of a Pinocchio model under a coupling.
 
@@ -246,6 +250,8 @@ def chain_terms(
         joint_ids: Parent joint id of each phalanx link frame.
         link_translations: (m, 3) each phalanx link frame's origin in its joint frame [m].
         link_rotations: (m, 3, 3) each phalanx link frame's orientation in its joint frame.
+        axis_tol: Sine of the largest angle between a moving joint's axis and ``axis``
+            compiled as parallel (the joint then turns about ``axis``).
 
     Raises:
         NotCompilable: The phalanx frames cannot be compiled (the message says why).
@@ -259,7 +265,7 @@ def chain_terms(
     data = model.createData()
     pin.computeJointJacobians(model, data, c)
 
-    phi, ok, why = _body_angles(model, data, S, z)
+    phi, ok, why = _body_angles(model, data, S, z, axis_tol)
     levels, parents, level = _levels(model, phi)
     L = len(levels)
     pos, jac = _joint_origins(model, data, phi, level, L, z)

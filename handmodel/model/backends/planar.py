@@ -43,6 +43,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ...description.precision import AXIS_TOL_CEILING
 from ...exceptions import FingerError
 from ._compile import AXIS_TOL, ChainTerms, NotCompilable, chain_terms, rotation_term
 from .base import ContactProblem
@@ -56,6 +57,7 @@ __all__ = [
     "CHUNK",
     "NotCompilable",
     "PlanarChain",
+    "admitted_error",
     "compile_chain",
     "compile_planar",
 ]
@@ -65,7 +67,10 @@ __all__ = [
 CHUNK = 4096
 
 #: Agreement with Pinocchio required at compile time (absolute, in m, rad and N m per
-#: unit of the model's scale).
+#: unit of the model's scale), for axes exactly parallel. A chain compiled with an axis
+#: tolerance ``delta`` (a file's rounding) is allowed ``delta * travel`` more, per unit
+#: of scale: a joint turned about ``z`` instead of its axis ``delta`` away moves a point
+#: by at most ``delta |angle| r`` (see :func:`admitted_error`).
 CHECK_TOL = 1e-9
 
 
@@ -99,6 +104,13 @@ class PlanarChain:
         plane: (3, 2) orthonormal basis of the plane normal to ``z``.
         gravity_ok: Every body whose weight depends on ``q`` is compiled.
         gravity_reason: Why not, when ``gravity_ok`` is false.
+        axis_tolerance: The axis tolerance it was compiled with [rad] (joint axes that
+            far from ``z`` are turned about ``z``).
+        check_error: ``{"origins" | "rotations" | "jacobians" | "gravity": error}``, the
+            largest difference from Pinocchio measured at compile time (postures within
+            +-1 rad) [m, -, m/rad, N m]; empty for an unchecked chain.
+        admitted: The bound that check enforced on origins and Jacobians [m, m/rad]
+            (:func:`admitted_error`); ``nan`` for an unchecked chain.
     """
 
     name = "planar"
@@ -128,6 +140,9 @@ class PlanarChain:
         self.plane = terms.plane  # (3, 2)
         self.gravity_ok = terms.gravity is not None
         self.gravity_reason = terms.gravity_reason
+        self.axis_tolerance = 0.0
+        self.check_error: dict[str, float] = {}
+        self.admitted = float("nan")
         # links: dicts with 'pos' (K,3), 'jac' (K,3,n), 'rot' (K,3,3), 'level', 'R0'
         # (3,3), 'phi' (n,) ... for each phalanx link frame (see _compile._link_terms)
         self._links = terms.links
@@ -153,7 +168,10 @@ class PlanarChain:
 
     def without_gravity(self, reason: str) -> PlanarChain:
         """The same chain with its gravity map switched off (``gravity_ok`` false)."""
-        return PlanarChain(replace(self.terms, gravity=None, gravity_reason=reason))
+        out = PlanarChain(replace(self.terms, gravity=None, gravity_reason=reason))
+        out.axis_tolerance, out.admitted = self.axis_tolerance, self.admitted
+        out.check_error = dict(self.check_error)
+        return out
 
     def __repr__(self) -> str:
         return f"PlanarChain(n={self.n}, m={self.m}, L={self.L}, gravity_ok={self.gravity_ok})"
@@ -409,6 +427,7 @@ def compile_chain(
     joint_ids,
     link_translations,
     link_rotations,
+    axis_tol: float = AXIS_TOL,
 ) -> PlanarChain:
     """Compile the planar kinematics of a Pinocchio model under a coupling, unchecked.
 
@@ -420,17 +439,37 @@ def compile_chain(
         joint_ids: Parent joint id of each phalanx link frame.
         link_translations: (m, 3) each phalanx link frame's origin in its joint frame [m].
         link_rotations: (m, 3, 3) each phalanx link frame's orientation in its joint frame.
+        axis_tol: Sine of the largest angle between a moving joint's axis and ``axis``
+            compiled as parallel (at least :data:`AXIS_TOL`).
 
     Raises:
         NotCompilable: The phalanx frames cannot be compiled (the message says why).
     """
-    return PlanarChain(
-        chain_terms(model, S, c, axis, joint_ids, link_translations, link_rotations)
+    tol = max(float(axis_tol), AXIS_TOL)
+    chain = PlanarChain(
+        chain_terms(model, S, c, axis, joint_ids, link_translations, link_rotations, tol)
     )
+    chain.axis_tolerance = tol
+    return chain
+
+
+def admitted_error(chain: PlanarChain, S: np.ndarray, scale: float) -> float:
+    """The compile check's bound on origins and Jacobians at postures within +-1 rad.
+
+    ``CHECK_TOL * scale`` (round-off) plus ``2 * delta * travel * scale``: ``delta`` the
+    chain's axis tolerance, ``travel`` the largest total joint rotation [rad] the
+    coordinates produce within +-1 rad (the sum over joints of their row's 1-norm of
+    ``S``), ``scale`` the model's reach [m] (at least 1). A joint turned about ``z``
+    instead of its own axis ``delta`` away moves a point at distance ``r`` by at most
+    ``delta |angle| r``, its Jacobian columns by as much per radian; the factor 2 covers
+    the flexion axis's own rounding.
+    """
+    travel = float(np.abs(np.asarray(S, float)).sum())
+    return CHECK_TOL * scale + 2.0 * chain.axis_tolerance * travel * scale
 
 
 def compile_planar(
-    reference: PinocchioBackend, axis: np.ndarray
+    reference: PinocchioBackend, axis: np.ndarray, axis_tol: float = AXIS_TOL
 ) -> tuple[PlanarChain | None, str]:
     """Compile the chain a Pinocchio backend evaluates, and check it against it.
 
@@ -438,6 +477,8 @@ def compile_planar(
         reference: The backend to compile (its model, coupling and phalanx frames) and
             to check against.
         axis: (3,) flexion axis in the base frame.
+        axis_tol: How far [rad] a moving joint's axis may be from ``axis`` and still be
+            compiled (a file's rounding); the check then admits :func:`admitted_error`.
 
     Returns:
         The compiled chain (``None`` if it cannot be compiled or disagrees with the
@@ -453,6 +494,7 @@ def compile_planar(
             reference.joint_ids,
             reference.link_translations,
             reference.link_rotations,
+            min(float(axis_tol), AXIS_TOL_CEILING),
         )
         return _checked(chain, reference), ""
     except NotCompilable as e:
@@ -474,17 +516,21 @@ def _checked(chain: PlanarChain, reference: PinocchioBackend) -> PlanarChain:
     q = np.random.default_rng(0).uniform(-1.0, 1.0, (3, reference.n))
     q[0] = 0.0
     scale = max(1.0, float(np.abs(chain._M_origin).max()))
+    admitted = admitted_error(chain, reference.S, scale)
+    chain.admitted = admitted
     got = chain.kinematics(q)
     ref = reference.kinematics(q)
     for a, b, what in zip(got, ref, ("origins", "rotations", "jacobians")):
         err = float(np.abs(a - b).max())
-        if not err <= CHECK_TOL * scale:
+        chain.check_error[what] = err
+        if not err <= admitted:
             raise NotCompilable(f"the compiled {what} differ from Pinocchio's by {err:.3g}")
     if not chain.gravity_ok:
         return chain
     g = np.array([0.3, -2.0, -9.81])
     err = float(np.abs(chain.gravity(q, g) - reference.gravity(q, g)).max())
+    chain.check_error["gravity"] = err
     mass = float(sum(i.mass for i in reference.model.inertias))
-    if not err <= CHECK_TOL * scale * max(mass, 1e-12) * 10.0:
+    if not err <= admitted * max(mass, 1e-12) * 10.0:
         return chain.without_gravity(f"the compiled gravity differs from Pinocchio's by {err:.3g}")
     return chain

@@ -38,6 +38,16 @@ def describe(finger) -> str:
             f"      contact point {np.round(c.point, 6).tolist()} [m], direction "
             f"{np.round(c.direction, 6).tolist()}"
         )
+    for j, v in finger.held.items():
+        lines.append(f"  held {j} = {v:.4g} [rad]: {finger.held_reasons.get(j, 'held')}")
+    backend = finger.backend.name
+    if backend == "planar":
+        lines.append(
+            f"  backend: planar (axis tolerance {finger.backend.axis_tolerance:.2g} rad, "
+            f"admits {finger.backend.admitted:.2g} m against Pinocchio)"
+        )
+    else:
+        lines.append(f"  backend: {backend} ({finger.planar_reason})")
     lo, hi = finger.lower, finger.upper
     lines.append(
         "  limits [rad]: "
@@ -66,8 +76,10 @@ def _coupling_lines(cp) -> list[str]:
 
 def _print_held(hand) -> None:
     if hand.locked:
-        held = ", ".join(f"{j} = {v:.4g}" for j, v in hand.locked.items())
-        print(f"held joints [rad]: {held}")
+        print("held joints [rad], and why:")
+        reasons = getattr(hand, "held_reasons", {})
+        for j, v in hand.locked.items():
+            print(f"  {j} = {v:.4g}: {reasons.get(j, 'held')}")
 
 
 # ---------------------------------------------------------------------- model files

@@ -109,7 +109,10 @@ class PlanarChain:
         check_error: ``{"origins" | "rotations" | "jacobians" | "gravity": error}``, the
             largest difference from Pinocchio measured at compile time (postures within
             +-1 rad) [m, -, m/rad, N m]; empty for an unchecked chain.
-        admitted: The bound that check enforced on origins and Jacobians [m, m/rad]
+        admitted: The bound that check enforced on the frame origins [m] (the linear
+            Jacobian rows [m/rad] obey it as well: contact points and the contact map
+            ``A`` differ from Pinocchio's by at most this within +-1 rad); rotations
+            and angular rows are held to it with a reach of 1 m
             (:func:`admitted_error`); ``nan`` for an unchecked chain.
     """
 
@@ -453,19 +456,20 @@ def compile_chain(
     return chain
 
 
-def admitted_error(chain: PlanarChain, S: np.ndarray, scale: float) -> float:
+def admitted_error(chain: PlanarChain, S: np.ndarray, scale: float, reach: float = 1.0) -> float:
     """The compile check's bound on origins and Jacobians at postures within +-1 rad.
 
-    ``CHECK_TOL * scale`` (round-off) plus ``2 * delta * travel * scale``: ``delta`` the
+    ``CHECK_TOL * scale`` (round-off) plus ``2 * delta * travel * reach``: ``delta`` the
     chain's axis tolerance, ``travel`` the largest total joint rotation [rad] the
     coordinates produce within +-1 rad (the sum over joints of their row's 1-norm of
-    ``S``), ``scale`` the model's reach [m] (at least 1). A joint turned about ``z``
-    instead of its own axis ``delta`` away moves a point at distance ``r`` by at most
-    ``delta |angle| r``, its Jacobian columns by as much per radian; the factor 2 covers
-    the flexion axis's own rounding.
+    ``S``), ``reach`` the largest distance of a frame from the base [m] (1 for the
+    rotations, which are dimensionless), ``scale`` that reach, at least 1. A joint
+    turned about ``z`` instead of its own axis ``delta`` away moves a point at distance
+    ``r`` by at most ``delta |angle| r``, its Jacobian columns by as much per radian;
+    the factor 2 covers the flexion axis's own rounding.
     """
     travel = float(np.abs(np.asarray(S, float)).sum())
-    return CHECK_TOL * scale + 2.0 * chain.axis_tolerance * travel * scale
+    return CHECK_TOL * scale + 2.0 * chain.axis_tolerance * travel * reach
 
 
 def compile_planar(
@@ -515,15 +519,19 @@ def _checked(chain: PlanarChain, reference: PinocchioBackend) -> PlanarChain:
     """
     q = np.random.default_rng(0).uniform(-1.0, 1.0, (3, reference.n))
     q[0] = 0.0
-    scale = max(1.0, float(np.abs(chain._M_origin).max()))
-    admitted = admitted_error(chain, reference.S, scale)
+    reach = float(np.abs(chain._M_origin).max()) * np.sqrt(3.0)
+    scale = max(1.0, reach)
+    admitted = admitted_error(chain, reference.S, scale, reach)
+    unit = admitted_error(chain, reference.S, scale)
     chain.admitted = admitted
     got = chain.kinematics(q)
     ref = reference.kinematics(q)
     for a, b, what in zip(got, ref, ("origins", "rotations", "jacobians")):
         err = float(np.abs(a - b).max())
         chain.check_error[what] = err
-        if not err <= admitted:
+        # rotations and the Jacobians' angular rows are dimensionless: no reach factor
+        bound = admitted if what == "origins" else max(admitted, unit)
+        if not err <= bound:
             raise NotCompilable(f"the compiled {what} differ from Pinocchio's by {err:.3g}")
     if not chain.gravity_ok:
         return chain

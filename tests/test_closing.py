@@ -226,12 +226,12 @@ def test_bh280_fingers_close_toward_the_palm_and_a_squeeze_is_recovered():
 def test_a_hand_takes_closing_per_finger():
     folder = _needs("barrett_bh280")
     path = folder / "bh280.urdf"
-    hand = hm.Hand.from_urdf(path, tips=(-0.045, 0.0, 0.0), closing={"finger0": -1})
-    assert hand.fingers["finger0"].closing == Closing(-1, "given")
-    assert hand.fingers["finger1"].closing == Closing(1, "limits")
-    n0 = hand.fingers["finger0"].contact_directions([0.0])
+    hand = hm.Hand.from_urdf(path, tips=(-0.045, 0.0, 0.0), closing={"finger_3": -1})
+    assert hand.fingers["finger_3"].closing == Closing(-1, "given")
+    assert hand.fingers["finger_1"].closing == Closing(1, "limits")
+    n0 = hand.fingers["finger_3"].contact_directions([0.0])
     assert np.all(n0[:, 2] < -0.99)
     with pytest.raises(UnknownNameError, match="finger 'thumb'"):
         hm.Hand.from_urdf(path, tips=(-0.045, 0.0, 0.0), closing={"thumb": 1})
-    with pytest.raises(ParameterError, match="closing\\['finger1'\\]"):
-        hm.Hand.from_urdf(path, tips=(-0.045, 0.0, 0.0), closing={"finger1": 3})
+    with pytest.raises(ParameterError, match="closing\\['finger_1'\\]"):
+        hm.Hand.from_urdf(path, tips=(-0.045, 0.0, 0.0), closing={"finger_1": 3})

@@ -18,6 +18,8 @@ import numpy as np
 from ..exceptions import FingerError, PlanarityError, UnknownNameError
 from . import urdf as _urdf
 from .geometry import geometry_points
+from .names import FINGER_WORDS, finger_names  # noqa: F401  (kept importable here)
+from .precision import axis_tolerance
 
 #: Sine of the largest angle between two joint axes still taken as parallel.
 PARALLEL_TOL = 1e-6
@@ -121,67 +123,104 @@ def joint_axes(
     return np.array(axes, float).reshape(len(axes), 3)
 
 
+def chain_tolerance(robot: _urdf.RobotDescription, joints: Sequence[str]) -> float:
+    """The parallel-axis tolerance of a chain (sine of the angle): the misalignment the
+    file's rounding explains (:func:`~handmodel.description.precision.axis_rounding`),
+    at least :data:`PARALLEL_TOL`, at most
+    :data:`~handmodel.description.precision.AXIS_TOL_CEILING`."""
+    return axis_tolerance(robot, joints, PARALLEL_TOL)
+
+
 def check_planar(
-    robot: _urdf.RobotDescription, joints: Sequence[str], q_full: np.ndarray | None = None
+    robot: _urdf.RobotDescription,
+    joints: Sequence[str],
+    q_full: np.ndarray | None = None,
+    tol: float | None = None,
 ) -> np.ndarray:
     """The base-frame axes of a chain's joints (see :func:`joint_axes`), checked parallel.
 
+    Args:
+        robot: The loaded description.
+        joints: The chain's moving joints, base to tip.
+        q_full: The model's joint vector [rad] (held joints at their values).
+        tol: Sine of the largest angle taken as parallel; default
+            :func:`chain_tolerance`.
+
     Raises:
-        PlanarityError: A joint's axis is not parallel to the first one's (within
-            :data:`PARALLEL_TOL`).
+        PlanarityError: A joint's axis is not parallel to the first one's.
     """
     axes = joint_axes(robot, joints, q_full)
+    tol = chain_tolerance(robot, joints) if tol is None else tol
     for j, axis in zip(joints[1:], axes[1:]):
-        if np.linalg.norm(np.cross(axes[0], axis)) > PARALLEL_TOL:
+        if np.linalg.norm(np.cross(axes[0], axis)) > tol:
             raise PlanarityError(
                 f"joint {j!r} flexes about {np.round(axis, 6).tolist()} in the base frame, "
                 f"not parallel to {joints[0]!r} ({np.round(axes[0], 6).tolist()}); a planar "
-                "finger needs parallel flexion axes: lock the out-of-plane joint "
-                "(locked={...}) or fix its <axis>",
+                f"finger needs parallel flexion axes: hold the out-of-plane joint "
+                f"(locked={{{j!r}: 0.0}}) or fix its <axis>",
                 joint=j,
             )
     return axes
 
 
 def flexion_suffix(robot, chain: Sequence[str]) -> list[str]:
-    """The distal joints of a chain whose axes are parallel to the last one's."""
+    """The distal joints of a chain whose axes are parallel to the last one's (all
+    joints at zero)."""
     axes = joint_axes(robot, chain)
     ref = axes[-1]
+    tol = chain_tolerance(robot, chain)
     k = len(chain) - 1
-    while k > 0 and np.linalg.norm(np.cross(ref, axes[k - 1])) <= PARALLEL_TOL:
+    while k > 0 and np.linalg.norm(np.cross(ref, axes[k - 1])) <= tol:
         k -= 1
     return list(chain[k:])
 
 
-def _common_prefix(names: Sequence[str]) -> str:
-    names = list(names)
-    prefix = names[0] if names else ""
-    for other in names[1:]:
-        k = 0
-        while k < min(len(prefix), len(other)) and prefix[k] == other[k]:
-            k += 1
-        prefix = prefix[:k]
-    cut = prefix.rfind("_")
-    return prefix[: cut + 1] if cut >= 0 else ""
+def flexion_joints(
+    robot: _urdf.RobotDescription,
+    chain: Sequence[str],
+    q_full: np.ndarray | None = None,
+    fixed: Sequence[str] = (),
+) -> tuple[list[str], dict[str, str]]:
+    """Which joints of a chain flex the finger at its held configuration, and why the
+    others are held.
 
+    The flexion axis is the distal joint's. Evaluated with every joint at ``q_full``
+    (the held joints at their held values), a joint whose axis is parallel to it (within
+    :func:`chain_tolerance`) is a flexion joint, wherever it sits in the chain: a held
+    abduction joint between the knuckle flexion joint and the rest of the finger (LEAP
+    hand) leaves the knuckle joint parallel to the others. A joint in ``fixed`` (already
+    held: a synergy joint, a follower of a held joint, a joint the caller holds) is
+    never a flexion joint. The others are held, each with its reason.
 
-def finger_names(chains: Sequence[Sequence[str]]) -> list[str]:
-    """Names from the joints: each chain's common prefix, less the hand's common part."""
-    own = []
-    for chain in chains:
-        p = _common_prefix(chain) if len(chain) > 1 else chain[0].rsplit("_joint", 1)[0] + "_"
-        own.append(p)
-    shared = _common_prefix(own) if len(own) > 1 else ""
-    out = []
-    for i, p in enumerate(own):
-        label = p[len(shared) :].strip("_") or f"finger{i}"
-        out.append(label)
-    seen: dict[str, int] = {}
-    for i, label in enumerate(out):
-        if out.count(label) > 1:
-            seen[label] = seen.get(label, 0) + 1
-            out[i] = f"{label}{seen[label]}"
-    return out
+    Args:
+        robot: The loaded description.
+        chain: The chain's movable joints, base to tip.
+        q_full: The model's joint vector [rad] at the held configuration; default zero.
+        fixed: Joints held whatever their axis.
+
+    Returns:
+        The flexion joints (base to tip) and ``{held joint: reason}``.
+    """
+    chain = list(chain)
+    fixed = set(fixed)
+    axes = joint_axes(robot, chain, q_full)
+    ref = axes[-1]
+    tol = chain_tolerance(robot, chain)
+    flex: list[str] = []
+    held: dict[str, str] = {}
+    for j, axis in zip(chain, axes):
+        if j in fixed:
+            continue
+        off = float(np.linalg.norm(np.cross(ref, axis)))
+        if off <= tol:
+            flex.append(j)
+        else:
+            held[j] = (
+                f"its axis is {np.degrees(np.arcsin(min(off, 1.0))):.3g} deg off the "
+                f"flexion axis of {chain[-1]!r} at the held configuration (tolerance "
+                f"{tol:.2g}): abduction/rotation, not flexion"
+            )
+    return flex, held
 
 
 @dataclass(frozen=True)
@@ -249,6 +288,7 @@ def measure_phalanges(
     joints: Sequence[str],
     phalanges: Sequence[str] | None,
     tip,
+    q_full: np.ndarray | None = None,
 ) -> list[Phalanx]:
     """Phalanx geometry from the chain: each phalanx spans its joint to the next.
 
@@ -259,8 +299,11 @@ def measure_phalanges(
             finger joint that has geometry (else, without any geometry, every one
             carrying more than 1 % of the heaviest one's mass).
         tip: The distal phalanx's far end: a link fixed to it, a (3,) point in its frame
-            [m], or ``None`` (a link fixed to it if there is exactly one, else the
+            [m], or ``None`` (a link fixed to it if there is exactly one, or one named
+            like a tip, and its origin is off the distal joint's axis; else the
             farthest extent of its geometry along the finger).
+        q_full: The model's joint vector [rad] at which joints held between two
+            finger joints are placed; default zero.
 
     Raises:
         UnknownNameError: A phalanx is not the child link of a finger joint.
@@ -271,9 +314,33 @@ def measure_phalanges(
     joints = list(joints)
     parent_joint = {robot.joint(j).child: j for j in joints}
     out: list[Phalanx] = []
+    placed = _Placed(robot, q_full)
     for link in _choose_phalanges(robot, joints, phalanges):
-        out.append(_measure(robot, joints, link, parent_joint[link], tip, out))
+        out.append(_measure(placed, joints, link, parent_joint[link], tip, out))
     return out
+
+
+class _Placed:
+    """The model's frames at one configuration (the held one), for measuring."""
+
+    def __init__(self, robot: _urdf.RobotDescription, q_full: np.ndarray | None) -> None:
+        import pinocchio as pin
+
+        self.robot = robot
+        model = robot.model
+        self.data = model.createData()
+        q = np.zeros(model.nq) if q_full is None else np.asarray(q_full, float)
+        pin.framesForwardKinematics(model, self.data, q)
+
+    def link(self, name: str):
+        """World placement of link ``name``'s frame."""
+        import pinocchio as pin
+
+        return self.data.oMf[self.robot.model.getFrameId(name, pin.BODY)]
+
+    def joint(self, name: str):
+        """World placement of joint ``name``'s frame."""
+        return self.data.oMi[self.robot.model.getJointId(name)]
 
 
 def _choose_phalanges(
@@ -320,7 +387,7 @@ def _mass(link) -> float:
 
 
 def _measure(
-    robot: _urdf.RobotDescription,
+    placed: _Placed,
     joints: list[str],
     link: str,
     joint: str,
@@ -330,6 +397,7 @@ def _measure(
     """One phalanx: from its joint's axis to the next joint's, or to the fingertip."""
     import pinocchio as pin
 
+    robot = placed.robot
     model = robot.model
     jid = model.getJointId(joint)
     M_link = model.frames[model.getFrameId(link, pin.BODY)].placement
@@ -337,15 +405,15 @@ def _measure(
     start = np.zeros(3)
     nxt = joints.index(joint) + 1
     if nxt < len(joints):
-        # next movable joint's origin, in this link frame
+        # next movable joint's origin, in this link frame (held joints between placed)
         njid = model.getJointId(joints[nxt])
-        if model.parents[njid] != jid:
+        if jid not in _ancestor_ids(model, njid):
             raise FingerError(
-                f"joint {joints[nxt]!r} does not follow {joint!r} directly", joint=joint
+                f"joint {joints[nxt]!r} is not below {joint!r} in the tree", joint=joint
             )
-        end = M_link.actInv(model.jointPlacements[njid]).translation
+        end = placed.link(link).actInv(placed.joint(joints[nxt])).translation
     else:
-        end = _tip_point(robot, link, M_link, tip, previous)
+        end = _tip_point(placed, link, M_link, tip, previous)
     v = end - start
     v_plane = v - (v @ axis) * axis
     length = float(np.linalg.norm(v_plane))
@@ -360,18 +428,36 @@ def _measure(
     return Phalanx(link, joint, start, end, axis, u, np.cross(axis, u), length)
 
 
-def _tip_point(robot, link, M_link, tip, previous) -> np.ndarray:
+def _ancestor_ids(model, j: int) -> list[int]:
+    out = []
+    while j > 0:
+        j = model.parents[j]
+        out.append(j)
+    return out
+
+
+def _tip_point(placed: _Placed, link, M_link, tip, previous) -> np.ndarray:
     """The distal phalanx's far end in its link frame [m] (see :func:`measure_phalanges`)."""
+    robot = placed.robot
     if tip is not None and not isinstance(tip, str):
         end = np.asarray(tip, float).reshape(-1)
         if end.shape != (3,) or not np.all(np.isfinite(end)):
             raise FingerError(f"tip must be a link name or 3 numbers [m], got {tip!r}")
         return end
-    if tip is None:
-        tip = _default_tip_link(robot, link)
-    if tip is None:
-        return _geometry_tip(robot, link, previous)
-    return _tip_link_point(robot, link, M_link, tip)
+    if tip is not None:
+        return _tip_link_point(robot, link, M_link, tip)
+    name = _default_tip_link(robot, link)
+    if name is not None:
+        end = _tip_link_point(robot, link, M_link, name)
+        axis = M_link.rotation.T @ robot.parent_joint(link).axis
+        if np.linalg.norm(end - (end @ axis) * axis) > _ON_AXIS:
+            return end
+        # a frame at the joint origin (on its axis) is no fingertip: use the geometry
+    return _geometry_tip(placed, link, previous)
+
+
+#: A tip frame closer than this to the distal joint's axis [m] is taken as on it.
+_ON_AXIS = 1e-6
 
 
 def _default_tip_link(robot, link) -> str | None:
@@ -397,9 +483,10 @@ def _tip_link_point(robot, link, M_link, tip: str) -> np.ndarray:
     return M_link.actInv(model.frames[fid].placement).translation
 
 
-def _geometry_tip(robot, link, previous) -> np.ndarray:
-    """The farthest extent of ``link``'s geometry along the finger's extended direction."""
-    pts = geometry_points(robot, link)
+def _geometry_tip(placed: _Placed, link, previous) -> np.ndarray:
+    """The farthest extent of the geometry fixed to ``link`` (its own, and that of links
+    fixed to it) along the finger's extended direction, in ``link``'s frame [m]."""
+    pts = _rigid_geometry_points(placed, link)
     if len(pts) == 0:
         raise FingerError(
             f"cannot find the length of the distal phalanx {link!r}: it has no tip link and "
@@ -407,7 +494,7 @@ def _geometry_tip(robot, link, previous) -> np.ndarray:
             link=link,
         )
     if previous:
-        u = _extended_direction(robot, link, previous[-1])
+        u = _extended_direction(placed, link, previous[-1])
     else:
         centre = pts.mean(axis=0)
         u = centre / max(np.linalg.norm(centre), 1e-12)
@@ -415,13 +502,25 @@ def _geometry_tip(robot, link, previous) -> np.ndarray:
     return u * float(along.max())
 
 
-def _extended_direction(robot, link, prev: Phalanx) -> np.ndarray:
-    """The previous phalanx's direction in ``link``'s frame with all joints at zero."""
-    import pinocchio as pin
-
-    model = robot.model
-    data = model.createData()
-    pin.framesForwardKinematics(model, data, pin.neutral(model))
-    Ra = data.oMf[model.getFrameId(prev.link, pin.BODY)].rotation
-    Rb = data.oMf[model.getFrameId(link, pin.BODY)].rotation
+def _extended_direction(placed: _Placed, link, prev: Phalanx) -> np.ndarray:
+    """The previous phalanx's direction in ``link``'s frame, the finger joints at zero
+    (held joints at their values)."""
+    Ra = placed.link(prev.link).rotation
+    Rb = placed.link(link).rotation
     return Rb.T @ Ra @ prev.direction
+
+
+def _rigid_geometry_points(placed: _Placed, link: str) -> np.ndarray:
+    """Points on ``link``'s geometry and on that of every link fixed to it (through
+    fixed joints), in ``link``'s frame [m]."""
+    robot = placed.robot
+    M = placed.link(link)
+    out, stack = [], [link]
+    while stack:
+        name = stack.pop()
+        pts = geometry_points(robot, name)
+        if len(pts):
+            rel = M.actInv(placed.link(name)) if name != link else None
+            out.append(pts if rel is None else pts @ rel.rotation.T + rel.translation)
+        stack.extend(j.child for j in robot.child_joints(name) if j.type == "fixed")
+    return np.vstack(out) if out else np.zeros((0, 3))

@@ -35,6 +35,20 @@ class URDFError(HandModelError):
         super().__init__(f"{where}{message}")
 
 
+class MeshPathError(URDFError):
+    """A mesh path of a URDF points outside the folders the model may read.
+
+    Attributes:
+        link: The link whose geometry names the mesh, if known.
+        uri: The filename as written in the URDF.
+    """
+
+    def __init__(self, message: str, uri: str, link: str | None = None) -> None:
+        self.uri = uri
+        self.link = link
+        super().__init__(message)
+
+
 class UnknownNameError(HandModelError, KeyError):
     """A joint, link, frame or finger name that does not exist.
 

@@ -616,7 +616,7 @@ def test_demo_page_serves_live_then_stops(tmp_path):
 def test_view_command_serves_live_and_exits_by_itself(capsys):
     assert cli_main(["view", "--model", str(URDF), "--hold", "0"]) == 0
     out = capsys.readouterr().out
-    assert re.search(r"live view: http://127\.0\.0\.1:\d+/static/", out)
+    assert re.search(r"live view: http://127\.0\.0\.1:\d+/[\w-]+/static/", out)
 
 
 def test_view_command_reads_a_model_file(tmp_path):

@@ -5,10 +5,13 @@
   independent, the ``<mimic>`` tags as :class:`Mimic`);
 * :mod:`handmodel.description.tree`: finger chains, palms, phalanx extents;
 * :mod:`handmodel.description.geometry`: a link's visual and collision shapes, mesh
-  files and points on them.
+  files and points on them (only inside the folders the model may read);
+* :mod:`handmodel.description.limits`: the bounds a URDF must keep
+  (:class:`URDFLimits`).
 """
 
 from .geometry import Shape, geometry_points, load_mesh, resolve_uri, shape_points, shapes
+from .limits import URDFLimits
 from .tree import (
     PARALLEL_TOL,
     Phalanx,
@@ -28,6 +31,7 @@ __all__ = [
     "Phalanx",
     "RobotDescription",
     "Shape",
+    "URDFLimits",
     "find_fingers",
     "finger_names",
     "flexion_suffix",

@@ -18,7 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import ParameterError, URDFError
+from ..exceptions import MeshPathError, ParameterError, URDFError
+from . import _paths
 from . import urdf as _urdf
 
 #: Which geometry :func:`shapes` reads: ``"visual"``, ``"collision"``, or
@@ -111,21 +112,30 @@ def _rgba(material, materials) -> np.ndarray | None:
     return None
 
 
-def resolve_uri(robot: _urdf.RobotDescription, uri: str) -> Path:
+def resolve_uri(robot: _urdf.RobotDescription, uri: str, link: str | None = None) -> Path:
     """The file a mesh ``filename`` names: ``package://`` through the description's
-    ``package_dirs``, relative paths against the URDF's folder.
+    ``package_dirs`` (else the URDF's folder), relative paths against the URDF's folder.
+
+    Only files inside the URDF's folder, its ``package_dirs`` and its ``allow_paths``
+    (symbolic links followed) are returned, see :func:`~handmodel.description.urdf.load`.
+
+    Args:
+        robot: The loaded description.
+        uri: The filename as written in the URDF.
+        link: The link whose geometry names it, for messages.
 
     Raises:
+        MeshPathError: The path leaves those folders; the message names the link, the
+            path and the fix.
         URDFError: The file does not exist; the message lists where it was looked for.
     """
-    handler = _urdf._filename_handler(
-        robot.package_dirs, None if robot.path is None else robot.path.parent
-    )
-    path = Path(handler(uri))
+    base = None if robot.path is None else robot.path.parent
+    path = _paths.resolve(uri, base, robot.package_dirs, robot.allow_paths, link)
     if not path.is_file():
         dirs = ", ".join(robot.package_dirs) or "(none given)"
+        who = f"link {link!r}: " if link else ""
         raise URDFError(
-            f"mesh {uri!r} not found (looked for {path}; package_dirs: {dirs}); pass "
+            f"{who}mesh {uri!r} not found (looked for {path}; package_dirs: {dirs}); pass "
             "package_dirs=[folder containing the package] when loading the model"
         )
     return path
@@ -142,7 +152,7 @@ def load_mesh(robot: _urdf.RobotDescription, shape: Shape) -> tuple[np.ndarray, 
 
     if shape.kind != "mesh" or shape.uri is None:
         raise ParameterError(f"shape of kind {shape.kind!r} is not a mesh; give a mesh shape")
-    path = resolve_uri(robot, shape.uri)
+    path = resolve_uri(robot, shape.uri, shape.link)
     try:
         tm = trimesh.load(str(path), force="mesh")
     except Exception as e:  # trimesh raises assorted types on unreadable files
@@ -176,6 +186,9 @@ def geometry_points(robot: _urdf.RobotDescription, link_name: str) -> np.ndarray
     extreme points, meshes their vertices (an unreadable or missing mesh contributes
     nothing: this only measures a phalanx).
 
+    Raises:
+        MeshPathError: A mesh path leaves the folders the model may read.
+
     Returns:
         (P, 3) points; (0, 3) for a link without usable geometry.
     """
@@ -183,6 +196,8 @@ def geometry_points(robot: _urdf.RobotDescription, link_name: str) -> np.ndarray
     for shape in shapes(robot, link_name, "collision_or_visual"):
         try:
             local = shape_points(robot, shape)
+        except MeshPathError:
+            raise
         except (URDFError, ImportError):
             continue
         if len(local):

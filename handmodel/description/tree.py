@@ -35,11 +35,16 @@ def _branches(robot, link, skip):
 
 
 def _movable_below(robot, link, skip) -> bool:
-    for j in robot.child_joints(link):
-        if j.name in skip:
-            continue
-        if j.type in _urdf.MOVABLE_TYPES or _movable_below(robot, j.child, skip):
-            return True
+    """Whether a movable joint not in ``skip`` lies below ``link`` (iterative: a long
+    chain of fixed joints must not exhaust Python's recursion)."""
+    stack = [link]
+    while stack:
+        for j in robot.child_joints(stack.pop()):
+            if j.name in skip:
+                continue
+            if j.type in _urdf.MOVABLE_TYPES:
+                return True
+            stack.append(j.child)
     return False
 
 

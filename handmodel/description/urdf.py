@@ -16,12 +16,17 @@ from __future__ import annotations
 import io
 import logging
 import os
+import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
 from ..exceptions import UnknownNameError, URDFError
+from . import _paths, _validate
+from .limits import URDFLimits
 
 _WIDE_LIMIT = 1.0e3  # [rad] stand-in limit for continuous joints
 MOVABLE_TYPES = ("revolute", "continuous")
@@ -74,6 +79,8 @@ class RobotDescription:
         mimics: The ``<mimic>`` tags by mimicking joint.
         package_dirs: Folders searched for ``package://`` mesh paths.
         xml: The XML handed to Pinocchio.
+        allow_paths: Further folders mesh files may be read from (besides the URDF's
+            folder and ``package_dirs``), see :func:`load`.
     """
 
     path: Path | None
@@ -83,6 +90,7 @@ class RobotDescription:
     mimics: dict[str, Mimic]
     package_dirs: tuple[str, ...] = ()
     xml: str = field(default="", repr=False)
+    allow_paths: tuple[str, ...] = ()
 
     @property
     def root_link(self) -> str:
@@ -123,9 +131,16 @@ class RobotDescription:
         except KeyError:
             raise UnknownNameError("link", name, self.urdf.link_map) from None
 
+    @cached_property
+    def _children(self) -> dict[str, list[JointInfo]]:
+        out: dict[str, list[JointInfo]] = {}
+        for j in self.joints.values():
+            out.setdefault(j.parent, []).append(j)
+        return out
+
     def child_joints(self, link: str) -> list[JointInfo]:
         """Joints whose parent is ``link``, in file order."""
-        return [j for j in self.joints.values() if j.parent == link]
+        return list(self._children.get(link, ()))
 
     def parent_joint(self, link: str) -> JointInfo | None:
         """The joint whose child is ``link`` (``None`` for the root)."""
@@ -135,52 +150,71 @@ class RobotDescription:
         return None
 
 
-def _filename_handler(package_dirs: tuple[str, ...], base: Path | None):
+def _filename_handler(
+    package_dirs: tuple[str, ...], base: Path | None, allow_paths: tuple[str, ...] = ()
+):
+    """yourdfpy's filename handler: :func:`._paths.resolve`, with ``""`` (no file) for a
+    path it refuses (yourdfpy only reads meshes when asked to; this library never asks)."""
+
     def handler(fname: str) -> str:
-        if fname.startswith("package://"):
-            rest = fname[len("package://") :]
-            for d in package_dirs:
-                candidate = Path(d) / rest
-                if candidate.exists():
-                    return str(candidate)
-            return rest
-        if fname.startswith("file://"):
-            return fname[len("file://") :]
-        if base is not None and not os.path.isabs(fname):
-            return str(base / fname)
-        return fname
+        try:
+            return str(_paths.resolve(fname, base, package_dirs, allow_paths))
+        except URDFError:
+            return ""
 
     return handler
 
 
 def load(
     source: str | os.PathLike,
-    package_dirs: tuple[str, ...] | list[str] | None = None,
+    package_dirs: Sequence[str | os.PathLike] | None = None,
     *,
     from_string: bool = False,
+    allow_paths: Sequence[str | os.PathLike] = (),
+    limits: URDFLimits | None = None,
 ) -> RobotDescription:
     """Read and validate a URDF and build its Pinocchio model, all joints independent.
 
-    Three steps: parse (the text, its XML, yourdfpy's reading of it), validate (what a
-    model of revolute chains needs: links, joint types, one root, axes, limits) and
-    build (the Pinocchio model).
+    Three steps: parse (the bytes, their XML in the encoding it declares, yourdfpy's
+    reading of it), validate (sizes within ``limits``; unique names; a tree: one parent
+    per link, one root, no cycle; every number finite and in range; what a model of
+    revolute chains needs: joint types, axes, limits) and build (the Pinocchio model).
+    Pinocchio only ever sees a file that passed every check.
+
+    Mesh files are read (by the viewer, or to measure a phalanx) only from inside the
+    URDF's folder, the ``package_dirs`` and the ``allow_paths`` (symbolic links
+    followed); any other path is refused with an error naming the link and the path.
 
     Args:
         source: Path to a ``.urdf`` file, or the XML itself with ``from_string=True``.
         package_dirs: Folders where ``package://NAME/...`` paths are looked up (the
-            folder that *contains* ``NAME``). Only the viewer needs meshes.
-        from_string: Treat ``source`` as XML text.
+            folder that *contains* ``NAME``); without a match, ``NAME/...`` in the
+            URDF's folder. Only the viewer needs meshes.
+        from_string: Treat ``source`` as XML text (``str`` or ``bytes``).
+        allow_paths: Further folders mesh paths may point into (``["/"]`` trusts every
+            path of the file).
+        limits: Bounds on size, links, joints, depth and magnitudes; default
+            :class:`~handmodel.description.limits.URDFLimits` ().
 
     Raises:
-        URDFError: The file is missing, is not XML, is not a valid URDF, has a joint
-            type this library does not model (prismatic, floating, planar), or
-            Pinocchio cannot build it.
+        URDFError: The file is missing, too large, is not XML, is not a valid URDF (the
+            message names the element and attribute at fault), has a joint type this
+            library does not model (prismatic, floating, planar), or Pinocchio cannot
+            build it.
     """
-    package_dirs = tuple(str(p) for p in (package_dirs or ()))
-    path, text, label = _read(source, from_string)
-    root = _parse_xml(text, label)
+    limits = URDFLimits() if limits is None else limits
+    if not isinstance(limits, URDFLimits):
+        raise URDFError(f"limits must be a URDFLimits, got {type(limits).__name__}")
+    package_dirs = _folders(package_dirs or (), "package_dirs")
+    allow_paths = _folders(allow_paths, "allow_paths")
+    path, data, label = _read(source, from_string, limits)
+    root = _parse_xml(data, label)
     _check_elements(root, label)
-    urdf = _parse_urdf(text, path, package_dirs, label)
+    _validate.check(root, label, limits)
+    from lxml import etree
+
+    text = etree.tostring(root, encoding="unicode")
+    urdf = _parse_urdf(text, path, package_dirs, allow_paths, label)
     _check_one_root(urdf, label)
     joints = {j.name: _joint_info(j, label) for j in urdf.robot.joints}
     mimics = {m.joint: m for m in map(_mimic, urdf.robot.joints) if m is not None}
@@ -193,48 +227,100 @@ def load(
         mimics=mimics,
         package_dirs=package_dirs,
         xml=xml,
+        allow_paths=allow_paths,
     )
 
 
+def _folders(value, what: str) -> tuple[str, ...]:
+    """``value`` as a tuple of folder names (a lone string is one folder, not letters)."""
+    if isinstance(value, (str, os.PathLike)):
+        value = (value,)
+    try:
+        return tuple(os.fspath(p) for p in value)
+    except TypeError as e:
+        raise URDFError(f"{what} must be a list of folder paths, got {value!r}") from e
+
+
 # ---------------------------------------------------------------------- parse
-def _read(source: str | os.PathLike, from_string: bool) -> tuple[Path | None, str, str]:
-    """The file read (``None`` for a string), its text and its label for messages."""
+_DECLARATION = re.compile(r"^\s*<\?xml[^>]*\?>")
+
+
+def _too_large(size: int, label: str, limits: URDFLimits) -> URDFError:
+    return URDFError(
+        f"the URDF is {size} bytes, more than the limit of {limits.max_bytes}; pass "
+        "limits=URDFLimits(max_bytes=...) to read a larger file",
+        label,
+    )
+
+
+def _read(source, from_string: bool, limits: URDFLimits) -> tuple[Path | None, bytes | str, str]:
+    """The file read (``None`` for a string), its bytes (or the string given, its XML
+    declaration removed: the text is already decoded) and its label for messages."""
     if from_string:
-        return None, str(source), "<string>"
-    path = Path(source)
+        if isinstance(source, bytes):
+            data: bytes | str = source
+        else:
+            data = _DECLARATION.sub("", str(source), count=1)
+        if len(data) > limits.max_bytes:
+            raise _too_large(len(data), "<string>", limits)
+        return None, data, "<string>"
+    try:
+        path = Path(source)
+    except TypeError as e:
+        raise URDFError(f"the URDF must be a path, got {type(source).__name__}") from e
     label = str(path)
     if not path.is_file():
         raise URDFError("no such file; give the path to a .urdf file", label)
     try:
-        return path, path.read_text(), label
-    except (OSError, UnicodeDecodeError) as e:
+        size = path.stat().st_size
+        if size > limits.max_bytes:
+            raise _too_large(size, label, limits)
+        with path.open("rb") as fh:  # bounded even if the file grows meanwhile
+            data = fh.read(limits.max_bytes + 1)
+    except OSError as e:
         raise URDFError(f"cannot read the file ({e})", label) from e
+    if len(data) > limits.max_bytes:
+        raise _too_large(len(data), label, limits)
+    return path, data, label
 
 
-def _parse_xml(text: str, label: str):
-    """The ``<robot>`` element of ``text`` (an lxml element)."""
+def _parse_xml(data: bytes | str, label: str):
+    """The ``<robot>`` element of ``data`` (an lxml element): bytes are decoded as their
+    XML declaration (or byte-order mark) says, UTF-8 by default."""
     from lxml import etree
 
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, huge_tree=False)
     try:
-        root = etree.fromstring(text.encode())
+        root = etree.fromstring(data, parser)
     except etree.XMLSyntaxError as e:
         raise URDFError(f"not well-formed XML: {e}", label) from e
+    except (ValueError, LookupError) as e:  # an unknown encoding, say
+        raise URDFError(f"cannot decode the XML: {e}", label) from e
+    if root is None:
+        raise URDFError("the file holds no XML element", label)
     if root.tag != "robot":
         raise URDFError(f"the root element is <{root.tag}>, a URDF needs <robot>", label)
     return root
 
 
-def _parse_urdf(text: str, path: Path | None, package_dirs: tuple[str, ...], label: str):
-    """yourdfpy's URDF object, validated by yourdfpy (its log silenced meanwhile)."""
+def _parse_urdf(
+    text: str,
+    path: Path | None,
+    package_dirs: tuple[str, ...],
+    allow_paths: tuple[str, ...],
+    label: str,
+):
+    """yourdfpy's URDF object of the checked ``text``, validated by yourdfpy (its log
+    silenced meanwhile)."""
     import yourdfpy
 
-    handler = _filename_handler(package_dirs, None if path is None else path.parent)
+    handler = _filename_handler(package_dirs, None if path is None else path.parent, allow_paths)
     log = logging.getLogger("yourdfpy")
     previous = log.level
     log.setLevel(logging.CRITICAL)
     try:
         urdf = yourdfpy.URDF.load(
-            io.StringIO(text) if path is None else str(path),
+            io.StringIO(text),
             build_scene_graph=False,
             load_meshes=False,
             filename_handler=handler,
@@ -251,10 +337,9 @@ def _parse_urdf(text: str, path: Path | None, package_dirs: tuple[str, ...], lab
 
 # ---------------------------------------------------------------------- validate
 def _check_elements(root, label: str) -> None:
-    """Structural checks yourdfpy would only log: links exist, every joint's type is
-    modelled and its parent and child links are defined."""
-    link_names = [e.get("name") for e in root.findall("link")]
-    if not link_names:
+    """Checks of what this library models: links exist, every joint's type is modelled
+    (the tree itself is checked by :func:`._validate.check`)."""
+    if not root.findall("link"):
         raise URDFError("the file has no <link>", label)
     for e in root.findall("joint"):
         jname, jtype = e.get("name"), e.get("type")
@@ -264,14 +349,11 @@ def _check_elements(root, label: str) -> None:
                 "joints are modelled (declare it fixed, or remove it)",
                 label,
             )
-        for tag in ("parent", "child"):
-            el = e.find(tag)
-            lk = None if el is None else el.get("link")
-            if lk not in link_names:
-                raise URDFError(
-                    f"joint {jname!r} names {tag} link {lk!r}, which the file does not define",
-                    label,
-                )
+        if jtype not in ("revolute", "continuous", "fixed"):
+            raise URDFError(
+                f"joint {jname!r} has type {jtype!r}; give one of revolute, continuous, fixed",
+                label,
+            )
 
 
 def _check_one_root(urdf, label: str) -> None:

@@ -31,6 +31,7 @@ import numpy as np
 
 from .._validation import as_batch, as_vectors
 from ..description import urdf as _urdf
+from ..description.limits import URDFLimits
 from ..description.tree import (
     Phalanx,
     check_planar,
@@ -158,6 +159,8 @@ class Finger:
         tip: str | Sequence[float] | None = None,
         package_dirs: Sequence[str] | None = None,
         backend: str = "auto",
+        allow_paths: Sequence[str] = (),
+        limits: URDFLimits | None = None,
     ) -> Finger:
         """Load a planar under-actuated finger from a URDF file.
 
@@ -177,6 +180,10 @@ class Finger:
                 [m]. Default: a link fixed to the distal phalanx if there is exactly one,
                 else the farthest extent of its geometry along the finger.
             package_dirs: Folders for ``package://`` paths (meshes).
+            allow_paths: Further folders mesh paths may point into (see
+                :func:`handmodel.description.urdf.load`).
+            limits: Bounds on the file (size, links, joints, depth), default
+                :class:`~handmodel.description.limits.URDFLimits` ().
             backend: The kinematics backend, one of
                 :data:`~handmodel.model.backends.BACKENDS` (see :class:`Finger`).
 
@@ -187,7 +194,7 @@ class Finger:
             PlanarityError: The flexion axes are not parallel.
             ContactError: A contact names an unknown link or is malformed.
         """
-        robot = _urdf.load(path, package_dirs)
+        robot = _urdf.load(path, package_dirs, allow_paths=allow_paths, limits=limits)
         return cls.from_description(
             robot,
             contacts,

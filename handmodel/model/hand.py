@@ -42,6 +42,7 @@ import numpy as np
 
 from .._validation import as_batch
 from ..description import urdf as _urdf
+from ..description.limits import URDFLimits
 from ..exceptions import CouplingError, FingerError, ParameterError, UnknownNameError
 from ..terms import transmission as _transmission
 from ..terms.transmission import HandTransmission
@@ -148,6 +149,8 @@ class Hand:
         contacts: Mapping[str, Mapping[str, object]] | None = None,
         tips: Mapping[str, object] | None = None,
         phalanges: Mapping[str, Sequence[str]] | None = None,
+        allow_paths: Sequence[str] = (),
+        limits: URDFLimits | None = None,
     ) -> Hand:
         """Load a hand from a URDF file.
 
@@ -160,6 +163,10 @@ class Hand:
                 plugin's ``synS_*`` ratios are used.
             package_dirs: Folders for ``package://`` paths (meshes, for the viewer and
                 to find fingertips from geometry).
+            allow_paths: Further folders mesh paths may point into (see
+                :func:`handmodel.description.urdf.load`).
+            limits: Bounds on the file (size, links, joints, depth), default
+                :class:`~handmodel.description.limits.URDFLimits` ().
             locked: ``{joint: value}`` [rad] for held joints (synergy joints default to
                 0; a joint following a synergy follows its held value; others 0).
             inputs: Joints the caller drives (abduction, say), with optional initial
@@ -178,7 +185,7 @@ class Hand:
             FingerError: No finger found, a finger chain branches, a named palm does not
                 exist, or a phalanx cannot be measured.
         """
-        robot = _urdf.load(path, package_dirs)
+        robot = _urdf.load(path, package_dirs, allow_paths=allow_paths, limits=limits)
         return cls.from_description(
             robot,
             couplings,

@@ -31,7 +31,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..exceptions import ParameterError
+from ..exceptions import InputError, ParameterError
+
+#: Largest size a style may ask for [m] (and arrow scale [m/N], and the arrow of
+#: ``max_force``), and the longest arrow drawn [m]: beyond them the scene's numbers lose
+#: all precision (and overflow into NaN), so the force or the scale is wrong.
+MAX_SIZE = 1.0e3
 
 #: End points of the estimated-force ramp, RGB in [0, 1]: light yellow to dark red.
 RAMP_LOW = (1.0, 0.85, 0.0)
@@ -85,6 +90,18 @@ class ArrowStyle:
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ParameterError(f"ArrowStyle.{name} must be a positive number, got {v!r}")
+        for name in ("scale", "radius", "head_radius", "error_radius", "error_cap"):
+            if getattr(self, name) > MAX_SIZE:
+                raise ParameterError(
+                    f"ArrowStyle.{name} must be at most {MAX_SIZE:g} (arrows.MAX_SIZE), got "
+                    f"{getattr(self, name)!r}"
+                )
+        if self.scale * self.max_force > MAX_SIZE:
+            raise ParameterError(
+                f"ArrowStyle: the arrow of max_force, scale * max_force = "
+                f"{self.scale * self.max_force:g} m, exceeds {MAX_SIZE:g} m; lower scale or "
+                "max_force"
+            )
         if not (np.isfinite(self.min_force) and self.min_force >= 0):
             raise ParameterError(f"ArrowStyle.min_force must be >= 0 [N], got {self.min_force!r}")
         if not 0 < self.head_fraction < 1:
@@ -93,9 +110,10 @@ class ArrowStyle:
             )
         if int(self.levels) != self.levels or self.levels < 1:
             raise ParameterError(f"ArrowStyle.levels must be an integer >= 1, got {self.levels!r}")
-        if not np.isfinite(self.true_offset):
+        if not (np.isfinite(self.true_offset) and abs(self.true_offset) <= MAX_SIZE):
             raise ParameterError(
-                f"ArrowStyle.true_offset must be finite [m], got {self.true_offset!r}"
+                f"ArrowStyle.true_offset must be finite, at most {MAX_SIZE:g} m, got "
+                f"{self.true_offset!r}"
             )
         object.__setattr__(self, "true_color", _rgb(self.true_color, "ArrowStyle.true_color"))
         object.__setattr__(self, "error_color", _rgb(self.error_color, "ArrowStyle.error_color"))
@@ -124,6 +142,21 @@ class ArrowStyle:
     def length(self, force) -> np.ndarray:
         """Arrow length [m] of forces [N]: ``scale * |force|``."""
         return self.scale * np.abs(np.asarray(force, float))
+
+    def check_drawable(self, force, what: str = "forces") -> None:
+        """Raise unless every arrow of ``force`` [N] is at most :data:`MAX_SIZE` long.
+
+        Raises:
+            InputError: Naming ``what``, the largest force and the scale.
+        """
+        f = np.abs(np.asarray(force, float))
+        if f.size and not np.max(f) * self.scale <= MAX_SIZE:
+            raise InputError(
+                f"{what}: a force of {np.max(f):g} N at scale {self.scale:g} m/N makes an arrow "
+                f"longer than {MAX_SIZE:g} m, which cannot be drawn; check the forces, or "
+                "lower ArrowStyle(scale=...)",
+                what,
+            )
 
 
 def ramp(t: float) -> tuple[float, float, float]:

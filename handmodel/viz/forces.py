@@ -24,6 +24,21 @@ from ..estimation.problem import Estimate
 from ..exceptions import InputError, UnknownNameError
 
 
+def _numbers(value, what: str) -> np.ndarray:
+    """``value`` as a float array; text, complex or object values are an InputError."""
+    try:
+        arr = value if isinstance(value, np.ndarray) else np.asarray(value)
+    except (ValueError, TypeError) as e:  # a ragged list, say
+        raise InputError(f"{what} must be an array of real numbers ({e})", what) from e
+    if arr.dtype.kind not in "biuf":
+        raise InputError(
+            f"{what} must be real numbers, got {type(value).__name__} of dtype {arr.dtype} "
+            f"({value!r:.60})",
+            what,
+        )
+    return arr.astype(float, copy=False)
+
+
 @dataclass(frozen=True)
 class ForceFrame:
     """One finger's forces at one instant, in its base frame, ready to draw.
@@ -51,7 +66,7 @@ class ForceFrame:
     true: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        forces = np.asarray(self.forces, float).reshape(-1)
+        forces = _numbers(self.forces, "forces").reshape(-1)
         m = len(forces)
         fields = {"forces": forces}
         for name in ("points", "normals", "directions"):
@@ -88,8 +103,8 @@ class ForceFrame:
             std: (m,) standard deviations of the forces [N], or ``None``.
             true: (m,) true or measured forces along ``normals`` [N], or ``None``.
         """
-        v = np.asarray(vectors, float)
-        n = np.asarray(normals, float)
+        v = _numbers(vectors, "vectors")
+        n = _numbers(normals, "normals")
         size = np.linalg.norm(v, axis=-1)
         safe = np.where(size > 0, size, 1.0)[..., None]
         directions = np.where(size[..., None] > 0, v / safe, n)
@@ -97,7 +112,7 @@ class ForceFrame:
 
 
 def _checked(value, name: str, shape: tuple[int, ...]) -> np.ndarray:
-    arr = np.asarray(value, float)
+    arr = _numbers(value, name)
     if arr.shape != shape or not np.all(np.isfinite(arr)):
         raise InputError(f"{name} must be finite with shape {shape}, got {arr.shape}", name)
     return arr
@@ -144,7 +159,7 @@ def _from_mapping(value: Mapping, what: str, names: Sequence[str]) -> list:
 
 
 def _from_concatenation(value, what: str, names: Sequence[str], sizes: Sequence[int]) -> list:
-    arr = np.asarray(value, float)
+    arr = _numbers(value, what)
     total = int(sum(sizes))
     if arr.ndim == 0 or arr.shape[-1] != total:
         raise InputError(
@@ -167,9 +182,10 @@ def rows(value, what: str, name: str, size: int, count: int | None) -> np.ndarra
         count: Number of frames (0: any), or ``None`` for one instant.
 
     Raises:
-        InputError: Wrong shape, not finite, or another number of frames.
+        InputError: Not real numbers, wrong shape, not finite, no frames, or another
+            number of frames.
     """
-    arr = np.asarray(value, float)
+    arr = _numbers(value, what)
     if count is None:
         if arr.shape not in ((size,), (1, size)) or not np.all(np.isfinite(arr)):
             raise InputError(
@@ -182,6 +198,8 @@ def rows(value, what: str, name: str, size: int, count: int | None) -> np.ndarra
             f"{what} of finger {name!r} must be finite with shape (T, {size}), got {arr.shape}",
             what,
         )
+    if len(arr) == 0:
+        raise InputError(f"{what} of finger {name!r} has no frames; give at least one", what)
     if count and len(arr) != count:
         raise InputError(f"{what} has {len(arr)} frames, q has {count}", what)
     return arr
@@ -189,7 +207,7 @@ def rows(value, what: str, name: str, size: int, count: int | None) -> np.ndarra
 
 def _samples(value, name: str, frames: int, m: int) -> np.ndarray:
     """An Estimate's (m, 3) or (N, m, 3) field as (frames, m, 3)."""
-    arr = np.asarray(value, float)
+    arr = _numbers(value, name)
     if arr.ndim == 2:
         arr = arr[None]
     if arr.shape[1:] != (m, 3) or len(arr) not in (1, frames):

@@ -10,34 +10,62 @@ bound to the given host (127.0.0.1 by default), and adds three things:
 * a ``set_property`` replaces the stored value of the same property instead of being
   appended, so a long live session does not grow the scene a new browser replays;
 * a ``clients`` request answers the number of connected browsers at once (meshcat's
-  ``wait`` blocks the whole server until a browser connects; it is not used).
+  ``wait`` blocks the whole server until a browser connects; it is not used);
+* only this session gets in: HTTP and WebSocket requests must send a ``Host`` header
+  naming the bound address and carry the session's random token in their path (the
+  :attr:`MeshcatServer.web_url` printed, ``http://127.0.0.1:PORT/<token>/static/``), see
+  :mod:`._guard`; a ZeroMQ command must carry the token as its first frame, else it is
+  answered ``error: bad token`` and ignored. The ZeroMQ port is also chosen at random.
 
 Every request from Python carries a timeout, so no call blocks forever when the server
 is gone, and the child process exits when the process that started it does.
 
-The child is ``python -m handmodel.viz.server --host H --port P``; it prints
-``zmq_url=...`` and ``web_url=...`` once both sockets are bound, or
-``error=port-busy:P`` and exits with status 3.
+The child is ``python -m handmodel.viz.server --host H --port P``, with the token in
+its environment (``HANDMODEL_VIEWER_TOKEN``: not on its command line, which every user
+of the machine can read); it prints ``zmq_url=...`` and ``web_url=...`` once both sockets
+are bound, or ``error=port-busy:P`` and exits with status 3.
 """
 
 from __future__ import annotations
 
 import argparse
 import atexit
+import hmac
+import math
 import os
 import queue
+import secrets
 import subprocess
 import sys
 import threading
 from collections.abc import Sequence
 
 from ..exceptions import OptionalDependencyError, ViewerError
+from . import _guard
 
 #: meshcat's first HTTP port; with ``port=None`` the first free one from here is used.
 DEFAULT_HTTP_PORT = 7000
 #: How many ports meshcat tries upward from :data:`DEFAULT_HTTP_PORT`.
 PORT_ATTEMPTS = 1000
 _BUSY_EXIT = 3
+#: Environment variable that hands the session token to the child process.
+TOKEN_ENV = "HANDMODEL_VIEWER_TOKEN"
+_BAD_TOKEN = b"error: bad token"
+
+
+def _check_timeout(timeout, what: str = "timeout") -> float:
+    """``timeout`` [s] as a positive finite float.
+
+    Raises:
+        ViewerError: It is not a number, not finite, or not positive.
+    """
+    try:
+        value = float(timeout)
+    except (TypeError, ValueError):
+        value = math.nan
+    if isinstance(timeout, bool) or not (math.isfinite(value) and value > 0):
+        raise ViewerError(f"{what} must be a positive finite number of seconds, got {timeout!r}")
+    return value
 
 
 def _import_meshcat():
@@ -107,19 +135,37 @@ class SceneRecord:
 
 
 # ---------------------------------------------------------------------- child process
-def _serve(host: str, port: int | None, parent: int) -> int:  # pragma: no cover - child
+def _serve(host: str, port: int | None, parent: int, token: str) -> int:  # pragma: no cover
     import tornado.ioloop
     import zmq
     from meshcat.servers import zmqserver
 
+    key = token.encode()
+
     class LoopbackBridge(zmqserver.ZMQWebSocketBridge):
         def make_app(self):
-            app = super().make_app()
+            app = _guard.make_app(self, token, _guard.allowed_hosts(host))
             listen = app.listen
             app.listen = lambda p, **kw: listen(p, address=self.host, **kw)
             return app
 
+        def setup_zmq(self, url):
+            socket = self.context.socket(zmq.REP)
+            if ":" in host:  # an IPv6 address
+                socket.setsockopt(zmq.IPV6, 1)
+            socket.bind(url)
+            stream = zmqserver.ZMQStream(socket)
+            stream.on_recv(self.handle_zmq)
+            return socket, stream, url
+
         def handle_zmq(self, frames):
+            if not frames or not hmac.compare_digest(frames[0], key):
+                self.zmq_socket.send(_BAD_TOKEN)
+                return
+            frames = frames[1:]
+            if not frames:
+                self.zmq_socket.send(b"error: empty command")
+                return
             cmd = frames[0]
             if cmd == b"clients":
                 self.zmq_socket.send(str(len(self.websocket_pool)).encode())
@@ -140,7 +186,7 @@ def _serve(host: str, port: int | None, parent: int) -> int:  # pragma: no cover
         print(f"error=bad-host:{e}", flush=True)
         return _BUSY_EXIT
     try:
-        bridge = LoopbackBridge(zmq_url=f"tcp://{host}:*", host=host, port=port)
+        bridge = LoopbackBridge(zmq_url=f"tcp://{_guard.url_host(host)}:*", host=host, port=port)
     except OSError as e:  # tornado: the given port is taken
         print(f"error=port-busy:{port}:{e}", flush=True)
         return _BUSY_EXIT
@@ -149,6 +195,7 @@ def _serve(host: str, port: int | None, parent: int) -> int:  # pragma: no cover
         print(f"error=no-port:{DEFAULT_HTTP_PORT}-{last}:{e}", flush=True)
         return _BUSY_EXIT
     bridge.zmq_url = bridge.zmq_socket.getsockopt_string(zmq.LAST_ENDPOINT)
+    bridge.web_url = f"http://{_guard.url_host(host)}:{bridge.fileserver_port}/{token}/static/"
     print(f"zmq_url={bridge.zmq_url}", flush=True)
     print(f"web_url={bridge.web_url}", flush=True)
 
@@ -171,7 +218,11 @@ def main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - child
     p.add_argument("--port", type=int, default=None)
     p.add_argument("--parent", type=int, default=os.getppid())
     a = p.parse_args(argv)
-    return _serve(a.host, a.port, a.parent)
+    token = os.environ.get(TOKEN_ENV, "")
+    if not token:
+        print(f"error=no-token:set {TOKEN_ENV}", flush=True)
+        return _BUSY_EXIT
+    return _serve(a.host, a.port, a.parent, token)
 
 
 # ---------------------------------------------------------------------- parent side
@@ -185,21 +236,27 @@ class MeshcatServer:
         timeout: Seconds to wait for the server to come up [s].
 
     Attributes:
-        web_url: The page to open in a browser (``http://HOST:PORT/static/``).
+        web_url: The page to open in a browser (``http://HOST:PORT/<token>/static/``;
+            requests without the token, or naming another host, get 403).
         zmq_url: Where Python sends the scene commands.
         port: The HTTP port in use.
+        token: This session's secret (in ``web_url``; first frame of every ZeroMQ
+            command, see :class:`Connection`).
 
     Raises:
-        ViewerError: The port is busy, or the server did not start within ``timeout``.
+        ViewerError: ``port`` or ``timeout`` is invalid (before anything starts), the
+            port is busy, or the server did not start within ``timeout``.
     """
 
     def __init__(self, host: str = "127.0.0.1", port: int | None = None, timeout: float = 10.0):
-        _import_meshcat()
+        timeout = _check_timeout(timeout)
         if port is not None and (
             isinstance(port, bool) or not isinstance(port, int) or not 0 < port < 65536
         ):
             raise ViewerError(f"port must be an integer in 1..65535 or None, got {port!r}")
+        _import_meshcat()
         self.host = str(host)
+        self.token = secrets.token_urlsafe(24)
         args = [sys.executable, "-u", "-m", "handmodel.viz.server", "--host", self.host]
         args += ["--parent", str(os.getpid())]
         if port is not None:
@@ -207,6 +264,7 @@ class MeshcatServer:
         try:
             self.process = subprocess.Popen(
                 args,
+                env={**os.environ, TOKEN_ENV: self.token},
                 stdout=subprocess.PIPE,
                 stderr=subprocess.DEVNULL,
                 stdin=subprocess.DEVNULL,
@@ -224,7 +282,7 @@ class MeshcatServer:
             raise
         self.zmq_url = info["zmq_url"]
         self.web_url = info["web_url"]
-        self.port = int(self.web_url.rsplit(":", 1)[1].split("/")[0])
+        self.port = int(self.web_url.split("]")[-1].rsplit(":", 1)[1].split("/")[0])
 
     def _started(self, timeout: float) -> dict[str, str]:
         """The child's ``key=value`` start-up lines, up to its ``web_url``.
@@ -312,15 +370,22 @@ class Connection:
     Args:
         zmq_url: The server's ZeroMQ address.
         timeout: Seconds to wait for each reply [s].
+        token: The server's :attr:`MeshcatServer.token`, sent as every command's first
+            frame.
+
+    Raises:
+        ViewerError: ``timeout`` is not a positive finite number.
     """
 
-    def __init__(self, zmq_url: str, timeout: float = 2.0) -> None:
+    def __init__(self, zmq_url: str, timeout: float = 2.0, token: str = "") -> None:
+        self.timeout = _check_timeout(timeout)
         zmq, _ = _import_meshcat()
         self._zmq = zmq
         self.zmq_url = zmq_url
-        self.timeout = float(timeout)
+        self._token = token.encode()
         self._socket = zmq.Context.instance().socket(zmq.REQ)
         ms = max(1, int(self.timeout * 1000))
+        self._socket.setsockopt(zmq.IPV6, 1)
         self._socket.setsockopt(zmq.LINGER, 0)
         self._socket.setsockopt(zmq.RCVTIMEO, ms)
         self._socket.setsockopt(zmq.SNDTIMEO, ms)
@@ -330,19 +395,26 @@ class Connection:
         """Send one request and return the reply.
 
         Raises:
-            ViewerError: No reply within the timeout (the connection is then closed).
+            ViewerError: No reply within the timeout (the connection is then closed), or
+                the server refused the token.
         """
         if self._socket is None:
             raise ViewerError("the connection to the meshcat server is closed")
         try:
-            self._socket.send_multipart(list(frames))
-            return self._socket.recv()
+            self._socket.send_multipart([self._token, *frames])
+            reply = self._socket.recv()
         except self._zmq.ZMQError as e:
             self.close()
             raise ViewerError(
                 f"the meshcat server at {self.zmq_url} did not answer within "
                 f"{self.timeout} s ({e})"
             ) from e
+        if reply == _BAD_TOKEN:
+            raise ViewerError(
+                f"the meshcat server at {self.zmq_url} refused the session token; connect "
+                "with the token of the MeshcatServer that started it"
+            )
+        return reply
 
     def close(self) -> None:
         """Close the socket (idempotent)."""

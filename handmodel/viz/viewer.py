@@ -45,7 +45,7 @@ from ._keyframes import KeyFrames
 from .arrows import ArrowState, ArrowStyle, Change, arrow_objects, hidden_nodes
 from .forces import ForceFrame, finger_inputs
 from .scene import CAMERA_FOV, LINK_COLORS, ROOT, camera_view, label_objects, link_objects
-from .server import Connection, MeshcatServer, SceneRecord
+from .server import Connection, MeshcatServer, SceneRecord, _check_timeout
 
 __all__ = ["CAMERA_FOV", "LINK_COLORS", "ROOT", "ForceViewer", "ViewerWarning", "demo_page"]
 
@@ -97,8 +97,9 @@ class ForceViewer:
         connected: Whether live updates still reach the server.
 
     Raises:
-        ViewerError: ``finger`` is neither a Finger nor a Hand; the port is busy, or the
-            server cannot start; a mesh file is missing.
+        ViewerError: ``finger`` is neither a Finger nor a Hand; ``timeout`` is not a
+            positive finite number (checked before any server starts); the port is busy,
+            or the server cannot start; a mesh file is missing.
     """
 
     def __init__(
@@ -114,6 +115,7 @@ class ForceViewer:
     ) -> None:
         import pinocchio as pin
 
+        timeout = _check_timeout(timeout)  # before any server starts
         self.fingers = _fingers(finger)
         self._hand = finger if isinstance(finger, Hand) else None
         first = self.fingers[0][1]
@@ -136,11 +138,11 @@ class ForceViewer:
             for _, f in self.fingers
         ]
         self.url: str | None = None
-        if serve:
-            self._server = MeshcatServer(host, port)
-            self._conn = Connection(self._server.zmq_url, timeout)
-            self.url = self._server.web_url
         try:
+            if serve:
+                self._server = MeshcatServer(host, port)
+                self._conn = Connection(self._server.zmq_url, timeout, self._server.token)
+                self.url = self._server.web_url
             self._build_scene()
         except BaseException:
             self.close()
@@ -354,9 +356,19 @@ class ForceViewer:
             UnknownNameError: A mapping names a finger the viewer does not draw.
         """
         qs, frames = finger_inputs(self.fingers, q, forces, true_forces, std, single=True)
+        self._check_drawable(frames)
         if self._animated:
             self._stop_animation()
         self._draw(qs, [fr[0] for fr in frames])
+
+    def _check_drawable(self, frames: Sequence[Sequence[ForceFrame]]) -> None:
+        """Every arrow and error bar of every frame fits the scene (no overflow)."""
+        for per_time in frames:
+            for fr in per_time:
+                spread = 0.0 if fr.std is None else fr.std
+                self.style.check_drawable(np.abs(fr.forces) + spread, "forces")
+                if fr.true is not None:
+                    self.style.check_drawable(fr.true, "true_forces")
 
     def _draw(self, qs: Sequence[np.ndarray], frames: Sequence[ForceFrame]) -> None:
         self._kinematics(qs)
@@ -402,6 +414,7 @@ class ForceViewer:
         if not (np.isfinite(dt) and dt > 0):
             raise InputError(f"dt must be a positive time step [s], got {dt!r}", "dt")
         qs, frames = finger_inputs(self.fingers, q, forces, true_forces, std, single=False)
+        self._check_drawable(frames)
         if self._animated:
             self._stop_animation()
         self._draw(qs, [fr[0] for fr in frames])

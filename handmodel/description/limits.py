@@ -4,7 +4,8 @@ A URDF is data from elsewhere: before any of it reaches Pinocchio, :func:`~handm
 description.urdf.load` refuses a file larger, wider, deeper or further-reaching than the
 bounds below, with a :class:`~handmodel.exceptions.URDFError` naming the bound and how to
 raise it. The defaults hold every hand description this library has met several times
-over (the largest, Barrett's BH-280, has 110 links, depth below 10); pass
+over (the largest, Barrett's BH-280, has 110 links; the deepest, the SoftHand, 12 joints
+from root to tip); pass
 ``limits=URDFLimits(...)`` to :func:`~handmodel.description.urdf.load`,
 :meth:`~handmodel.Finger.from_urdf` or :meth:`~handmodel.Hand.from_urdf` to allow more.
 """

@@ -34,6 +34,7 @@ import numpy as np
 
 from .._validation import as_batch, as_vectors
 from ..description import urdf as _urdf
+from ..description.limits import URDFLimits
 from ..description.precision import axis_rounding
 from ..description.tree import (
     Phalanx,
@@ -198,6 +199,8 @@ class Finger:
         closing: int | Closing | None = None,
         xacro_args: Mapping[str, object] | None = None,
         chain: Sequence[str] | None = None,
+        allow_paths: Sequence[str] = (),
+        limits: URDFLimits | None = None,
     ) -> Finger:
         """Load a planar under-actuated finger from a URDF (or xacro) file.
 
@@ -218,6 +221,10 @@ class Finger:
                 else the farthest extent of its geometry along the finger.
             package_dirs: Folders for ``package://`` paths (meshes) and a xacro file's
                 ``$(find pkg)``.
+            allow_paths: Further folders mesh paths may point into (see
+                :func:`handmodel.description.urdf.load`).
+            limits: Bounds on the file (size, links, joints, depth), default
+                :class:`~handmodel.description.limits.URDFLimits` ().
             backend: The kinematics backend, one of
                 :data:`~handmodel.model.backends.BACKENDS` (see :class:`Finger`).
             closing: +1 if the finger closes toward positive coordinates, -1 toward
@@ -236,7 +243,9 @@ class Finger:
             PlanarityError: The flexion axes are not parallel.
             ContactError: A contact names an unknown link or is malformed.
         """
-        robot = _urdf.load(path, package_dirs, xacro_args=xacro_args)
+        robot = _urdf.load(
+            path, package_dirs, allow_paths=allow_paths, limits=limits, xacro_args=xacro_args
+        )
         return cls.from_description(
             robot,
             contacts,

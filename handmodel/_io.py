@@ -4,14 +4,19 @@ A write goes to a hidden temporary file in the destination's folder, is flushed 
 then renamed over the destination: a failure or a kill leaves either the old file or
 none, never a partial one. The new file gets the mode any other tool would give it
 (``0666`` less the umask, or the mode of the file it replaces). Temporary files left by
-a killed write (``.<name>.*.tmp``) are removed on the next write to the same name.
+a killed write (``.<name>.*.tmp``) are removed on the next write to the same name, and
+any this process still holds (a write interrupted in another thread) on normal exit.
+:func:`check_writable` tells, before any work is done, whether a destination can be
+written.
 """
 
 from __future__ import annotations
 
+import atexit
 import os
 import stat
 import tempfile
+import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import IO
@@ -19,6 +24,31 @@ from typing import IO
 from .exceptions import OutputError
 
 _TMP_SUFFIX = ".tmp"
+#: Temporaries of writes in progress, removed on normal exit if any remain.
+_PENDING: set[str] = set()
+_LOCK = threading.Lock()
+_HOOKED: list[bool] = []
+
+
+def _track(tmp: str) -> None:
+    with _LOCK:
+        if not _HOOKED:  # registered on the first write, not on import
+            atexit.register(_remove_pending)
+            _HOOKED.append(True)
+        _PENDING.add(tmp)
+
+
+def _untrack(tmp: str) -> None:
+    with _LOCK:
+        _PENDING.discard(tmp)
+
+
+def _remove_pending() -> None:
+    """Remove the temporaries of writes that never finished (run at exit)."""
+    with _LOCK:
+        for tmp in list(_PENDING):
+            Path(tmp).unlink(missing_ok=True)
+        _PENDING.clear()
 
 
 def _umask() -> int:
@@ -43,6 +73,17 @@ def _remove_stale(path: Path) -> None:
             pass
 
 
+def _check_target(path: Path, what: str) -> None:
+    """Refuse a directory or a special file (a device, a pipe) as the destination."""
+    if path.is_dir():
+        raise OutputError(f"{what}: {path} is a directory; give a file name", str(path))
+    if path.exists() and not path.is_file():
+        raise OutputError(
+            f"{what}: {path} is not a regular file (a device or a pipe?); give a file name",
+            str(path),
+        )
+
+
 def atomic_write(
     path: str | os.PathLike, write: Callable[[IO[bytes]], object], *, what: str = "output"
 ) -> Path:
@@ -61,14 +102,14 @@ def atomic_write(
             missing folder, a path under a regular file); nothing is left behind.
     """
     path = Path(path)
-    if path.is_dir():
-        raise OutputError(f"{what}: {path} is a directory; give a file name", str(path))
+    _check_target(path, what)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         _remove_stale(path)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=_TMP_SUFFIX, dir=path.parent)
     except OSError as e:
         raise OutputError(f"{what}: cannot write {path}: {e.strerror or e}", str(path)) from e
+    _track(tmp)
     try:
         with os.fdopen(fd, "wb") as fh:
             write(fh)
@@ -78,9 +119,45 @@ def atomic_write(
         os.replace(tmp, path)
     except BaseException as e:
         Path(tmp).unlink(missing_ok=True)
-        if isinstance(e, OSError):
+        if isinstance(e, OSError) and not isinstance(e, OutputError):
             raise OutputError(f"{what}: cannot write {path}: {e.strerror or e}", str(path)) from e
         raise
+    finally:
+        _untrack(tmp)
+    return path
+
+
+def check_writable(path: str | os.PathLike, *, what: str = "output") -> Path:
+    """Check, without writing it, that :func:`atomic_write` can write ``path``.
+
+    A temporary file is created and removed in the destination's folder (or the
+    nearest existing folder above it, which the write would create folders in).
+
+    Returns:
+        The destination path.
+
+    Raises:
+        OutputError: ``path`` is a directory, lies under a regular file, or its folder
+            cannot be written (read-only, no permission, a virtual file system).
+    """
+    path = Path(path)
+    _check_target(path, what)
+    folder = path.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir():
+        raise OutputError(
+            f"{what}: cannot write {path}: {folder} is a file, not a folder", str(path)
+        )
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=_TMP_SUFFIX, dir=folder)
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as e:
+        raise OutputError(
+            f"{what}: cannot write {path}: {folder}: {e.strerror or e}; choose another folder",
+            str(path),
+        ) from e
     return path
 
 

@@ -58,18 +58,51 @@ def progress(
     return tqdm(iterable, total=total, desc=desc, unit=unit, leave=False)
 
 
-def save_figure(fig, path, dpi: int = 110, rect=None):
-    """Lay out, write and close a pyplot figure; returns the path as a ``Path``.
+def figure_format(path, what: str = "figure") -> str:
+    """The image format of a figure file, from its suffix (``.png``, ``.pdf``, ``.svg``).
 
-    ``rect``: the ``(left, bottom, right, top)`` part of the figure, in figure
-    coordinates, the axes are laid out in (room for a figure legend); default all of it.
+    Raises:
+        OptionalDependencyError: matplotlib is not installed (extra ``plot``).
+        OutputError: The suffix is not a format matplotlib writes (naming those it does).
     """
     from pathlib import Path
 
-    import matplotlib.pyplot as plt
+    from .exceptions import OutputError
 
+    try:
+        from matplotlib.backend_bases import FigureCanvasBase
+    except ImportError as e:
+        raise OptionalDependencyError("matplotlib", "plot", what) from e
+    fmt = Path(path).suffix.lower().lstrip(".")
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if fmt not in formats:
+        raise OutputError(
+            f"{what}: cannot write {path}: {('.' + fmt) if fmt else 'no suffix'} is not an "
+            f"image format; end the name with one of {', '.join('.' + f for f in formats)}",
+            str(path),
+        )
+    return fmt
+
+
+def save_figure(fig, path, dpi: int = 110, rect=None, what: str = "figure"):
+    """Lay out, write atomically (:func:`handmodel._io.atomic_write`) and close a figure
+    (pyplot's or a bare ``matplotlib.figure.Figure``); returns the path as a ``Path``.
+
+    ``rect``: the ``(left, bottom, right, top)`` part of the figure, in figure
+    coordinates, the axes are laid out in (room for a figure legend); default all of it.
+    The format follows the suffix (:func:`figure_format`).
+
+    Raises:
+        OutputError: The suffix is no image format, or the file cannot be written; an
+            existing file is then left as it was.
+    """
+    from ._io import atomic_write
+
+    fmt = figure_format(path, what)
     fig.tight_layout(rect=rect)
-    path = Path(path)
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
-    return path
+    try:
+        return atomic_write(path, lambda fh: fig.savefig(fh, dpi=dpi, format=fmt), what=what)
+    finally:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)

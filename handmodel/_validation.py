@@ -7,16 +7,49 @@ import numpy as np
 from .exceptions import InputError
 
 
+def as_real(x, name: str) -> np.ndarray:
+    """Return ``x`` as a float array, refusing what a cast would silently change.
+
+    Raises:
+        InputError: ``x`` is not numeric (a string, a ragged list), complex (the imaginary
+            part would be dropped) or a date/time (it would become day counts).
+    """
+    try:
+        raw = np.asarray(x)
+    except (TypeError, ValueError) as e:  # ragged nested lists
+        raise InputError(
+            f"{name} must be a numeric array of regular shape, got {type(x).__name__}: {e}",
+            name,
+        ) from e
+    if raw.dtype.kind == "c":
+        raise InputError(
+            f"{name} holds complex values; give real numbers (np.real(...) if the imaginary "
+            "part is known to be zero)",
+            name,
+        )
+    if raw.dtype.kind in "mM":
+        raise InputError(
+            f"{name} holds dates or durations ({raw.dtype}); give SI numbers [s, rad, N, ...]",
+            name,
+        )
+    if raw.dtype.kind not in "biuf":
+        try:
+            raw = np.asarray(raw, dtype=float)
+        except (TypeError, ValueError) as e:
+            raise InputError(
+                f"{name} must be numeric, got {type(x).__name__} {x!r:.60}", name
+            ) from e
+    return np.asarray(raw, dtype=float)
+
+
 def as_batch(x, width: int, name: str) -> tuple[np.ndarray, bool]:
     """Return ``x`` as a float array of shape (N, width) and whether it was a single row.
 
     Raises:
-        InputError: Wrong shape, or NaN or inf anywhere (the first bad sample is named).
+        InputError: Not a real numeric array (:func:`as_real`), wrong shape, or NaN or
+            inf anywhere (the first bad sample is named).
     """
-    try:
-        arr = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as e:
-        raise InputError(f"{name} must be a numeric array, got {type(x).__name__}", name) from e
+    arr = as_real(x, name)
     single = arr.ndim == 1
     if single:
         arr = arr[None, :]
@@ -30,10 +63,7 @@ def as_batch(x, width: int, name: str) -> tuple[np.ndarray, bool]:
 
 def as_samples(x, count: int, name: str) -> np.ndarray:
     """Return a scalar or (N,) argument as a float array of shape (count,)."""
-    try:
-        arr = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as e:
-        raise InputError(f"{name} must be numeric, got {type(x).__name__}", name) from e
+    arr = as_real(x, name)
     if arr.ndim == 0:
         arr = np.full(count, float(arr))
     elif arr.shape != (count,):

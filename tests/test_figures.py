@@ -138,7 +138,7 @@ def test_cli_reproduce_writes_figures(tmp_path, capsys):
 
 
 def test_cli_unknown_reproduction(tmp_path, capsys):
-    assert main(["reproduce", "fig99", "--out", str(tmp_path)]) == 1
+    assert main(["reproduce", "fig99", "--out", str(tmp_path)]) == 2
     assert "fig3" in capsys.readouterr().err
 
 

@@ -335,7 +335,7 @@ def test_estimate_error_leaves_no_output(tmp_path, capsys):
     bad = _write(tmp_path, GOOD.replace("0.21", "abc"))
     dst = tmp_path / "forces.csv"
     rc = cli.main(["estimate", "--model", str(MODEL), "--log", str(bad), "--out", str(dst)])
-    assert rc == 1
+    assert rc == 2
     err = capsys.readouterr().err
     assert "column 'theta2'" in err and "row 2" in err
     assert not dst.exists()
@@ -347,7 +347,7 @@ def test_estimate_needs_params_or_elastic(tmp_path, capsys):
                "[transmission]\nr = [0.008, 0.008, 0.008]\n", "m.toml")  # fmt: skip
     src = _write(tmp_path, GOOD.replace("current [A]", "force [N]"))
     rc = cli.main(["estimate", "--model", str(m), "--log", str(src), "--out", "x.csv"])
-    assert rc == 1
+    assert rc == 2
     assert "--params" in capsys.readouterr().err
 
 
@@ -384,7 +384,7 @@ def test_calibrate_rejects_bad_min_angle(scenario, capsys):
     out, _, _ = scenario
     args = ["calibrate", "--model", str(MODEL), "--log", str(out / "free.csv")]
     rc = cli.main([*args, "--out", str(out / "x.toml"), "--min-angle", "small"])
-    assert rc == 1
+    assert rc == 2
     assert "--min-angle" in capsys.readouterr().err
     assert not (out / "x.toml").exists()
 
@@ -393,7 +393,7 @@ def test_calibrate_needs_ligament_geometry(tmp_path, capsys):
     m = _write(tmp_path, f'[model]\nurdf = "{ROOT / "urdf" / "softhand_finger.urdf"}"\n', "m.toml")
     src = _write(tmp_path, GOOD)
     rc = cli.main(["calibrate", "--model", str(m), "--log", str(src), "--out", "p.toml"])
-    assert rc == 1
+    assert rc == 2
     assert "softhand_ligament" in capsys.readouterr().err
 
 
@@ -428,7 +428,7 @@ def test_estimate_offers_every_method(tmp_path, method):
     argv = ["estimate", "--model", str(MODEL), "--log", str(src), "--out", str(dst)]
     argv += ["--method", method]
     if method == "friction_cone":
-        assert cli.main(argv) == 1 and not dst.exists()  # says: give the coefficient
+        assert cli.main(argv) == 2 and not dst.exists()  # says: give the coefficient
         argv += ["--friction", "0.5"]
     assert cli.main(argv) == 0
     table = logs.read_table(dst)

@@ -562,13 +562,13 @@ def test_view_command_replays_a_forces_file(tmp_path, capsys):
 
 
 def test_view_command_errors_name_the_fix(tmp_path, capsys):
-    assert cli_main(["view", "--model", str(URDF), "--no-serve"]) == 1
+    assert cli_main(["view", "--model", str(URDF), "--no-serve"]) == 2
     assert "--out" in capsys.readouterr().err
     bad = tmp_path / "bad.csv"
     bad.write_text("time [s],theta1 [rad]\n0,0.1\n")
     assert (
         cli_main(["view", "--model", str(URDF), "--log", str(bad), "--no-serve", "--out", "x"])
-        == 1
+        == 2
     )
     assert "model file" in capsys.readouterr().err
 

@@ -3,6 +3,10 @@
 Each command module exposes ``register(subparsers)``, which adds its sub-command with a
 ``func(args) -> int`` default; this package only collects them, importing each command's
 heavy dependencies only when it runs.
+
+Exit codes: 0 success; 2 bad input (arguments, files, models: one line ``handmodel CMD:
+error: ...`` naming the culprit, no traceback); 1 a failure at run time on valid input
+(a numerical solve that cannot proceed).
 """
 
 from __future__ import annotations
@@ -11,7 +15,20 @@ import argparse
 import importlib
 import sys
 
-from ..exceptions import HandModelError
+from ..exceptions import HandModelError, SolverError
+
+#: Exit code for bad input (as argparse uses for bad arguments).
+EXIT_INPUT = 2
+#: Exit code for a failure at run time on valid input.
+EXIT_RUNTIME = 1
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line: ``PROG: error: ... (see --help)``."""
+
+    def error(self, message: str):
+        self.exit(EXIT_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
 
 #: Modules that contribute sub-commands, in the order ``--help`` lists them.
 COMMAND_MODULES = (
@@ -26,7 +43,7 @@ COMMAND_MODULES = (
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every registered sub-command."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="handmodel",
         description="Contact forces on under-actuated robot hands from posture and motor effort.",
     )
@@ -40,7 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the process exit code."""
+    """Run the command line; returns the process exit code (see the module docstring)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
@@ -49,8 +66,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except HandModelError as e:
-        print(f"handmodel {args.command}: error: {e}", file=sys.stderr)
-        return 1
+        message = " ".join(str(e).split())  # one line, whatever the message holds
+        print(f"handmodel {args.command}: error: {message}", file=sys.stderr)
+        return EXIT_RUNTIME if isinstance(e, SolverError) else EXIT_INPUT
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -23,7 +23,9 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, help="parameters file to write (TOML)")
     p.add_argument("--method", choices=("fast", "lattice"), default="fast")
     p.add_argument("--filter", choices=FILTERS, default=DEFAULT_FILTER, help="IMU filter")
-    p.add_argument("--plot", metavar="PNG", help="also save the Fig. 9 plot here")
+    p.add_argument(
+        "--plot", metavar="PNG", help="also save the Fig. 9 plot here (.png, .pdf, .svg)"
+    )
     p.add_argument(
         "--min-angle",
         default="auto",
@@ -77,7 +79,13 @@ def _fit(finger, model, meas, params, method: str, angle):
 def run(args) -> int:
     """Fit, write the parameters file (and the plot); returns the exit code."""
     from .. import modelfile
+    from .._io import check_writable
+    from .._optional import figure_format
 
+    check_writable(args.out, what="--out")  # both targets before any work or any write
+    if args.plot:
+        figure_format(args.plot, "--plot")
+        check_writable(args.plot, what="--plot")
     model, finger, log = load(args)
     params = model.elastic_params
     if params is None or params.get("type") != "softhand_ligament":

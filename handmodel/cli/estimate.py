@@ -19,7 +19,8 @@ def register(sub) -> None:
         "estimate",
         help="estimate contact forces for every sample of a log",
         description="Posture and tendon force from a log, then the contact force on each "
-        "phalanx; writes a CSV with one row per log sample (invalid samples flagged).",
+        "phalanx; writes a CSV with one row per log sample (invalid samples flagged: "
+        "valid = 0, and their forces may be nan or their residual inf).",
     )
     p.add_argument("--model", required=True, help="model file (TOML)")
     p.add_argument("--params", help="parameters file from 'handmodel calibrate' (TOML)")
@@ -86,8 +87,10 @@ def _estimate_blocks(finger, meas, est, n: int) -> tuple[list[str], np.ndarray, 
 
 def run(args) -> int:
     """Estimate every sample and write the forces file; returns the exit code."""
+    from .._io import check_writable
     from ..sensing.logs import write_table
 
+    check_writable(args.out, what="--out")  # before the work, not after it
     model, finger, log = load(args)
     if model.elastic_params is None:
         raise ModelFileError(

@@ -66,7 +66,10 @@ def register(sub) -> None:
 
 
 def _reproduce(args) -> int:
+    from .._io import check_writable
+
     func = resolve(args.name)
+    check_writable(args.out / f"{args.name}.json", what="--out")
     paths = func(args.out, quick=args.quick, progress=False if args.no_progress else None)
     for path in paths:
         print(path)

@@ -80,7 +80,7 @@ def trajectory(finger, model, log_path: str):
     """
     from ..sensing.logs import read_table
 
-    table = read_table(log_path)
+    table = read_table(log_path, finite=False)  # a forces file flags rows with nan/inf
     if all(f"lambda{j + 1}" in table.names for j in range(finger.m)):
         return _forces_file(finger, table, log_path)
     if model is None:
@@ -124,7 +124,16 @@ def _forces_file(finger, table, log_path: str):
 
     theta = np.column_stack([si(c, "angle") for c in theta_cols])
     forces = np.column_stack([table.column(f"lambda{j + 1}") for j in range(m)])
-    return si("time", "time"), finger.from_relative_angles(theta), forces
+    # rows 'estimate' flagged invalid are drawn without forces (theirs may be nan, huge)
+    shown = np.isfinite(forces).all(axis=1)
+    if "valid" in table.names:
+        shown &= table.column("valid") == 1
+    forces = np.where(shown[:, None], forces, 0.0)
+    time, theta = si("time", "time"), np.where(np.isfinite(theta), theta, 0.0)
+    bad = ~np.isfinite(time)
+    if bad.any():
+        raise LogFormatError("time is not finite", log_path, "time", row=int(np.argmax(bad)) + 1)
+    return time, finger.from_relative_angles(theta), forces
 
 
 def _view(args) -> int:
@@ -132,6 +141,16 @@ def _view(args) -> int:
 
     if args.no_serve and not args.out:
         raise InputError("--no-serve writes nothing without --out PAGE.html", "--out")
+    if args.hold is not None and not (np.isfinite(args.hold) and args.hold >= 0):
+        raise InputError(
+            f"--hold must be a finite number of seconds >= 0, got {args.hold}; leave it out "
+            "to keep the server up until Ctrl-C",
+            "--hold",
+        )
+    if args.out:
+        from .._io import check_writable
+
+        check_writable(args.out, what="--out")
     finger, model = load_finger(args.model, args.package_dir)
     traj = None if args.log is None else trajectory(finger, model, args.log)
     style = _style(args.scale, None if traj is None else traj[2])

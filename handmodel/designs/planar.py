@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from .._data import data_dir
+from .._io import atomic_write_text
 from ..exceptions import ParameterError
 
 #: The repository's ``urdf/`` folder, where the shipped designs live.
@@ -276,7 +277,7 @@ def write_urdfs(folder: str | os.PathLike = URDF_DIR) -> list[Path]:
     paths = []
     for fname, gen in DESIGNS.items():
         p = folder / fname
-        p.write_text(gen())
+        atomic_write_text(p, gen(), what="design URDF")
         paths.append(p)
     return paths
 

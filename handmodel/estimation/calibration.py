@@ -39,6 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._optional import save_figure
 from .._validation import as_batch, as_samples
 from ..exceptions import CalibrationError, OptionalDependencyError, ParameterError
 from ..terms.elastic import SoftHandLigament
@@ -127,10 +128,12 @@ class Calibration:
 
     def plot(self, path, time=None, names=None):
         """Fig. 9: ligament torque of the fit against ``r f - G`` (``r alpha_M i`` in a
-        horizontal finger) over time, per joint; saved to ``path`` (PNG).
+        horizontal finger) over time, per joint; saved to ``path`` atomically, in the
+        format its suffix names (``.png``, ``.pdf``, ``.svg``).
 
         Raises:
             OptionalDependencyError: matplotlib missing.
+            OutputError: ``path`` names no image format or cannot be written.
         """
         try:
             from matplotlib.figure import Figure
@@ -153,9 +156,7 @@ class Calibration:
             + ", ".join(f"{v * 1e3:.3g}" for v in self.rms)
             + " mN m"
         )
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        return path
+        return save_figure(fig, path, dpi=110, what="calibration plot")
 
 
 # ---------------------------------------------------------------------- helpers

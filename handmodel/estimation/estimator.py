@@ -26,11 +26,12 @@ from typing import Any
 import numpy as np
 
 from .. import _linalg
-from .._validation import as_batch, as_samples, as_vectors, unbatch
+from .._validation import as_batch, as_real, as_samples, as_vectors, unbatch
 from ..exceptions import InputError, ParameterError
 from ..model.finger import Finger
 from ..terms.elastic import ElasticField, field_size
 from ..terms.transmission import Transmission
+from ._finite import finite_rows, solve_finite
 from .methods import get_method, method_names, resolve_options
 from .problem import Estimate, EstimationProblem
 
@@ -88,6 +89,11 @@ class ContactEstimator:
         _check_elastic(finger, elastic)
         if not (max_condition > 1):
             raise ParameterError(f"max_condition must be > 1, got {max_condition}")
+        if not (np.isfinite(clip_tol) and clip_tol >= 0):
+            raise ParameterError(
+                f"clip_tol must be a finite tolerance >= 0 [N], got {clip_tol}; a component "
+                "of raw below -clip_tol is reported as clipped"
+            )
         self.elastic = elastic
         self.method = method
         self.max_condition = float(max_condition)
@@ -134,17 +140,21 @@ class ContactEstimator:
         f_arr = as_samples(f, N, "f")
         E = np.zeros((N, fg.n)) if self.elastic is None else self._elastic(arr)
         # one gravity vector for every sample is folded into the compiled gravity map
-        gs = None if g is None else as_batch(g, 3, "g")[0][0] if np.ndim(g) == 1 else g
-        if gs is not None and np.ndim(gs) == 2:
-            gs = as_vectors(gs, N, "g")
+        gs = None
+        if g is not None:
+            g_arr = as_real(g, "g")
+            gs = as_batch(g_arr, 3, "g")[0][0] if g_arr.ndim == 1 else as_vectors(g_arr, N, "g")
         # A, frames and gravity in one evaluation by the finger's backend (the compiled
         # planar chain: one pass over chunks, without the contact Jacobians)
         contact = fg.contact_problem(arr, gs)
         A, points, dirs, G = contact.A, contact.points, contact.directions, contact.gravity
         if G is None:
             G = np.zeros((N, fg.n))
-        tau = self.transmission.torque(f_arr) - E - G
-        cond = _linalg.condition(A)
+        with np.errstate(over="ignore", invalid="ignore"):
+            tau = self.transmission.torque(f_arr) - E - G
+        finite = np.all(np.isfinite(A), axis=(1, 2))
+        cond = np.full(N, np.inf)
+        cond[finite] = _linalg.condition(A[finite])
         return EstimationProblem(
             q=arr,
             f=f_arr,
@@ -174,11 +184,18 @@ class ContactEstimator:
         A, tau = problem.A, problem.tau
         _, n, m = A.shape
         ill = (problem.condition > self.max_condition) | (n != m)
-        sol = self._method.solve(problem, self)
+        finite = finite_rows(problem)
+        if problem.size and np.all(finite):
+            sol = self._method.solve(problem, self)
+        else:  # overflowing samples are flagged, not solved; an empty batch has shapes
+            sol = solve_finite(problem, self, finite)
         forces = sol.forces
         residual = sol.residual
-        if residual is None:
-            residual = np.einsum("nij,nj->ni", A, forces) - tau
+        with np.errstate(over="ignore", invalid="ignore"):
+            if residual is None:
+                residual = np.einsum("nij,nj->ni", A, forces) - tau
+            sound = finite & np.isfinite(np.linalg.norm(residual, axis=1))
+        sound &= np.all(np.isfinite(forces), axis=1) & np.all(np.isfinite(sol.raw), axis=1)
         out_of_limits = ~problem.within_limits
         result = Estimate(
             method=self.method,
@@ -190,7 +207,7 @@ class ContactEstimator:
             ill_conditioned=ill,
             out_of_limits=out_of_limits,
             clipped=sol.raw < -self.clip_tol,
-            valid=~ill & ~out_of_limits & np.all(np.isfinite(forces), axis=1),
+            valid=~ill & ~out_of_limits & sound,
             points=problem.points if sol.points is None else sol.points,
             directions=problem.directions,
             details=sol.details,

@@ -113,7 +113,10 @@ class Estimate:
             non-square contact map (more or fewer phalanges than coordinates).
         out_of_limits: (N,) a joint is outside its URDF limits.
         clipped: (N, m) a component of ``raw`` was negative and set to zero.
-        valid: (N,) well conditioned and within limits.
+        valid: (N,) well conditioned, within limits, and finite: forces, ``raw`` and the
+            residual's norm (a sample whose contact map or torques overflow, e.g. from
+            ``q = 1e308`` rad or a tendon force of ``1e300`` N, is not solved: its forces
+            are NaN and it is not valid).
         points: (N, m, 3) contact points in the base frame [m].
         directions: (N, m, 3) contact directions in the base frame.
         details: What only this estimate's method computes, of that method's

@@ -17,14 +17,70 @@ from ..exceptions import HandModelError, ModelFileError
 _MODEL_KEYS = {"urdf", "name", "gravity", "phalanges", "tip", "package_dirs", "ignore_mimic"}
 
 
-def floats(value, where: str, size: int | None = None) -> tuple[float, ...]:
-    """A number or flat list of finite numbers, as a tuple (1 or ``size`` values)."""
-    try:
-        arr = np.atleast_1d(np.asarray(value, dtype=float))
-    except (TypeError, ValueError):
+_NONE = object()
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(
+        v, (bool, np.bool_)
+    )
+
+
+def number(value, where: str, unit: str = "") -> float:
+    """One finite number (not a boolean, a string or a list), as ``float``."""
+    if not _is_number(value) or not math.isfinite(float(value)):
+        what = f"a number{f' [{unit}]' if unit else ''}"
+        got = f"a list {value!r}" if isinstance(value, (list, tuple)) else repr(value)
+        raise ModelFileError(f"{where} must be {what}, got {got} ({type(value).__name__})")
+    return float(value)
+
+
+def string(value, where: str, example: str = "...") -> str:
+    """A string."""
+    if not isinstance(value, str):
         raise ModelFileError(
-            f"{where} must be a number or a list of numbers, got {value!r}"
-        ) from None
+            f'{where} must be a string ({where.rsplit(" ", 1)[-1]} = "{example}"), got '
+            f"{value!r} ({type(value).__name__})"
+        )
+    return value
+
+
+def strings(value, where: str, *, single: bool = False) -> tuple[str, ...]:
+    """A list of strings; with ``single``, one string is a list of one (never its
+    letters)."""
+    if single and isinstance(value, str):
+        return (value,)
+    if not isinstance(value, (list, tuple)) or not all(isinstance(x, str) for x in value):
+        one = " or a single string" if single else ""
+        raise ModelFileError(
+            f'{where} must be a list of strings (["a", "b"]){one}, got {value!r} '
+            f"({type(value).__name__})"
+        )
+    return tuple(value)
+
+
+def known_keys(tab: Mapping, allowed, name: str, where: str) -> None:
+    """Refuse a key of table ``[name]`` that is not in ``allowed``."""
+    bad = sorted(set(tab) - set(allowed))
+    if bad:
+        raise ModelFileError(
+            f"{where}: unknown key(s) {', '.join(bad)} in [{name}]; keys: "
+            + ", ".join(sorted(allowed))
+        )
+
+
+def floats(value, where: str, size: int | None = None) -> tuple[float, ...]:
+    """A number or flat list of finite numbers, as a tuple (1 or ``size`` values).
+
+    Booleans and strings are refused, not converted (``true`` is not ``1.0``)."""
+    flat = list(value) if isinstance(value, (list, tuple, np.ndarray)) else [value]
+    bad = next((x for x in flat if not _is_number(x)), _NONE)
+    if bad is not _NONE:
+        culprit = "" if bad is value else f" ({bad!r} is not a number)"
+        raise ModelFileError(
+            f"{where} must be a number or a list of numbers, got {value!r}{culprit}"
+        )
+    arr = np.atleast_1d(np.asarray(value, dtype=float))
     if arr.ndim != 1 or not np.all(np.isfinite(arr)):
         raise ModelFileError(f"{where} must be a flat list of finite numbers, got {value!r}")
     if size is not None and len(arr) not in (1, size):
@@ -138,11 +194,16 @@ def as_roles(roles, where: str):
 def model_table(model: dict, where: str) -> dict:
     if "urdf" not in model:
         raise ModelFileError(f'{where}: [model] needs urdf = "path/to/finger.urdf"')
-    bad = set(model) - _MODEL_KEYS
-    if bad:
-        raise ModelFileError(
-            f"{where}: unknown key(s) {', '.join(sorted(bad))} in [model]; keys: "
-            + ", ".join(sorted(_MODEL_KEYS))
+    known_keys(model, _MODEL_KEYS, "model", where)
+    string(model["urdf"], f"{where}: [model] urdf", "path/to/finger.urdf")
+    if "name" in model:
+        string(model["name"], f"{where}: [model] name", "finger")
+    for key in ("phalanges", "ignore_mimic"):
+        if key in model:
+            model[key] = strings(model[key], f"{where}: [model] {key}")
+    if "package_dirs" in model:
+        model["package_dirs"] = strings(
+            model["package_dirs"], f"{where}: [model] package_dirs", single=True
         )
     return model
 
@@ -164,7 +225,7 @@ def contacts_table(contacts: dict, where: str) -> dict:
 def coupling_table(coupling: dict, where: str) -> dict:
     for j, spec in coupling.items():
         ok = isinstance(spec, list) and 1 <= len(spec) <= 3 and isinstance(spec[0], str)
-        if not ok:
+        if not ok or not all(_is_number(x) and math.isfinite(x) for x in spec[1:]):
             raise ModelFileError(
                 f"{where}: [coupling] {j} must be [master, multiplier, offset], got {spec!r}"
             )

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from ..exceptions import HandModelError, ModelFileError
-from ._checks import floats
+from ._checks import floats, number
 
 __all__ = ["ELASTIC_TYPES", "elastic_field", "elastic_params", "elastic_table"]
 
@@ -29,8 +29,12 @@ _ELASTIC_KEYS = {
 
 def elastic_params(tab: Mapping, where: str) -> dict[str, Any]:
     """A validated ``[elastic]`` table: ``type`` and tuples of floats (``ks`` a float)."""
+    if not isinstance(tab, Mapping):
+        raise ModelFileError(
+            f"{where}: [elastic] must be a table (type = ..., k = [...] ...), got {tab!r}"
+        )
     kind = tab.get("type", "softhand_ligament")
-    if kind not in ELASTIC_TYPES:
+    if not isinstance(kind, str) or kind not in ELASTIC_TYPES:
         raise ModelFileError(
             f"{where}: [elastic] type = {kind!r} is not known; use one of "
             + ", ".join(repr(t) for t in ELASTIC_TYPES)
@@ -51,9 +55,10 @@ def elastic_params(tab: Mapping, where: str) -> dict[str, Any]:
                 f"{where}: unknown key {k!r} in [elastic] of type {kind!r}; "
                 f"keys: {', '.join(allowed)}"
             )
-        out[k] = floats(v, f"{where}: [elastic] {k}")
-    if "ks" in out:
-        out["ks"] = out["ks"][0]
+        if k == "ks":
+            out[k] = number(v, f"{where}: [elastic] ks (one value for every joint)", "1/rad")
+        else:
+            out[k] = floats(v, f"{where}: [elastic] {k}")
     return out
 
 

@@ -29,8 +29,10 @@ from ._checks import (
     hand_inputs,
     hand_phalanges,
     hand_tips,
+    known_keys,
     link_values,
     model_table,
+    number,
     table,
 )
 from .elastic import ELASTIC_TYPES, elastic_field, elastic_params, elastic_table
@@ -422,7 +424,7 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None) -> ModelFile
             contacts=contacts_table(table(doc, "contacts", where), where),
             coupling=coupling_table(table(doc, "coupling", where), where),
             locked={
-                j: floats(v, f"{where}: [locked] {j}")[0]
+                j: number(v, f"{where}: [locked] {j}", "rad")
                 for j, v in table(doc, "locked", where).items()
             },
             phalanges=tuple(model["phalanges"]) if "phalanges" in model else None,
@@ -443,11 +445,14 @@ def _terms(doc: Mapping[str, Any], where: str) -> dict[str, Any]:
     """The :class:`ModelFile` fields of ``[transmission]``, ``[motor]``, ``[elastic]``."""
     tr = table(doc, "transmission", where)
     motor = table(doc, "motor", where)
+    known_keys(tr, ("r",), "transmission", where)
+    known_keys(motor, ("alpha", "offset"), "motor", where)
     el = doc.get("elastic")
+    alpha = motor.get("alpha")
     return {
         "r": tr["r"] if "r" in tr else None,
-        "alpha": float(motor["alpha"]) if "alpha" in motor else None,
-        "current_offset": float(motor.get("offset", 0.0)),
+        "alpha": None if alpha is None else number(alpha, f"{where}: [motor] alpha", "N/A"),
+        "current_offset": number(motor.get("offset", 0.0), f"{where}: [motor] offset", "A"),
         "elastic_params": None if el is None else elastic_params(el, where),
     }
 
@@ -477,9 +482,15 @@ def load_params(path: str | os.PathLike) -> dict[str, Any]:
     doc = read_toml(p, "parameters file")
     if "elastic" not in doc:
         raise ModelFileError(f"{p}: a parameters file needs an [elastic] table")
+    known = {"elastic", "calibration"}
+    if set(doc) - known:
+        raise ModelFileError(
+            f"{p}: unknown table(s) {', '.join(sorted(set(doc) - known))} in a parameters "
+            "file; tables: calibration, elastic"
+        )
     return {
         "elastic": elastic_params(doc["elastic"], str(p)),
-        "calibration": dict(doc.get("calibration", {})),
+        "calibration": table(doc, "calibration", str(p)),
     }
 
 

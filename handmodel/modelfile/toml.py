@@ -40,6 +40,11 @@ def toml_loads(text: str, where: str) -> dict:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ModelFileError(f"{where}: not valid TOML: {e}") from e
+    except RecursionError as e:
+        raise ModelFileError(
+            f"{where}: arrays or inline tables are nested too deeply to read; a model file "
+            "needs at most lists of lists"
+        ) from e
 
 
 def read_toml(path: str | os.PathLike, what: str = "model file", where: str | None = None) -> dict:
@@ -54,6 +59,12 @@ def read_toml(path: str | os.PathLike, what: str = "model file", where: str | No
         text = p.read_text(encoding="utf-8")
     except OSError as e:
         raise ModelFileError(f"cannot read {what} {p}: {e.strerror or e}") from e
+    except UnicodeDecodeError as e:
+        line = p.read_bytes()[: e.start].count(b"\n") + 1
+        raise ModelFileError(
+            f"{where or p}: not UTF-8 text (byte {e.object[e.start]:#04x} on line {line}); "
+            "TOML files are UTF-8: re-save it as UTF-8"
+        ) from e
     return toml_loads(text, str(p) if where is None else where)
 
 

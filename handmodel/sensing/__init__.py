@@ -26,15 +26,18 @@ from .synthetic import (
     motor_current,
     synthetic_log,
 )
+from .tables import DEFAULT_LIMITS, TableLimits
 
 __all__ = [
     "DEFAULT_FILTER",
+    "DEFAULT_LIMITS",
     "FILTERS",
     "Log",
     "MahonyFilter",
     "Measurements",
     "Posture",
     "SyntheticIMU",
+    "TableLimits",
     "free_closure",
     "imu_readings",
     "joint_angles",

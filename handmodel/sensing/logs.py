@@ -21,7 +21,9 @@ anything else              any                     kept as an extra column
 IMU 0 is on the base (optional), IMU j = 1..m on phalanx j, base to tip. A log needs
 ``time``, ``current`` or ``force``, and a posture: IMUs on every phalanx or ``theta``
 for every phalanx. Values are converted to SI on reading. Every cell must be a finite
-number.
+number. A channel is named once: ``theta1`` and ``theta01`` (or ``imu1_acc_x`` and
+``imu01_acc_x``) in one log are refused, naming both. Channel indices, columns and file
+sizes are bounded (:class:`~handmodel.sensing.tables.TableLimits`).
 
 **NPZ.** Two arrays: ``columns``, the header entries as strings (``"time [s]"``, ...),
 and ``data``, an (N, C) float array; optionally ``meta``, an array of ``"key: value"``
@@ -43,7 +45,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..exceptions import LogFormatError
-from .tables import Table, read_table, write_table
+from .tables import DEFAULT_LIMITS, Table, TableLimits, read_table, write_table
 
 _G0 = 9.80665
 #: Accepted units per kind of column, with the factor to SI.
@@ -98,6 +100,7 @@ class Log:
             raise LogFormatError("time must be a 1-D array with samples", self.path, "time")
         self._check_effort(len(t))
         self._check_posture(len(t))
+        self._check_finite()
         d = np.diff(t)
         if np.any(d <= 0):
             row = int(np.argmax(d <= 0)) + 2
@@ -133,6 +136,20 @@ class Log:
                 self.path,
                 column="theta1",
             )
+
+    def _check_finite(self) -> None:
+        """Every reading is a finite number; a bad one is named by column and row."""
+        for header, values in self._columns():
+            v = np.asarray(values, dtype=float)
+            bad = ~np.isfinite(v)
+            if np.any(bad):
+                r = int(np.argmax(bad))
+                raise LogFormatError(
+                    f"value {v[r]} is not a finite number; repair or remove the sample",
+                    self.path,
+                    column=header.split(" [")[0],
+                    row=r + 1,
+                )
 
     @property
     def n_samples(self) -> int:
@@ -187,6 +204,11 @@ class Log:
 
     def header_and_data(self) -> tuple[list[str], np.ndarray]:
         """The log as CSV header entries and an (N, C) SI array."""
+        cols = self._columns()
+        return [c[0] for c in cols], np.column_stack([c[1] for c in cols])
+
+    def _columns(self) -> list[tuple[str, np.ndarray]]:
+        """``(header entry, (N,) SI values)`` of every column."""
         effort = [(h, v) for h, v in (("current [A]", self.current), ("force [N]", self.force))]
         extra = [(f"{n} [{self.extra_units.get(n, '-')}]", v) for n, v in self.extra.items()]
         cols = [
@@ -196,7 +218,7 @@ class Log:
             *self._encoder_and_gravity_columns(),
             *extra,
         ]
-        return [c[0] for c in cols], np.column_stack([c[1] for c in cols])
+        return cols
 
     def _encoder_and_gravity_columns(self) -> list[tuple[str, np.ndarray]]:
         """``theta{j}`` and ``g_{x,y,z}`` header entries and their (N,) SI values."""
@@ -229,21 +251,27 @@ def _si(table: Table, name: str, kind: str) -> np.ndarray:
     return table.column(name) * factors[unit]
 
 
-def read_log(path: str | os.PathLike) -> Log:
+def read_log(path: str | os.PathLike, limits: TableLimits | None = None) -> Log:
     """Read a sensor log (CSV or NPZ, see the module docstring), converted to SI.
+
+    Args:
+        path: The file.
+        limits: What the file may ask for (:class:`~handmodel.sensing.tables.TableLimits`);
+            default :data:`~handmodel.sensing.tables.DEFAULT_LIMITS`.
 
     Raises:
         LogFormatError: Any departure from the format, naming column and row.
     """
-    table = read_table(path)
+    limits = DEFAULT_LIMITS if limits is None else limits
+    table = read_table(path, limits)
     names = table.names
     if "time" not in names:
         raise LogFormatError("missing column 'time [s]'", table.path, column="time")
     time = _si(table, "time", "time")
     current = _si(table, "current", "current") if "current" in names else None
     force = _si(table, "force", "force") if "force" in names else None
-    imus, acc, gyr, imu_used = _imu_readings(table)
-    theta, theta_used = _encoder_angles(table)
+    imus, acc, gyr, imu_used = _imu_readings(table, limits.max_channel)
+    theta, theta_used = _encoder_angles(table, limits.max_channel)
     gravity, gravity_used = _gravity(table)
     used = {"time", "current", "force", *imu_used, *theta_used, *gravity_used}
     extra = {n: table.column(n) for n in names if n not in used}
@@ -264,14 +292,39 @@ def read_log(path: str | os.PathLike) -> Log:
     )
 
 
-def _imu_readings(table: Table):
+def _channel(table: Table, name: str, digits: str, max_channel: int) -> int:
+    """The channel index written ``digits`` in column ``name``, within the limit."""
+    j = int(digits) if len(digits) <= 9 else max_channel + 1
+    if j > max_channel:
+        raise LogFormatError(
+            f"channel index {digits} is above the limit of {max_channel}; pass "
+            "limits=TableLimits(max_channel=...) to read_log to allow more",
+            table.path,
+            column=name,
+        )
+    return j
+
+
+def _duplicate(table: Table, first: str, second: str) -> LogFormatError:
+    return LogFormatError(
+        f"columns {first!r} and {second!r} are the same channel; keep one",
+        table.path,
+        column=second,
+    )
+
+
+def _imu_readings(table: Table, max_channel: int = DEFAULT_LIMITS.max_channel):
     """IMU indices, (N, K, 3) accelerometer [m/s^2] and gyroscope [rad/s] readings
     (``None`` without IMUs) and the columns read."""
     imu_cols: dict[int, dict[tuple[str, str], str]] = {}
     for name in table.names:
         m = _IMU.match(name)
         if m:
-            imu_cols.setdefault(int(m.group(1)), {})[(m.group(2), m.group(3))] = name
+            cols = imu_cols.setdefault(_channel(table, name, m.group(1), max_channel), {})
+            key = (m.group(2), m.group(3))
+            if key in cols:
+                raise _duplicate(table, cols[key], name)
+            cols[key] = name
     imus = tuple(sorted(imu_cols))
     if not imus:
         return imus, None, None, []
@@ -292,13 +345,18 @@ def _imu_readings(table: Table):
     return imus, out["acc"], out["gyr"], used
 
 
-def _encoder_angles(table: Table) -> tuple[np.ndarray | None, list[str]]:
+def _encoder_angles(
+    table: Table, max_channel: int = DEFAULT_LIMITS.max_channel
+) -> tuple[np.ndarray | None, list[str]]:
     """(N, m) ``theta1..thetam`` [rad] (``None`` without) and the columns read."""
     thetas: dict[int, str] = {}
     for name in table.names:
         mt = _THETA.match(name)
         if mt:
-            thetas[int(mt.group(1))] = name
+            j = _channel(table, name, mt.group(1), max_channel)
+            if j in thetas:
+                raise _duplicate(table, thetas[j], name)
+            thetas[j] = name
     if not thetas:
         return None, []
     want = list(range(1, max(thetas) + 1))

@@ -26,7 +26,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import check_finite
 from ..exceptions import InputError, ParameterError
 from .quaternion import gravity_quat, quat_exp, quat_multiply
 
@@ -138,12 +137,27 @@ def _readings(gyr, acc, dt) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
             f"and {np.shape(acc)}",
             "gyr",
         )
-    check_finite(gyr, "gyr")
-    check_finite(acc, "acc")
+    _check_readings(gyr, "gyr", single)
+    _check_readings(acc, "acc", single)
     dts = np.broadcast_to(np.asarray(dt, dtype=float), gyr.shape[:1])
     if not np.all(np.isfinite(dts[1:])) or np.any(dts[1:] <= 0):
         raise InputError("dt must be positive and finite [s]", "dt")
     return gyr, acc, dts, single
+
+
+def _check_readings(arr: np.ndarray, name: str, single: bool) -> None:
+    """Raise :class:`InputError` naming the first non-finite reading by sample (and its
+    1-based data row), IMU position along the K axis, and axis. Readings from a
+    :class:`~handmodel.sensing.logs.Log` are checked earlier, by log column and row."""
+    bad = ~np.isfinite(arr)
+    if np.any(bad):
+        n, k, a = (int(i) for i in np.argwhere(bad)[0])
+        imu = "" if single else f", IMU {k} of {arr.shape[1]} given"
+        raise InputError(
+            f"{name} holds a non-finite value ({arr[n, k, a]}) at sample {n} (row {n + 1})"
+            f"{imu}, axis {'xyz'[a]}; repair or remove that sample",
+            name,
+        )
 
 
 def _initial_state(acc0: np.ndarray, q0, b0) -> tuple[np.ndarray, np.ndarray]:

@@ -84,6 +84,18 @@ def _check_target(path: Path, what: str) -> None:
         )
 
 
+def _existing_folder(path: Path, what: str) -> Path:
+    """The nearest existing folder above ``path``; refuse a regular file on the way."""
+    folder = path.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir():
+        raise OutputError(
+            f"{what}: cannot write {path}: {folder} is a file, not a folder", str(path)
+        )
+    return folder
+
+
 def atomic_write(
     path: str | os.PathLike, write: Callable[[IO[bytes]], object], *, what: str = "output"
 ) -> Path:
@@ -103,6 +115,7 @@ def atomic_write(
     """
     path = Path(path)
     _check_target(path, what)
+    _existing_folder(path, what)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         _remove_stale(path)
@@ -142,13 +155,7 @@ def check_writable(path: str | os.PathLike, *, what: str = "output") -> Path:
     """
     path = Path(path)
     _check_target(path, what)
-    folder = path.parent
-    while not folder.exists() and folder != folder.parent:
-        folder = folder.parent
-    if not folder.is_dir():
-        raise OutputError(
-            f"{what}: cannot write {path}: {folder} is a file, not a folder", str(path)
-        )
+    folder = _existing_folder(path, what)
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=_TMP_SUFFIX, dir=folder)
         os.close(fd)

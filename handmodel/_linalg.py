@@ -239,3 +239,17 @@ def pinv_solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     for s, e in _chunks(len(A)):
         out[s:e] = np.einsum("nij,nj->ni", np.linalg.pinv(A[s:e]), b[s:e])
     return out
+
+
+def norms(x: np.ndarray) -> np.ndarray:
+    """Euclidean norms along the last axis, scaled so that squaring cannot overflow:
+    finite wherever the norm itself is representable (``inf`` beyond, NaN for NaN)."""
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        scale = (
+            np.max(np.abs(x), axis=-1, keepdims=True)
+            if x.shape[-1]
+            else np.ones((*x.shape[:-1], 1))
+        )
+        safe = np.where((scale > 0) & np.isfinite(scale), scale, 1.0)
+        out = safe[..., 0] * np.sqrt(np.sum((x / safe) ** 2, axis=-1))
+    return np.where(np.isfinite(scale[..., 0]) | np.isnan(scale[..., 0]), out, np.inf)

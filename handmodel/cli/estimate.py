@@ -65,7 +65,7 @@ def forces_table(finger, meas, est, rows=slice(None)) -> tuple[list[str], np.nda
         ("out_of_limits [-]", est.out_of_limits.astype(float)),
         ("clipped [-]", np.any(est.clipped, axis=1).astype(float)),
         ("condition [-]", est.condition),
-        ("residual [N m]", np.linalg.norm(est.residual, axis=1)),
+        ("residual [N m]", est.residual_norm),
     ]
     return [c[0] for c in cols], np.column_stack([c[1] for c in cols])
 

@@ -12,6 +12,8 @@ from ..exceptions import InputError, LogFormatError, ModelFileError
 
 #: At most this many animation frames; longer logs are decimated evenly.
 MAX_FRAMES = 2000
+#: Relative angles beyond this [rad] in a forces file are not drawn (their sums overflow).
+_MAX_ANGLE = 1e6
 
 
 def register(sub) -> None:
@@ -128,8 +130,11 @@ def _forces_file(finger, table, log_path: str):
     shown = np.isfinite(forces).all(axis=1)
     if "valid" in table.names:
         shown &= table.column("valid") == 1
-    forces = np.where(shown[:, None], forces, 0.0)
-    time, theta = si("time", "time"), np.where(np.isfinite(theta), theta, 0.0)
+    # a posture no kinematics can draw (nan, or angles like 1e308 rad whose sum
+    # overflows) is drawn open, without forces
+    drawable = np.all(np.isfinite(theta) & (np.abs(theta) <= _MAX_ANGLE), axis=1)
+    forces = np.where((shown & drawable)[:, None], forces, 0.0)
+    time, theta = si("time", "time"), np.where(drawable[:, None], theta, 0.0)
     bad = ~np.isfinite(time)
     if bad.any():
         raise LogFormatError("time is not finite", log_path, "time", row=int(np.argmax(bad)) + 1)
@@ -139,14 +144,14 @@ def _forces_file(finger, table, log_path: str):
 def _view(args) -> int:
     from ..viz.viewer import ForceViewer
 
-    if args.no_serve and not args.out:
-        raise InputError("--no-serve writes nothing without --out PAGE.html", "--out")
     if args.hold is not None and not (np.isfinite(args.hold) and args.hold >= 0):
         raise InputError(
             f"--hold must be a finite number of seconds >= 0, got {args.hold}; leave it out "
             "to keep the server up until Ctrl-C",
             "--hold",
         )
+    if args.no_serve and not args.out:
+        raise InputError("--no-serve writes nothing without --out PAGE.html", "--out")
     if args.out:
         from .._io import check_writable
 

@@ -146,7 +146,8 @@ class ContactEstimator:
             gs = as_batch(g_arr, 3, "g")[0][0] if g_arr.ndim == 1 else as_vectors(g_arr, N, "g")
         # A, frames and gravity in one evaluation by the finger's backend (the compiled
         # planar chain: one pass over chunks, without the contact Jacobians)
-        contact = fg.contact_problem(arr, gs)
+        with np.errstate(over="ignore", invalid="ignore"):  # overflow is flagged per sample
+            contact = fg.contact_problem(arr, gs)
         A, points, dirs, G = contact.A, contact.points, contact.directions, contact.gravity
         if G is None:
             G = np.zeros((N, fg.n))
@@ -170,7 +171,8 @@ class ContactEstimator:
         )
 
     def _elastic(self, q: np.ndarray) -> np.ndarray:
-        E = np.asarray(self.elastic.torque(q), dtype=float)
+        with np.errstate(over="ignore", invalid="ignore"):  # checked just below
+            E = np.asarray(self.elastic.torque(q), dtype=float)
         if E.shape != q.shape:
             raise ParameterError(f"the elastic field returned shape {E.shape} for q {q.shape}")
         if not np.all(np.isfinite(E)):
@@ -185,16 +187,19 @@ class ContactEstimator:
         _, n, m = A.shape
         ill = (problem.condition > self.max_condition) | (n != m)
         finite = finite_rows(problem)
-        if problem.size and np.all(finite):
-            sol = self._method.solve(problem, self)
-        else:  # overflowing samples are flagged, not solved; an empty batch has shapes
-            sol = solve_finite(problem, self, finite)
+        with np.errstate(over="ignore", invalid="ignore"):  # non-finite results are flagged
+            if problem.size and np.all(finite):
+                sol = self._method.solve(problem, self)
+            else:  # overflowing samples are flagged, not solved; an empty batch has shapes
+                sol = solve_finite(problem, self, finite)
         forces = sol.forces
         residual = sol.residual
         with np.errstate(over="ignore", invalid="ignore"):
             if residual is None:
                 residual = np.einsum("nij,nj->ni", A, forces) - tau
-            sound = finite & np.isfinite(np.linalg.norm(residual, axis=1))
+            # torques whose squared norm overflows (above about 1e154 N m) mean no model
+            sound = finite & np.isfinite(np.sum(tau * tau, axis=1))
+            sound &= np.isfinite(_linalg.norms(residual))
         sound &= np.all(np.isfinite(forces), axis=1) & np.all(np.isfinite(sol.raw), axis=1)
         out_of_limits = ~problem.within_limits
         result = Estimate(

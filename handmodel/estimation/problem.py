@@ -113,10 +113,11 @@ class Estimate:
             non-square contact map (more or fewer phalanges than coordinates).
         out_of_limits: (N,) a joint is outside its URDF limits.
         clipped: (N, m) a component of ``raw`` was negative and set to zero.
-        valid: (N,) well conditioned, within limits, and finite: forces, ``raw`` and the
-            residual's norm (a sample whose contact map or torques overflow, e.g. from
-            ``q = 1e308`` rad or a tendon force of ``1e300`` N, is not solved: its forces
-            are NaN and it is not valid).
+        valid: (N,) well conditioned, within limits, and finite: forces, ``raw``, the
+            residual's norm, and ``tau`` with a representable squared norm (below about
+            1e154 N m). A sample whose contact map overflows (``q = 1e308`` rad) is not
+            solved: its forces are NaN. A sample whose torques overflow that bound (a
+            tendon force of ``1e300`` N) is solved but not valid.
         points: (N, m, 3) contact points in the base frame [m].
         directions: (N, m, 3) contact directions in the base frame.
         details: What only this estimate's method computes, of that method's
@@ -144,8 +145,10 @@ class Estimate:
 
     @property
     def residual_norm(self) -> np.ndarray:
-        """Euclidean norm of the residual per sample [N m]."""
-        return np.linalg.norm(self.residual, axis=-1)
+        """Euclidean norm of the residual per sample [N m] (``inf`` where it overflows)."""
+        from .._linalg import norms
+
+        return norms(self.residual)
 
     @property
     def vectors(self) -> np.ndarray:

@@ -102,7 +102,7 @@ def test_estimate_on_a_hand_names_a_log_of_the_wrong_size(tmp_path, capsys):
     rc, _, err = _run(
         ["estimate", "--model", HAND, "--log", tmp_path / "finger.csv", "--out", out], capsys
     )
-    assert rc == 1 and not out.exists()
+    assert rc == 2 and not out.exists()
     assert "the model has 14 phalanges (thumb 2, index 3" in err and "theta4" in err
 
 
@@ -162,7 +162,7 @@ def test_view_replays_a_hand_forces_file_and_refuses_another_models(grasp, tmp_p
     rc, _, err = _run(
         ["view", "--model", FINGER, "--log", forces, "--no-serve", "--out", page2], capsys
     )
-    assert rc == 1 and not page2.exists()
+    assert rc == 2 and not page2.exists()
     assert "14 lambda column(s)" in err and "has 3 phalanges" in err and "lambda4" in err
 
 
@@ -184,12 +184,12 @@ def test_view_names_the_phalanx_of_a_forces_file_from_another_finger(tmp_path, c
         ["view", "--model", other, "--log", forces, "--no-serve", "--out", tmp_path / "p.html"],
         capsys,
     )
-    assert rc == 1
+    assert rc == 2
     assert "lambda1 is phalanx 'softhand_finger_proximal_link' in the forces file" in err
     assert "'other_proximal_link'" in err and "handmodel estimate --model" in err
     # plot --model makes the same check
     rc, _, err = _run(["plot", forces, "--out", tmp_path / "f.png", "--model", other], capsys)
-    assert rc == 1 and "another model" in err and not (tmp_path / "f.png").exists()
+    assert rc == 2 and "another model" in err and not (tmp_path / "f.png").exists()
 
 
 def test_view_takes_calibrated_parameters(tmp_path):
@@ -217,7 +217,7 @@ def test_view_params_need_a_model_file(tmp_path, capsys):
          tmp_path / "p.toml", "--no-serve", "--out", tmp_path / "p.html"],
         capsys,
     )  # fmt: skip
-    assert rc == 1 and "--params needs a model file (TOML)" in err
+    assert rc == 2 and "--params needs a model file (TOML)" in err
 
 
 def test_plot_draws_a_png_with_invalid_samples_shaded(grasp, tmp_path, capsys):
@@ -281,7 +281,7 @@ def _hide(monkeypatch, package):
 def test_plot_without_matplotlib_says_so_before_reading(monkeypatch, tmp_path, capsys):
     _hide(monkeypatch, "matplotlib")
     rc, _, err = _run(["plot", tmp_path / "missing.csv", "--out", tmp_path / "f.png"], capsys)
-    assert rc == 1 and not (tmp_path / "f.png").exists()
+    assert rc == 2 and not (tmp_path / "f.png").exists()
     assert "'matplotlib'" in err and "pip install 'handmodel[plot]'" in err
     assert "missing.csv" not in err  # named before the file is even read
 
@@ -292,12 +292,12 @@ def test_sensing_extra_is_named_before_any_work(monkeypatch, tmp_path, capsys, c
     out = tmp_path / "out.toml"
     argv = [command, "--model", HAND, "--log", tmp_path / "missing.csv", "--out", out]
     rc, _, err = _run(argv, capsys)
-    assert rc == 1 and not out.exists()
+    assert rc == 2 and not out.exists()
     assert "'vqf'" in err and "pip install 'handmodel[sensing]'" in err
     assert "--filter mahony needs nothing more" in err and "missing.csv" not in err
     # the filter that needs nothing more goes on to the work (and finds the log missing)
     rc, _, err = _run([*argv, "--filter", "mahony"], capsys)
-    assert rc == 1 and "missing.csv" in err
+    assert rc == 2 and "missing.csv" in err
 
 
 def test_calibrate_plot_needs_matplotlib_up_front(monkeypatch, tmp_path, capsys):
@@ -305,7 +305,7 @@ def test_calibrate_plot_needs_matplotlib_up_front(monkeypatch, tmp_path, capsys)
     argv = ["calibrate", "--model", HAND, "--log", tmp_path / "missing.csv", "--out",
             tmp_path / "p.toml", "--plot", tmp_path / "fig.png"]  # fmt: skip
     rc, _, err = _run(argv, capsys)
-    assert rc == 1 and "pip install 'handmodel[plot]'" in err and "missing.csv" not in err
+    assert rc == 2 and "pip install 'handmodel[plot]'" in err and "missing.csv" not in err
 
 
 def test_every_command_is_one_module_and_plot_is_registered():

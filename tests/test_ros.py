@@ -162,8 +162,8 @@ def test_missing_bag_and_cli_arguments(tmp_path, finger, capsys):
     path = _write("sqlite3", tmp_path / "bag", finger)
     out = tmp_path / "f.csv"
     base = ["estimate", "--model", str(MODEL), "--out", str(out)]
-    assert cli.main([*base, "--bag", str(path), "--joints", "/hand/joint_states"]) == 1
+    assert cli.main([*base, "--bag", str(path), "--joints", "/hand/joint_states"]) == 2
     assert "--current" in capsys.readouterr().err
-    assert cli.main(base) == 1
+    assert cli.main(base) == 2
     assert "--log FILE" in capsys.readouterr().err
     assert not out.exists()

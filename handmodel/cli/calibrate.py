@@ -30,7 +30,9 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, help="parameters file to write (TOML)")
     p.add_argument("--method", choices=("fast", "lattice"), default="fast")
     p.add_argument("--filter", choices=FILTERS, default=DEFAULT_FILTER, help="IMU filter")
-    p.add_argument("--plot", metavar="PNG", help="also save the Fig. 9 plot here")
+    p.add_argument(
+        "--plot", metavar="PNG", help="also save the Fig. 9 plot here (.png, .pdf, .svg)"
+    )
     p.add_argument(
         "--min-angle",
         default="auto",
@@ -111,12 +113,17 @@ def _plot_path(path: str, finger: str, hand: bool) -> str:
 def run(args) -> int:
     """Fit, write the parameters file (and the plot); returns the exit code."""
     from .. import modelfile
+    from .._io import check_writable
+    from .._optional import figure_format
     from ..modelfile.elastic import elastic_table
     from ..modelfile.hand_terms import join_elastic
 
     require_sensing("calibrate", args.filter)
+    check_writable(args.out, what="--out")  # both targets before any work or any write
     if args.plot:
         require("matplotlib", "plot", "handmodel calibrate --plot")
+        figure_format(args.plot, "--plot")
+        check_writable(args.plot, what="--plot")
     angle = min_angle(args.min_angle)
     target, log = load(args)
     params = target.model.elastic_params

@@ -20,7 +20,8 @@ def register(sub) -> None:
         "estimate",
         help="estimate contact forces for every sample of a log",
         description="Posture and tendon force from a log, then the contact force on each "
-        "phalanx; writes a CSV with one row per log sample (invalid samples flagged). "
+        "phalanx; writes a CSV with one row per log sample (invalid samples flagged: "
+        "valid = 0, and their forces may be nan or their residual inf). "
         "A hand's model file ([hand] table) estimates every finger under the one tendon "
         "force; its log and forces file number the phalanges across the hand.",
     )
@@ -103,9 +104,11 @@ def _estimate_blocks(target, meas, estimators, n: int) -> tuple[list[str], np.nd
 
 def run(args) -> int:
     """Estimate every sample and write the forces file; returns the exit code."""
+    from .._io import check_writable
     from ..sensing.logs import write_table
 
     require_sensing("estimate", args.filter)
+    check_writable(args.out, what="--out")  # before the work, not after it
     target, log = load(args)
     if target.model.elastic_params is None:
         raise ModelFileError(

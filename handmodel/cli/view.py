@@ -13,6 +13,8 @@ from ._target import load_target
 
 #: At most this many animation frames; longer logs are decimated evenly.
 MAX_FRAMES = 2000
+#: Relative angles beyond this [rad] in a forces file are not drawn (their sums overflow).
+_MAX_ANGLE = 1e6
 
 
 def register(sub) -> None:
@@ -69,7 +71,7 @@ def trajectory(target, log_path: str):
     """
     from ..sensing.logs import read_table
 
-    table = read_table(log_path)
+    table = read_table(log_path, finite=False)  # a forces file flags rows with nan/inf
     if any(_LAMBDA.fullmatch(c) for c in table.names):
         return _forces_file(target, table, log_path)
     if target.model is None:
@@ -163,14 +165,36 @@ def _forces_file(target, table, log_path: str):
 
     theta = np.column_stack([si(c, "angle") for c in theta_cols])
     forces = np.column_stack([table.column(f"lambda{j + 1}") for j in range(m)])
-    return si("time", "time"), target.from_relative_angles(theta), forces
+    # rows 'estimate' flagged invalid are drawn without forces (theirs may be nan, huge)
+    shown = np.isfinite(forces).all(axis=1)
+    if "valid" in table.names:
+        shown &= table.column("valid") == 1
+    # a posture no kinematics can draw (nan, or angles like 1e308 rad whose sum
+    # overflows) is drawn open, without forces
+    drawable = np.all(np.isfinite(theta) & (np.abs(theta) <= _MAX_ANGLE), axis=1)
+    forces = np.where((shown & drawable)[:, None], forces, 0.0)
+    time, theta = si("time", "time"), np.where(drawable[:, None], theta, 0.0)
+    bad = ~np.isfinite(time)
+    if bad.any():
+        raise LogFormatError("time is not finite", log_path, "time", row=int(np.argmax(bad)) + 1)
+    return time, target.from_relative_angles(theta), forces
 
 
 def _view(args) -> int:
     from ..viz.viewer import ForceViewer
 
+    if args.hold is not None and not (np.isfinite(args.hold) and args.hold >= 0):
+        raise InputError(
+            f"--hold must be a finite number of seconds >= 0, got {args.hold}; leave it out "
+            "to keep the server up until Ctrl-C",
+            "--hold",
+        )
     if args.no_serve and not args.out:
         raise InputError("--no-serve writes nothing without --out PAGE.html", "--out")
+    if args.out:
+        from .._io import check_writable
+
+        check_writable(args.out, what="--out")
     target = load_target(args.model, args.package_dir, args.params)
     traj = None if args.log is None else trajectory(target, args.log)
     style = _style(args.scale, None if traj is None else traj[2])

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._optional import save_figure
 from ..exceptions import OptionalDependencyError
 
 
@@ -38,6 +39,7 @@ class FitReport:
 
         Raises:
             OptionalDependencyError: matplotlib missing.
+            OutputError: ``path`` names no image format or cannot be written.
         """
         try:
             from matplotlib.figure import Figure
@@ -60,6 +62,4 @@ class FitReport:
             + ", ".join(f"{v * 1e3:.3g}" for v in self.rms)
             + " mN m"
         )
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        return path
+        return save_figure(fig, path, dpi=110, what="calibration plot")

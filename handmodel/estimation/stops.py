@@ -116,6 +116,9 @@ def solve_at_stops(
         rank = int(np.sum(sv > 1e-12 * max(sv.max(initial=0.0), 1e-300)))
         null = vt[rank:, :m]
         reach = np.abs(null).max(axis=0, initial=0.0)
+        # the programmes run on torques scaled to order 1 (HiGHS takes values above 1e20
+        # as infinite), their solutions scaled back: the bounds are linear in the torques
+        k = float(np.abs(fit).max(initial=0.0)) or 1.0
         for j in range(m):
             if reach[j] <= 1e-12:
                 lower[s, j] = upper[s, j] = x[j]
@@ -123,10 +126,10 @@ def solve_at_stops(
                 continue
             c = np.zeros(M.shape[1])
             c[j] = 1.0
-            lo = linprog(c, A_eq=M, b_eq=fit, bounds=(0, None), method="highs")
-            hi = linprog(-c, A_eq=M, b_eq=fit, bounds=(0, None), method="highs")
+            lo = linprog(c, A_eq=M, b_eq=fit / k, bounds=(0, None), method="highs")
+            hi = linprog(-c, A_eq=M, b_eq=fit / k, bounds=(0, None), method="highs")
             if lo.status == 3 or hi.status == 3:  # unbounded: no upper bound on the force
-                lower[s, j] = 0.0 if lo.status == 3 else lo.x[j]
+                lower[s, j] = 0.0 if lo.status == 3 else lo.x[j] * k
                 upper[s, j] = np.inf
                 continue
             if not (lo.success and hi.success):
@@ -134,8 +137,8 @@ def solve_at_stops(
                     f"bounding the force on phalanx {j} at sample {s} failed: "
                     f"{lo.message if not lo.success else hi.message}"
                 )
-            lower[s, j] = min(lo.x[j], x[j])
-            upper[s, j] = max(hi.x[j], x[j])
+            lower[s, j] = min(lo.x[j] * k, x[j])
+            upper[s, j] = max(hi.x[j] * k, x[j])
             determined[s, j] = upper[s, j] - lower[s, j] <= rtol * max(1.0, upper[s, j])
     residual = np.einsum("kij,kj->ki", A, forces) - reaction - tau
     return StopSolution(forces, reaction, residual, lower, upper, determined)

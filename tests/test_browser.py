@@ -85,11 +85,11 @@ def page_requests(netlog: Path) -> set[str]:
 
 def project(viewer: ForceViewer, points) -> np.ndarray:
     """Pixel (column, row) of base-frame points, from the viewer's camera: a pinhole at
-    ``viewer.camera`` (relative to ``viewer.offset``) looking at the offset, z up, with
-    meshcat's vertical field of view, on the WIDTH x HEIGHT window."""
+    ``viewer.camera`` (relative to ``viewer.offset``) looking at the offset, ``viewer.up``
+    up, with meshcat's vertical field of view, on the WIDTH x HEIGHT window."""
     p = np.atleast_2d(points) - viewer.offset - viewer.camera
     forward = -viewer.camera / np.linalg.norm(viewer.camera)
-    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right = np.cross(forward, viewer.up)
     right /= np.linalg.norm(right)
     up = np.cross(right, forward)
     depth = p @ forward
@@ -263,3 +263,77 @@ def test_error_bars_show_beyond_the_arrow_tips(result, tmp_path):
             px = project(v, point)[0]
             n = around(green(img), px, 4)
             assert n >= 3, f"no error-bar colour at phalanx {k}'s bar {what} ({px.round()}): {n}"
+
+
+# ---------------------------------------------------------------------- any flexion axis
+def _axis_finger(axis, along):
+    """A three-phalanx finger flexing about ``axis``, its phalanges along ``along``."""
+    import handmodel as hm
+    from handmodel.description import urdf as hm_urdf
+
+    a = " ".join(str(float(c)) for c in axis)
+    size = [0.012, 0.012, 0.012]
+    size[int(np.argmax(np.abs(along)))] = 0.03
+    box = " ".join(map(str, size))
+
+    def geo(x):
+        return f"<origin xyz='{x}'/><geometry><box size='{box}'/></geometry>"
+
+    half = " ".join(str(0.015 * c) for c in along)
+    step = " ".join(str(0.03 * c) for c in along)
+    link = (
+        "<inertial><mass value='0.01'/><inertia ixx='1e-7' ixy='0' ixz='0' iyy='1e-7' "
+        f"iyz='0' izz='1e-7'/></inertial><visual>{geo(half)}</visual>"
+        f"<collision>{geo(half)}</collision>"
+    )
+    xml = [f'<robot name="f"><link name="base"><visual>{geo("0 0 0")}</visual></link>']
+    parent, origin = "base", "0 0 0"
+    for i in range(3):
+        xml.append(
+            f'<joint name="j{i}" type="revolute"><parent link="{parent}"/>'
+            f'<child link="p{i}"/><origin xyz="{origin}"/><axis xyz="{a}"/>'
+            f'<limit lower="0" upper="1.5" effort="1" velocity="1"/></joint>'
+            f'<link name="p{i}">{link}</link>'
+        )
+        parent, origin = f"p{i}", step
+    xml.append(
+        f'<joint name="tip" type="fixed"><parent link="p2"/><child link="tip"/>'
+        f'<origin xyz="{step}"/></joint><link name="tip"/></robot>'
+    )
+    return hm.Finger.from_description(hm_urdf.load("".join(xml), from_string=True))
+
+
+def _extent(mask) -> float:
+    """Diagonal of the bounding box of a pixel mask [px] (0 when empty)."""
+    rows, cols = np.nonzero(mask)
+    if not len(rows):
+        return 0.0
+    return float(np.hypot(np.ptp(rows), np.ptp(cols)))
+
+
+def test_viewer_faces_the_flexion_plane_for_any_axis(tmp_path):
+    """Fingers flexing about x, y and z: the arrows take the same room on screen and the
+    finger is in view (on main, the z finger was seen edge-on)."""
+    cases = {
+        "x": ((1, 0, 0), (0, 1, 0)),
+        "y": ((0, 1, 0), (1, 0, 0)),
+        "z": ((0, 0, 1), (1, 0, 0)),
+        "-z": ((0, 0, -1), (0, 1, 0)),
+    }
+    q, forces = np.array([0.3, 0.4, 0.5]), np.array([0.6, 0.5, 0.4])
+    area, extent = {}, {}
+    for name, (axis, along) in cases.items():
+        finger = _axis_finger(axis, along)
+        with ForceViewer(finger, serve=False, labels=False) as v:
+            v.show(q, forces)
+            page = v.save_html(tmp_path / f"axis{name}.html")
+        img = screenshot(page.as_uri(), tmp_path, f"axis{name}")
+        check_scene(img, v, finger, q, forces)  # arrows and phalanges where projected
+        np.testing.assert_allclose(
+            abs(v.camera @ np.asarray(axis, float)), np.linalg.norm(v.camera)
+        )
+        area[name], extent[name] = int(warm(img).sum()), _extent(warm(img))
+        assert grey(img).sum() > 2000, f"finger flexing about {name} not in view"
+    for what, values in (("area", area), ("extent", extent)):
+        lo, hi = min(values.values()), max(values.values())
+        assert lo > 0 and hi / lo < 1.5, f"arrow {what} differs across axes: {values}"

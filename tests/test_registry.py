@@ -18,9 +18,10 @@ P = softhand.DEFAULTS
 MU = 0.5
 #: Options each method needs in these tests (required ones, or to exercise friction).
 OPTIONS = {"friction_cone": {"friction": MU}, "located": {"friction": MU}}
-#: Methods that recover forces satisfying H1*/H2* exactly; the others are baselines.
+#: Methods that recover forces satisfying H1*/H2* exactly; the others are baselines
+#: (``pinv``) or a coarser contact model (``resultant``: one force per finger).
 EXACT = {"paper", "nnls", "friction_cone", "located"}
-INEXACT = {"pinv"}
+INEXACT = {"pinv", "resultant"}
 
 
 def _estimator(finger, method, **kw):

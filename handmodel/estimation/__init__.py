@@ -15,7 +15,7 @@ from .calibration import Calibration, calibrate
 from .estimator import ContactEstimator
 from .hand import HandEstimate, HandEstimator
 from .methods import METHODS, method_names
-from .problem import Estimate, EstimationProblem, PinvDetails, RelaxedDetails
+from .problem import Estimate, EstimationProblem, PinvDetails, RelaxedDetails, ResultantDetails
 from .streaming import StreamingEstimator
 from .uncertainty import Noise
 
@@ -30,6 +30,7 @@ __all__ = [
     "Noise",
     "PinvDetails",
     "RelaxedDetails",
+    "ResultantDetails",
     "StreamingEstimator",
     "calibrate",
     "method_names",

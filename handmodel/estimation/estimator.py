@@ -194,6 +194,7 @@ class ContactEstimator:
             points=problem.points if sol.points is None else sol.points,
             directions=problem.directions,
             details=sol.details,
+            underdetermined=np.full(len(forces), n < m),
         )
         return _unbatch(result) if problem.single else result
 

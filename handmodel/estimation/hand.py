@@ -41,6 +41,12 @@ class HandEstimate:
         return np.logical_and.reduce([np.asarray(e.valid) for e in self.fingers.values()])
 
     @property
+    def underdetermined(self) -> tuple[str, ...]:
+        """The fingers with fewer coordinates than phalanges: their per-phalanx forces
+        are not determined (see :class:`HandEstimator`'s ``underdetermined``)."""
+        return tuple(k for k, e in self.fingers.items() if np.any(e.underdetermined))
+
+    @property
     def residual_norm(self) -> np.ndarray:
         """Norm of every finger's residual together, per sample [N m]."""
         r = np.concatenate([e.residual for e in self.fingers.values()], axis=-1)
@@ -55,6 +61,12 @@ class HandEstimator:
         elastic: ``{finger: field}``, one field for every finger, or ``None``.
         transmission: A :class:`HandTransmission` or ``{finger: r}`` [m].
         method: Passed to every finger's estimator (:mod:`handmodel.estimation.methods`).
+        underdetermined: The method for the fingers with fewer coordinates than
+            phalanges (coupled fingers), whose per-phalanx forces the torques cannot
+            determine: ``"resultant"`` (default: one normal force per finger, with its
+            line of action when the finger has two or more coordinates, in
+            ``Estimate.details``); ``None``: ``method`` for them too. Their estimates
+            are flagged ``underdetermined`` and not ``valid`` either way.
         **kwargs: Passed to :class:`~handmodel.ContactEstimator`.
 
     Raises:
@@ -62,7 +74,16 @@ class HandEstimator:
             match its coordinates.
     """
 
-    def __init__(self, hand: Hand, elastic=None, transmission=None, method="paper", **kwargs):
+    def __init__(
+        self,
+        hand: Hand,
+        elastic=None,
+        transmission=None,
+        method="paper",
+        *,
+        underdetermined: str | None = "resultant",
+        **kwargs,
+    ):
         if transmission is None:
             raise ParameterError(
                 "give the tendon moment arms: a HandTransmission (hand.transmission(rho)) "
@@ -85,7 +106,8 @@ class HandEstimator:
                 e = elastic[k]
             else:
                 e = elastic
-            self.estimators[k] = ContactEstimator(f, e, tr.arms[k], method, **kwargs)
+            own = method if underdetermined is None or f.n >= f.m else underdetermined
+            self.estimators[k] = ContactEstimator(f, e, tr.arms[k], own, **kwargs)
         extra = set(tr.arms) - set(hand.fingers)
         if extra:
             raise UnknownNameError("finger", sorted(extra)[0], hand.fingers)

@@ -1,7 +1,8 @@
 """What an estimator builds and returns: :class:`EstimationProblem` and :class:`Estimate`.
 
 An :class:`Estimate` holds what every method computes; what only one method computes is
-in ``Estimate.details``: :class:`PinvDetails` or :class:`RelaxedDetails`.
+in ``Estimate.details``: :class:`PinvDetails`, :class:`RelaxedDetails` or
+:class:`ResultantDetails`.
 
 Arrays carry a leading sample axis ``N``; frames are the finger's base frame; forces
 are those the phalanges exert on the object [N], torques generalised forces on the
@@ -96,6 +97,48 @@ class RelaxedDetails:
 
 
 @dataclass(frozen=True)
+class ResultantDetails:
+    """What the ``"resultant"`` method computes: one normal force per finger.
+
+    The force acts on phalanx ``phalanx`` along ``direction``, its line of action
+    through ``point``. With two or more coordinates the torques determine both
+    (``located``); with one coordinate only the generalised force is determined and the
+    resultant is stated at the contact point of a chosen phalanx
+    (:mod:`handmodel.estimation.methods.resultant`).
+
+    Attributes:
+        phalanx: (N,) index of the phalanx the resultant acts on.
+        magnitude: (N,) its magnitude along ``direction`` [N], >= 0.
+        point: (N, 3) its point of application, on the line through the phalanx's
+            contact point along the phalanx, base frame [m].
+        direction: (N, 3) unit direction of the force on the object, base frame.
+        position: (N,) distance of ``point`` along the phalanx from its proximal end
+            (its link frame origin) [m].
+        located: (N,) the torques determine the magnitude and the line of action: a
+            single normal force on exactly one phalanx, within its span, explains them
+            within the method's ``fit_tolerance``. Always ``False`` with one coordinate
+            (the line of action is then the stated one).
+        explained: (N,) the resultant explains the torques within ``fit_tolerance``
+            with a non-negative magnitude (a pushing contact).
+        residual_norm: (N,) norm of what the resultant leaves unexplained [N m].
+    """
+
+    phalanx: np.ndarray
+    magnitude: np.ndarray
+    point: np.ndarray
+    direction: np.ndarray
+    position: np.ndarray
+    located: np.ndarray
+    explained: np.ndarray
+    residual_norm: np.ndarray
+
+    @property
+    def vector(self) -> np.ndarray:
+        """(N, 3) the resultant force on the object, base frame [N]."""
+        return self.magnitude[..., None] * self.direction
+
+
+@dataclass(frozen=True)
 class Estimate:
     """Estimated contact forces and how far to trust them.
 
@@ -113,7 +156,8 @@ class Estimate:
             non-square contact map (more or fewer phalanges than coordinates).
         out_of_limits: (N,) a joint is outside its URDF limits.
         clipped: (N, m) a component of ``raw`` was negative and set to zero.
-        valid: (N,) well conditioned and within limits.
+        valid: (N,) well conditioned and within limits (so never on an
+            ``underdetermined`` finger: its per-phalanx forces are not determined).
         points: (N, m, 3) contact points in the base frame [m].
         directions: (N, m, 3) contact directions in the base frame.
         details: What only this estimate's method computes, of that method's
@@ -122,6 +166,9 @@ class Estimate:
             without details.
         covariance: (N, m, m) covariance of ``forces`` [N^2] by linearisation, when
             requested (:mod:`handmodel.estimation.uncertainty`); ``None`` otherwise.
+        underdetermined: (N,) fewer coordinates than phalanges (a coupled finger): the
+            ``n`` torques cannot determine ``m`` per-phalanx forces, whatever the
+            method; the ``"resultant"`` method reports what they determine.
     """
 
     method: str
@@ -136,8 +183,9 @@ class Estimate:
     valid: np.ndarray
     points: np.ndarray
     directions: np.ndarray
-    details: PinvDetails | RelaxedDetails | None = None
+    details: PinvDetails | RelaxedDetails | ResultantDetails | None = None
     covariance: np.ndarray | None = None
+    underdetermined: np.ndarray | bool = False
 
     @property
     def residual_norm(self) -> np.ndarray:

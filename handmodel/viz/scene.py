@@ -10,7 +10,7 @@ PNG images on thin boxes facing the camera.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -79,12 +79,21 @@ def _geometry(robot, shape: geometry.Shape):
 class CameraView:
     """Where the scene sits and where the camera looks from, in the base frame.
 
+    The scene is drawn rotated by ``rotation`` (base frame to meshcat's frame, whose
+    ``z`` is up on screen) so that the flexion axis is horizontal and the camera, on the
+    axis, faces the flexion plane whatever the axis: the identity when the axis is
+    horizontal in the base frame already, else the smallest rotation that makes it so
+    (a vertical axis, e.g. ``z``, is turned onto ``-y``).
+
     Attributes:
         offset: (3,) the point drawn at meshcat's origin [m].
-        camera: (3,) camera position relative to ``offset`` [m], looking at it, ``z`` up.
+        camera: (3,) camera position relative to ``offset`` [m], looking at it along the
+            flexion axis, ``up`` up.
         centre: (3,) centre of the drawn points' bounding box [m].
         radius: Half the box's diagonal plus half the longest arrow [m].
         right: (3,) unit vector to the right on screen.
+        up: (3,) unit vector up on screen (``rotation.T @ z``).
+        rotation: (3, 3) the scene's rotation, base frame to meshcat's frame.
     """
 
     offset: np.ndarray
@@ -92,6 +101,30 @@ class CameraView:
     centre: np.ndarray
     radius: float
     right: np.ndarray
+    up: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
+
+
+def scene_rotation(flexion_axis) -> np.ndarray:
+    """(3, 3) the smallest rotation taking ``flexion_axis`` to a horizontal direction
+    (``z`` is up on screen): the identity for a horizontal axis, a quarter turn about
+    ``x`` onto ``-y`` for ``+-z``.
+
+    Raises:
+        ViewerError: The axis is not a finite non-zero vector.
+    """
+    a = np.asarray(flexion_axis, float).reshape(-1)
+    norm = np.linalg.norm(a) if a.shape == (3,) else 0.0
+    if not (np.isfinite(norm) and norm > 0):
+        raise ViewerError(f"the flexion axis must be a non-zero 3-vector, got {flexion_axis!r}")
+    a = a / norm
+    if abs(a[2]) < 1e-12:
+        return np.eye(3)
+    h = np.array([a[0], a[1], 0.0])
+    t = h / np.linalg.norm(h) if np.linalg.norm(h) > 1e-6 else np.array([0.0, -1.0, 0.0])
+    v = np.cross(a, t)
+    K = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return np.eye(3) + K + K @ K / (1.0 + a @ t)  # Rodrigues: a onto t, a . t >= 0
 
 
 def camera_view(points, flexion_axis, style: ArrowStyle, legend: bool) -> CameraView:
@@ -107,10 +140,11 @@ def camera_view(points, flexion_axis, style: ArrowStyle, legend: bool) -> Camera
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     centre = 0.5 * (lo + hi)
     rho = 0.5 * np.linalg.norm(hi - lo) + 0.5 * style.scale * style.max_force
-    axis = np.asarray(flexion_axis, float)
-    view = axis if abs(axis[2]) < 0.9 else np.array([0.0, -1.0, 0.0])
+    rotation = scene_rotation(flexion_axis)
+    view = np.asarray(flexion_axis, float)
     view = view / np.linalg.norm(view)
-    right = np.cross(-view, np.array([0.0, 0.0, 1.0]))
+    up = rotation.T @ np.array([0.0, 0.0, 1.0])
+    right = np.cross(-view, up)
     right /= np.linalg.norm(right)
     tan = np.tan(np.radians(CAMERA_FOV / 2))
     if legend:
@@ -119,7 +153,7 @@ def camera_view(points, flexion_axis, style: ArrowStyle, legend: bool) -> Camera
     else:
         offset = centre
         dist = 1.1 * rho / tan
-    return CameraView(offset, dist * view, centre, float(rho), right)
+    return CameraView(offset, dist * view, centre, float(rho), right, up, rotation)
 
 
 # ---------------------------------------------------------------------- labels, legend
@@ -140,7 +174,7 @@ def label_objects(fingers, link_rotations, view: CameraView, style: ArrowStyle):
     from meshcat.geometry import Box, ImageTexture, Mesh, MeshBasicMaterial, PngImage
 
     rho = view.radius
-    R = _facing(view.camera / np.linalg.norm(view.camera))
+    R = _facing(view.camera / np.linalg.norm(view.camera), view.up)
     out: list[SceneObject] = []
     rows = []
     h = 0.16 * rho
@@ -175,10 +209,9 @@ def legend_lines(style: ArrowStyle) -> list:
     return lines
 
 
-def _facing(look: np.ndarray) -> np.ndarray:
-    """Rotation of a label plane (its local z) facing along ``look``, local y up (z)."""
+def _facing(look: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Rotation of a label plane (its local z) facing along ``look``, local y ``up``."""
     z = look / np.linalg.norm(look)
-    up = np.array([0.0, 0.0, 1.0])
     x = np.cross(up, z)
     if np.linalg.norm(x) < 1e-9:
         x = np.array([1.0, 0.0, 0.0])

@@ -1,7 +1,9 @@
 """The browser viewer: a finger or hand with its contact forces, live or as one HTML page.
 
 Scene (meshcat paths under ``/meshcat/handmodel``, SI units, the base frame of the URDF
-root link shifted so that the finger's centre is at meshcat's origin):
+root link shifted so that the finger's centre is at meshcat's origin, and rotated so that
+the first finger's flexion axis is horizontal: the camera, on that axis, faces the
+flexion plane whatever the axis, see :class:`~handmodel.viz.scene.CameraView`):
 
 * ``links/<link>``: each link frame placed by Pinocchio's forward kinematics of the
   finger's (or hand's) ``full_configuration(q)``; its URDF ``<visual>`` shapes below it
@@ -92,8 +94,14 @@ class ForceViewer:
     Attributes:
         url: The live page (``None`` without a server).
         offset: (3,) the base-frame point drawn at meshcat's origin [m].
-        camera: (3,) camera position relative to that point, in the base frame [m]; the
-            camera looks at the point with the base frame's ``z`` up.
+        camera: (3,) camera position relative to that point, in the base frame [m], on
+            the first finger's flexion axis; the camera looks at the point with
+            :attr:`up` up.
+        up: (3,) the base-frame direction drawn up on screen: ``z``, unless the flexion
+            axis is not horizontal; the scene is then drawn rotated by ``rotation``
+            (3, 3, base frame to meshcat's frame, see
+            :func:`~handmodel.viz.scene.scene_rotation`) so that the flexion plane faces
+            the camera whatever the axis.
         connected: Whether live updates still reach the server.
 
     Raises:
@@ -262,20 +270,24 @@ class ForceViewer:
         view = camera_view(pts, self.fingers[0][1].flexion_axis, self.style, self.labels)
         self._view = view
         self.offset = view.offset
+        self.rotation = view.rotation
+        self.up = view.up
         root = np.eye(4)
-        root[:3, 3] = -self.offset
+        root[:3, :3] = view.rotation
+        root[:3, 3] = -view.rotation @ self.offset
         self._transform(ROOT, root)
         self.set_camera(view.camera)
 
     def set_camera(self, position) -> None:
         """Put the camera at ``position`` [m] (base frame axes, relative to
-        :attr:`offset`), looking at :attr:`offset` with ``z`` up."""
+        :attr:`offset`), looking at :attr:`offset` with :attr:`up` up."""
         p = np.asarray(position, float).reshape(-1)
         if p.shape != (3,) or not np.all(np.isfinite(p)):
             raise InputError(f"camera position must be 3 finite numbers [m], got {position!r}")
         self.camera = p
+        d = self.rotation @ p  # in meshcat's frame, where the scene is rotated
         # meshcat's camera sits in a frame rotated +90 deg about x (three.js is y-up)
-        self._property("/Cameras/default/rotated/<object>", "position", [p[0], p[2], -p[1]])
+        self._property("/Cameras/default/rotated/<object>", "position", [d[0], d[2], -d[1]])
 
     # ------------------------------------------------------------------ kinematics
     def _kinematics(self, qs: Sequence[np.ndarray], t: int = 0) -> None:

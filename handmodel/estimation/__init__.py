@@ -18,7 +18,7 @@ from .estimator import ContactEstimator
 from .fit_elastic import FieldCalibration, calibrate_elastic
 from .hand import HandEstimate, HandEstimator
 from .methods import METHODS, method_names
-from .problem import Estimate, EstimationProblem, PinvDetails, RelaxedDetails
+from .problem import Estimate, EstimationProblem, PinvDetails, RelaxedDetails, ResultantDetails
 from .streaming import StreamingEstimator
 from .uncertainty import Noise
 
@@ -34,6 +34,7 @@ __all__ = [
     "Noise",
     "PinvDetails",
     "RelaxedDetails",
+    "ResultantDetails",
     "StreamingEstimator",
     "calibrate",
     "calibrate_elastic",

@@ -249,6 +249,7 @@ class ContactEstimator:
             determined=determined,
             reaction=reaction,
             force_range=span,
+            underdetermined=np.full(len(forces), n < m),
         )
         return _unbatch(result) if problem.single else result
 

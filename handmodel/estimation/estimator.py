@@ -56,6 +56,11 @@ class ContactEstimator:
             segments read from the collision geometry
             (:func:`handmodel.estimation.relaxed.phalanx_surfaces`), used by the methods
             that locate contacts (:attr:`Method.surfaces`).
+        kernel: How :meth:`estimate` runs the ``"paper"`` method
+            (:mod:`handmodel.estimation.fused`): ``"auto"`` (default) the compiled
+            numba kernel where it applies and numba is installed, else NumPy;
+            ``"numpy"`` always NumPy; ``"numba"`` the kernel or an error. The results
+            agree to round-off.
         **options: The method's options by name (each method's
             :attr:`~handmodel.estimation.methods.Method.options`, with defaults and
             units), e.g. ``friction=mu`` for ``"friction_cone"``. Options of the other
@@ -63,11 +68,14 @@ class ContactEstimator:
 
     Attributes:
         method: The method's name.
+        kernel: ``"numba"`` or ``"numpy"``: what :meth:`estimate` runs.
+        kernel_reason: Why not the compiled kernel (empty when it runs).
 
     Raises:
-        ParameterError: Unknown method or option (the message names the valid ones), a
-            missing or invalid option, or parameters whose size does not match the
-            finger's coordinates.
+        ParameterError: Unknown method, option or kernel (the message names the valid
+            ones), a missing or invalid option, parameters whose size does not match
+            the finger's coordinates, or ``kernel="numba"`` where it cannot run.
+        OptionalDependencyError: ``kernel="numba"`` without numba installed.
     """
 
     def __init__(
@@ -80,6 +88,7 @@ class ContactEstimator:
         max_condition: float = 1e6,
         clip_tol: float = 1e-9,
         surfaces=None,
+        kernel: str = "auto",
         **options: Any,
     ) -> None:
         entry = get_method(method)
@@ -98,6 +107,10 @@ class ContactEstimator:
         self._surfaces = None
         if entry.surfaces or surfaces is not None:
             _ = self.surfaces  # read now, so that bad geometry fails here
+        from .fused import choose_kernel
+
+        self.kernel, self.kernel_reason = choose_kernel(self, kernel)
+        self._fused = None
 
     @property
     def options(self) -> Mapping[str, Any]:
@@ -129,14 +142,9 @@ class ContactEstimator:
             InputError: Wrong shapes, or NaN/inf in ``q``, ``f`` or ``g``.
         """
         fg = self.finger
-        arr, single = as_batch(q, fg.n, "q")
+        arr, single, f_arr, gs = self._inputs(q, f, g)
         N = len(arr)
-        f_arr = as_samples(f, N, "f")
         E = np.zeros((N, fg.n)) if self.elastic is None else self._elastic(arr)
-        # one gravity vector for every sample is folded into the compiled gravity map
-        gs = None if g is None else as_batch(g, 3, "g")[0][0] if np.ndim(g) == 1 else g
-        if gs is not None and np.ndim(gs) == 2:
-            gs = as_vectors(gs, N, "g")
         # A, frames and gravity in one evaluation by the finger's backend (the compiled
         # planar chain: one pass over chunks, without the contact Jacobians)
         contact = fg.contact_problem(arr, gs)
@@ -158,6 +166,17 @@ class ContactEstimator:
             within_limits=np.asarray(fg.within_limits(arr), bool).reshape(N),
             single=single,
         )
+
+    def _inputs(self, q, f, g) -> tuple[np.ndarray, bool, np.ndarray, np.ndarray | None]:
+        """Validated ``q`` (N, n), whether it was one sample, ``f`` (N,) and gravity:
+        ``None``, one (3,) vector (folded into the compiled gravity map) or (N, 3)."""
+        arr, single = as_batch(q, self.finger.n, "q")
+        N = len(arr)
+        f_arr = as_samples(f, N, "f")
+        gs = None if g is None else as_batch(g, 3, "g")[0][0] if np.ndim(g) == 1 else g
+        if gs is not None and np.ndim(gs) == 2:
+            gs = as_vectors(gs, N, "g")
+        return arr, single, f_arr, gs
 
     def _elastic(self, q: np.ndarray) -> np.ndarray:
         E = np.asarray(self.elastic.torque(q), dtype=float)
@@ -208,6 +227,15 @@ class ContactEstimator:
             from .uncertainty import estimate_with_covariance
 
             return estimate_with_covariance(self, q, f, g, noise)
+        if self.kernel == "numba":
+            arr, single, f_arr, gs = self._inputs(q, f, g)
+            if self._fused is None or not self._fused.matches(self):
+                from .fused import FusedPaper
+
+                self._fused = FusedPaper(self)
+            if self._fused.supports(gs):
+                result = self._fused.estimate(self, arr, f_arr, gs)
+                return _unbatch(result) if single else result
         return self.solve(self.build(q, f, g))
 
 

@@ -1,0 +1,122 @@
+"""The fused compiled ``"paper"`` estimate against a plain NumPy closed form, one run.
+
+Rows, on the bundled SoftHand finger (random postures inside the joint limits, random
+tendon forces, gravity on):
+
+* ``closed form``: ``softhand.closed_form_jacobian`` (eq. 22-23, vectorised NumPy) plus
+  the ligament torque: the baseline (one core);
+* ``estimate, numpy``: ``ContactEstimator(..., kernel="numpy").estimate(q, f, g)``;
+* ``estimate, fused, k threads``: the same estimate with the compiled kernel
+  (``kernel="numba"``, :mod:`handmodel.estimation.fused`) on ``k`` numba threads:
+  contact map, frames, gravity, ligament, condition numbers, limits, solve, flags.
+
+Times are the best of ``--repeat`` runs: CPU time of this process for the one-thread
+rows (what one core does, whatever the machine's load) and wall time for every row
+(the only measure of thread scaling); BLAS held to one thread. Compare the ratios
+within one run: absolute rates move with the machine's load, printed in the header.
+
+Rerun: ``.venv/bin/python benchmarks/bench_fused.py [--samples 1000000] [--repeat 5]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
+
+import handmodel as hm  # noqa: E402
+from handmodel.designs import softhand  # noqa: E402
+
+G = np.array([0.0, 0.0, -9.81])
+
+
+def best(fn, repeat: int) -> tuple[float, float]:
+    """Smallest CPU and wall times [s] of ``repeat`` calls (after one warm-up call)."""
+    fn()
+    cpu, wall = [], []
+    for _ in range(repeat):
+        t, w = time.process_time(), time.perf_counter()
+        fn()
+        cpu.append(time.process_time() - t)
+        wall.append(time.perf_counter() - w)
+    return min(cpu), min(wall)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--samples", type=int, default=1_000_000, help="batch size N")
+    parser.add_argument("--repeat", type=int, default=5)
+    args = parser.parse_args(argv)
+    import numba
+
+    P = softhand.DEFAULTS
+    finger = hm.Finger.from_urdf(softhand.BUNDLED_URDF)
+    lig = P.ligament()
+    rng = np.random.default_rng(0)
+    N = args.samples
+    h = rng.uniform(finger.lower, finger.upper, size=(N, finger.n))
+    f = rng.uniform(1.0, 10.0, N)
+    slow = hm.ContactEstimator(finger, lig, P.r, kernel="numpy")
+    fast = hm.ContactEstimator(finger, lig, P.r, kernel="numba")
+    a, b = slow.estimate(h[:1000], f[:1000], G), fast.estimate(h[:1000], f[:1000], G)
+    agree = float(np.abs(a.forces - b.forces).max())
+
+    rows = []
+    rows.append(
+        (
+            "closed form (eq. 22-23 + E)",
+            1,
+            *best(lambda: (softhand.closed_form_jacobian(2 * h), lig.torque(h)), args.repeat),
+        )
+    )
+    rows.append(("estimate, numpy path", 1, *best(lambda: slow.estimate(h, f, G), args.repeat)))
+    threads = numba.config.NUMBA_NUM_THREADS
+    for k in sorted({1, 2, threads}):
+        if k > threads:
+            continue
+        numba.set_num_threads(k)
+        label = f"estimate, fused, {k} thread{'s' if k > 1 else ''}"
+        rows.append((label, k, *best(lambda: fast.estimate(h, f, G), args.repeat)))
+    numba.set_num_threads(threads)
+
+    load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
+    print(
+        f"fused paper estimate, bundled SoftHand finger (n = m = {finger.n}), N = {N}; "
+        f"numpy {np.__version__}, numba {numba.__version__}"
+    )
+    print(
+        f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores; "
+        f"best of {args.repeat}; fused and numpy forces agree to {agree:.1e} N"
+    )
+    ref_cpu, ref_wall = rows[0][2], rows[0][3]
+    print()
+    head = f"{'path':32s} {'CPU s':>7s} {'wall s':>7s} {'samples/s (wall)':>17s}"
+    print(f"{head} {'CPU / closed form':>18s} {'wall / closed form':>19s}")
+    for label, k, cpu, wall in rows:
+        cpu_ratio = f"{cpu / ref_cpu:18.3f}" if k == 1 else f"{'(threads)':>18s}"
+        print(
+            f"{label:32s} {cpu:7.3f} {wall:7.3f} {N / wall:17.4g} {cpu_ratio} "
+            f"{wall / ref_wall:19.3f}"
+        )
+    one = next(r for r in rows if r[0].startswith("estimate, fused, 1"))
+    print()
+    print("goals:")
+    print(f"  fused estimate, one core: CPU time / closed form <= 1.0: {one[2] / ref_cpu:.2f}")
+    print(f"  fused estimate >= 5e6 samples/s on one core (CPU): {N / one[2]:.3g}")
+    for label, _k, _cpu, wall in rows[3:]:
+        print(f"  {label}: {one[3] / wall:.2f}x the one-thread wall rate")
+    print()
+    print(
+        f"rerun: .venv/bin/python benchmarks/bench_fused.py --samples {N} --repeat {args.repeat}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

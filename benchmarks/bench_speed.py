@@ -11,8 +11,9 @@ Rows (random postures inside the joint limits, random tendon forces, gravity on)
 * ``batch J_r^T``: ``Finger.reduced_jacobian(q)`` (compiled planar path) plus the
   ligament torque: the same work as the closed form, for any planar URDF;
 * ``batch gravity``: ``Finger.gravity(q, g)``;
-* ``batch estimate``: ``ContactEstimator.estimate(q, f, g)``: contact map, frames,
-  gravity, ligament, condition numbers, limits, solve and checks;
+* ``batch estimate``: ``ContactEstimator(..., kernel="numpy").estimate(q, f, g)``:
+  contact map, frames, gravity, ligament, condition numbers, limits, solve and checks,
+  on the NumPy path (``benchmarks/bench_fused.py`` times the compiled kernel);
 * ``pinocchio estimate``: the same estimate through the per-sample Pinocchio path;
 * ``streaming``: ``StreamingEstimator.update(q, f, g)``, per-sample latency.
 
@@ -71,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     N, Nl = args.samples, args.loop
     h = rng.uniform(finger.lower, finger.upper, size=(N, finger.n))
     f = rng.uniform(1.0, 10.0, N)
-    est = hm.ContactEstimator(finger, lig, P.r)
+    est = hm.ContactEstimator(finger, lig, P.r, kernel="numpy")
     est_slow = hm.ContactEstimator(slow, lig, P.r)
 
     rows = []

@@ -54,6 +54,13 @@ def at_limit(q: np.ndarray, lower, upper, tol: float) -> np.ndarray:
     return out
 
 
+def beyond(q: np.ndarray, lower: np.ndarray, upper: np.ndarray, tol: float) -> np.ndarray:
+    """(N,) samples with a coordinate more than ``tol`` [rad] outside its limits."""
+    q = np.atleast_2d(q)
+    with np.errstate(invalid="ignore"):
+        return np.any((q < lower - tol) | (q > upper + tol), axis=1)
+
+
 @dataclass(frozen=True)
 class StopSolution:
     """The augmented balance solved for K samples at a stop.

@@ -254,7 +254,12 @@ class StreamingEstimator:
         return stops.at_limit(self._q[None], fg.lower, fg.upper, tol)[0]
 
     def _solve_at_stop(self) -> None:
-        """Re-solve the last sample with its stop reactions as unknowns."""
+        """Re-solve the last sample with its stop reactions as unknowns (beyond a stop by
+        more than ``limit_tol``: out of limits, not re-solved, as in the batch path)."""
+        fg = self.finger
+        if stops.beyond(self._q, fg.lower, fg.upper, self.estimator.limit_tol)[0]:
+            self._determined = False
+            return
         st = stops.solve_at_stops(self.A[None], self.tau[None], self.at_limit()[None])
         self.raw[:] = st.forces[0]
         self.forces[:] = st.forces[0]

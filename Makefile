@@ -17,6 +17,9 @@ $(STAMP): $(BIN)/python pyproject.toml
 
 demo: $(STAMP)
 	$(BIN)/python examples/softhand_demo.py
+	@echo
+	@echo "The handmodel command is $(BIN)/handmodel. To call it as handmodel, put it on PATH:"
+	@echo "  source $(BIN)/activate    (or: export PATH=\"\$$PWD/$(BIN):\$$PATH\")"
 
 test: $(STAMP)
 	$(BIN)/python -m ruff check .

@@ -28,8 +28,7 @@ from pathlib import Path
 import numpy as np
 
 import handmodel as hm
-
-ROOT = Path(__file__).resolve().parent.parent
+from handmodel._data import bundled
 
 
 def describe(finger: hm.Finger) -> None:
@@ -112,9 +111,7 @@ def run_hand(path: Path, package_dirs) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument(
-        "urdf", nargs="?", type=Path, default=ROOT / "urdf" / "openhand_finger.urdf"
-    )
+    parser.add_argument("urdf", nargs="?", type=Path, default=bundled("openhand_finger.urdf"))
     parser.add_argument("--hand", action="store_true", help="read the file as a whole hand")
     parser.add_argument(
         "--package-dir", action="append", default=[], help="folder for package:// meshes"

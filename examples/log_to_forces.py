@@ -8,7 +8,7 @@
 4. ``handmodel estimate`` turns the grasp log into forces; the script compares them
    with the truth.
 
-Run from the repository root::
+Run from anywhere::
 
     .venv/bin/python examples/log_to_forces.py --out /tmp/handmodel_logs
 """
@@ -22,10 +22,10 @@ import numpy as np
 
 import handmodel as hm
 from handmodel import cli, modelfile
+from handmodel._data import bundled
 from handmodel.sensing import logs, synthetic
 
-ROOT = Path(__file__).resolve().parent.parent
-MODEL = ROOT / "urdf" / "softhand_finger.toml"
+MODEL = bundled("softhand_finger.toml")  # shipped with the package
 NOISE = {"acc_noise": 0.02, "gyr_noise": 0.002, "gyr_bias": 0.002}  # [m/s^2], [rad/s]
 RATE = 200.0  # [Hz]
 CURRENT_NOISE = 0.002  # [A]

@@ -65,7 +65,19 @@ if TYPE_CHECKING:  # pragma: no cover
     from .terms.transmission import HandTransmission, Motor, Transmission
     from .viz import ForceViewer
 
-__version__ = "0.1.0"
+
+def _installed_version() -> str:
+    """The version of the installed distribution, or ``0+unknown`` when it is not installed."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("handmodel")
+    except PackageNotFoundError:  # a checkout on sys.path without an install
+        return "0+unknown"
+
+
+#: The installed distribution's version (``pyproject.toml``), PEP 440.
+__version__: str = _installed_version()
 
 #: Every name but the exceptions is imported on first use (numpy, Pinocchio and the
 #: optional extras load only when something needs them): name -> (module, attribute,

@@ -42,11 +42,11 @@ file. Example (the bundled ``urdf/softhand_finger.toml``)::
 
 A *whole hand* (:class:`~handmodel.model.hand.Hand`) is described by the same ``[model]`` table
 (``urdf``, ``package_dirs``, ``gravity``) plus a ``[hand]`` table; :meth:`ModelFile.hand`
-builds it. Example (``urdf/soft_hand.toml``)::
+builds it. Example (shaped like ``urdf/soft_hand.toml``)::
 
     [model]
-    urdf = "../../shared/hands/soft_hand_description/soft_hand.urdf"
-    package_dirs = ["../../shared/hands"]  # package:// meshes (fingertips from geometry)
+    urdf = "soft_hand_description/soft_hand.urdf"   # relative to this file
+    package_dirs = ["."]               # package:// meshes (fingertips from geometry)
 
     [hand]                             # present (even empty): the file describes a hand
     # palm = "soft_hand_palm_link"     # optional: keep the fingers leaving this link

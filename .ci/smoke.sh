@@ -28,6 +28,17 @@ for want in ("softhand_finger.urdf", "softhand_finger.toml", "softhand_gripper.u
     assert want in names, want
 PY
 
+step "the license ships in the wheel"
+"$py" - <<'PY'
+from importlib.metadata import distribution
+dist = distribution("handmodel")
+assert dist.metadata["License-Expression"] == "BSD-3-Clause", dist.metadata["License-Expression"]
+lic = [f for f in dist.files if f.name == "LICENSE"]
+assert lic, "LICENSE is not in the wheel"
+assert lic[0].read_text().startswith("BSD 3-Clause License")
+print("license:", lic[0])
+PY
+
 data=$("$py" -c "from handmodel._data import data_dir; print(data_dir())")
 step "handmodel info on the bundled finger (URDF and model file) and the gripper"
 "$hm" info "$data/softhand_finger.urdf"

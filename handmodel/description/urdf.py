@@ -18,6 +18,7 @@ import logging
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -77,8 +78,8 @@ class RobotDescription:
     """
 
     path: Path | None
-    urdf: object
-    model: object
+    urdf: Any  # yourdfpy.URDF (untyped)
+    model: Any  # pinocchio.Model (untyped)
     joints: dict[str, JointInfo]
     mimics: dict[str, Mimic]
     package_dirs: tuple[str, ...] = ()

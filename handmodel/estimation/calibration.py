@@ -66,7 +66,8 @@ class Calibration:
         model: (N, n) ``E(q)`` at the fit [N m].
         at_bound: (n,) whether a joint's optimum lies on the bounds.
         evaluations: Cost evaluations used (lattice points + refinement; fast: 0).
-        k_bounds, P_bounds: The search bounds [N/m], [-].
+        k_bounds: The search bounds of the stiffness [N/m].
+        P_bounds: The search bounds of the pre-stretch [-].
         lattice: Points per axis (lattice method), else ``None``.
         used: (N, n) which samples entered each joint's cost.
     """
@@ -250,7 +251,9 @@ def fit_ligament(
     Args:
         q: (N, n) half angles [rad].
         target: (N, n) torque the ligaments must supply, ``r f - G(q)`` [N m].
-        R, beta, ks: Known ligament geometry [m], [rad], [1/rad].
+        R: Known envelope radius of the ligaments [m].
+        beta: Known attachment angle of the ligaments [rad].
+        ks: Known sharpness of the joint-limit factor [1/rad].
         method: ``"fast"`` or ``"lattice"``.
         k_bounds: Bounds on every k [N/m].
         P_bounds: Bounds on every P [-].
@@ -452,7 +455,8 @@ def calibrate(
         ks: Joint-limit factor sharpness [1/rad].
         g: Gravity in the base frame [m/s^2], (3,) or (N, 3); ``None`` for none.
         method: ``"fast"`` (exact, structured) or ``"lattice"`` (the paper's).
-        k_bounds, P_bounds: Search bounds [N/m], [-] (default the paper's lattice).
+        k_bounds: Search bounds of the stiffness [N/m] (default the paper's lattice).
+        P_bounds: Search bounds of the pre-stretch [-] (default the paper's lattice).
         lattice: Points per axis for the lattice method.
         min_angle: Leave samples with a coordinate below this [rad] out of that
             joint's fit; ``"auto"``: ``3 / ks``; ``None``: use every sample.

@@ -198,7 +198,9 @@ def estimate_with_covariance(estimator, q, f, g, noise: Noise):
 
     Args:
         estimator: A :class:`~handmodel.ContactEstimator`.
-        q, f, g: As for :meth:`ContactEstimator.build`.
+        q: As for :meth:`ContactEstimator.build`.
+        f: As for :meth:`ContactEstimator.build`.
+        g: As for :meth:`ContactEstimator.build`.
         noise: The input standard deviations.
 
     Returns:

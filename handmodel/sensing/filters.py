@@ -75,7 +75,8 @@ def orientations(
         gyr: (N, K, 3) body rates [rad/s].
         acc: (N, K, 3) specific force [m/s^2].
         method: ``"vqf"``, ``"mahony"`` or ``"ahrs"``.
-        k_P, k_I: Gains of the Mahony filters.
+        k_P: Proportional gain of the Mahony filters.
+        k_I: Integral gain of the Mahony filters.
         vqf_params: VQF parameters (``vqf.VQF`` names), on top of :data:`VQF_PARAMS`.
         progress: Optional callback ``progress(samples_done)`` (Mahony).
 

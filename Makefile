@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint format bench clean
+.PHONY: demo test lint format bench docs clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -17,6 +17,9 @@ $(STAMP): $(BIN)/python pyproject.toml
 
 demo: $(STAMP)
 	$(BIN)/python examples/softhand_demo.py
+	@echo
+	@echo "The handmodel command is $(BIN)/handmodel. To call it as handmodel, put it on PATH:"
+	@echo "  source $(BIN)/activate    (or: export PATH=\"\$$PWD/$(BIN):\$$PATH\")"
 
 test: $(STAMP)
 	$(BIN)/python -m ruff check .
@@ -30,6 +33,15 @@ lint: $(STAMP)
 format: $(STAMP)
 	$(BIN)/python -m ruff format .
 	$(BIN)/python -m ruff check --fix .
+
+# The API reference from the docstrings, warnings as errors (build/docs/index.html).
+$(VENV)/.docs-installed: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e ".[docs]"
+	touch $@
+
+docs: $(VENV)/.docs-installed
+	$(BIN)/python -m mkdocs build --strict --quiet
+	@echo "API reference written to build/docs/index.html"
 
 bench: $(STAMP)
 	for f in benchmarks/bench_*.py; do $(BIN)/python $$f || exit 1; done

@@ -21,6 +21,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -85,8 +86,8 @@ class RobotDescription:
     """
 
     path: Path | None
-    urdf: object
-    model: object
+    urdf: Any  # yourdfpy.URDF (untyped)
+    model: Any  # pinocchio.Model (untyped)
     joints: dict[str, JointInfo]
     mimics: dict[str, Mimic]
     package_dirs: tuple[str, ...] = ()

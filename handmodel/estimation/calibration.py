@@ -381,6 +381,25 @@ def _refine(basis, y, mask, kb, Pb, x0, scale) -> tuple[np.ndarray, int]:
     return x, count[0]
 
 
+def fit_inputs(finger, q, f, transmission, g):
+    """Validated ``(q (N, n) [rad], f (N,) [N], Transmission, G (N, n) [N m])`` of a
+    free-closure fit (``G`` zeros without gravity).
+
+    Raises:
+        InputError: Wrong shapes or non-finite values.
+        ParameterError: Moment arms that do not match the finger's coordinates.
+    """
+    arr, _ = as_batch(q, finger.n, "q")
+    fs = as_samples(f, len(arr), "f")
+    tr = transmission if isinstance(transmission, Transmission) else Transmission(transmission)
+    if tr.n != finger.n:
+        raise ParameterError(
+            f"transmission has {tr.n} moment arms, the finger {finger.n} coordinates"
+        )
+    G = np.zeros_like(arr) if g is None else finger.gravity(arr, g)
+    return arr, fs, tr, G
+
+
 def calibrate(
     finger,
     q,
@@ -424,14 +443,7 @@ def calibrate(
         ParameterError, CalibrationError, InputError: Bad arguments or an
             uninformative log.
     """
-    arr, _ = as_batch(q, finger.n, "q")
-    fs = as_samples(f, len(arr), "f")
-    tr = transmission if isinstance(transmission, Transmission) else Transmission(transmission)
-    if tr.n != finger.n:
-        raise ParameterError(
-            f"transmission has {tr.n} moment arms, the finger {finger.n} coordinates"
-        )
-    G = np.zeros_like(arr) if g is None else finger.gravity(arr, g)
+    arr, fs, tr, G = fit_inputs(finger, q, f, transmission, g)
     target = tr.torque(fs) - G
     if isinstance(min_angle, str):
         if min_angle != "auto":

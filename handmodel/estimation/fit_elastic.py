@@ -37,11 +37,10 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import as_batch, as_samples
 from ..exceptions import CalibrationError, ParameterError
 from ..terms.elastic import CustomField, LinearSpring, SoftHandLigament
-from ..terms.transmission import Transmission
 from ._fit_report import FitReport
+from .calibration import fit_inputs
 from .stops import at_limit
 
 __all__ = ["FieldCalibration", "calibrate_elastic", "fit_elastic"]
@@ -133,14 +132,7 @@ def calibrate_elastic(
         CalibrationError: The log does not determine the parameters, or the field has
             no parameters to fit.
     """
-    arr, _ = as_batch(q, finger.n, "q")
-    fs = as_samples(f, len(arr), "f")
-    tr = transmission if isinstance(transmission, Transmission) else Transmission(transmission)
-    if tr.n != finger.n:
-        raise ParameterError(
-            f"transmission has {tr.n} moment arms, the finger {finger.n} coordinates"
-        )
-    G = np.zeros_like(arr) if g is None else finger.gravity(arr, g)
+    arr, fs, tr, G = fit_inputs(finger, q, f, transmission, g)
     used = at_limit(arr, finger.lower, finger.upper, limit_tol) == 0
     if isinstance(elastic, SoftHandLigament) and min_angle is not None:
         if isinstance(min_angle, str):

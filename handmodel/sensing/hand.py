@@ -15,7 +15,6 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ..exceptions import LogFormatError
 from .chain import Measurements
 from .chain import measurements as finger_measurements
 
@@ -36,27 +35,7 @@ def _check_hand_log(fingers: Mapping, log) -> None:
     """The log has a posture source for every phalanx of the hand, and no more."""
     m = sum(f.m for f in fingers.values())
     order = ", ".join(f"{k} {f.m}" for k, f in fingers.items())
-    if log.theta is not None:
-        if log.theta.shape[1] != m:
-            raise LogFormatError(
-                f"the model has {m} phalanges ({order}, in this order) but the log has "
-                f"{log.theta.shape[1]} theta columns",
-                log.path,
-                column=f"theta{min(log.theta.shape[1], m) + 1}",
-            )
-        return
-    phal = [j for j in log.imus if j > 0]
-    want = list(range(1, m + 1))
-    if phal != want:
-        missing = sorted(set(want) - set(phal))
-        extra = sorted(set(phal) - set(want))
-        col = f"imu{missing[0]}_acc_x" if missing else f"imu{extra[0]}_acc_x"
-        raise LogFormatError(
-            f"the model has {m} phalanges ({order}, in this order): expected IMUs 1..{m} "
-            f"(and optionally 0 on the palm); missing {missing}, unexpected {extra}",
-            log.path,
-            column=col,
-        )
+    log.check_phalanges(m, f"the model has {m} phalanges ({order}, in this order)")
 
 
 def measurements(fingers: Mapping, log, **kwargs) -> Measurements:

@@ -166,14 +166,22 @@ class Log:
         Raises:
             LogFormatError: Missing IMU or encoder columns (named).
         """
-        m = finger.m
+        self.check_phalanges(finger.m, f"the finger has {finger.m} phalanges")
+
+    def check_phalanges(self, m: int, owner: str) -> None:
+        """Check the log has a posture source (an encoder angle or an IMU) for each of
+        ``m`` phalanges, and no more; ``owner`` starts the message (``"the finger has 3
+        phalanges"``).
+
+        Raises:
+            LogFormatError: Missing or unexpected IMU or encoder columns (named).
+        """
         if self.theta is not None:
             if self.theta.shape[1] != m:
                 raise LogFormatError(
-                    f"the finger has {m} phalanges but the log has {self.theta.shape[1]} "
-                    "theta columns",
+                    f"{owner} but the log has {self.theta.shape[1]} theta columns",
                     self.path,
-                    column=f"theta{self.theta.shape[1] + 1}",
+                    column=f"theta{min(self.theta.shape[1], m) + 1}",
                 )
             return
         phal = [j for j in self.imus if j > 0]
@@ -183,8 +191,8 @@ class Log:
             extra = sorted(set(phal) - set(want))
             col = f"imu{missing[0]}_acc_x" if missing else f"imu{extra[0]}_acc_x"
             raise LogFormatError(
-                f"the finger has {m} phalanges: expected IMUs 1..{m} (and optionally 0 on "
-                f"the base); missing {missing}, unexpected {extra}",
+                f"{owner}: expected IMUs 1..{m} (and optionally 0 on the base); missing "
+                f"{missing}, unexpected {extra}",
                 self.path,
                 column=col,
             )

@@ -43,6 +43,7 @@ from .exceptions import (
 )
 
 if TYPE_CHECKING:  # pragma: no cover
+    __version__: str
     from . import description, designs, modelfile, paper, sensing, sim, viz
     from .description.tree import Phalanx
     from .description.urdf import Mimic, RobotDescription
@@ -78,8 +79,8 @@ def _installed_version() -> str:
         return "0+unknown"
 
 
-#: The installed distribution's version (``pyproject.toml``), PEP 440.
-__version__: str = _installed_version()
+#: ``handmodel.__version__``: the installed distribution's version (``pyproject.toml``),
+#: PEP 440, read from the metadata on first use (``importlib.metadata`` is slow to import).
 
 #: Every name but the exceptions is imported on first use (numpy, Pinocchio and the
 #: optional extras load only when something needs them): name -> (module, attribute,
@@ -131,6 +132,9 @@ _LAZY: dict[str, tuple[str, str | None]] = {
 
 
 def __getattr__(name: str) -> Any:
+    if name == "__version__":
+        globals()[name] = version = _installed_version()
+        return version
     try:
         module, attr = _LAZY[name]
     except KeyError:
@@ -143,7 +147,7 @@ def __getattr__(name: str) -> Any:
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+    return sorted(set(globals()) | set(_LAZY) | {"__version__"})
 
 
 __all__ = [

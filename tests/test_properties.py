@@ -23,8 +23,13 @@ from handmodel.designs.softhand import DEFAULTS  # noqa: E402
 from handmodel.sensing import logs  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
+# derandomized: the same examples on every run, so a failure is reproducible and CI is
+# not flaky; widen max_examples (or drop derandomize) locally to explore further
 SETTINGS = settings(
-    max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+    max_examples=150,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
 )
 FLOATS = st.floats(allow_nan=True, allow_infinity=True, width=64)
 BIG = st.one_of(st.floats(-3.0, 3.0), st.sampled_from([1e308, -1e308, 1e300, 1e-320, 0.0]), FLOATS)

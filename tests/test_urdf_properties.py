@@ -13,9 +13,11 @@ from hypothesis import strategies as st
 import handmodel as hm
 from handmodel.description import urdf as _urdf
 
+# derandomized: the same examples on every run (reproducible failures, no flaky CI)
 _SETTINGS = settings(
     max_examples=150,
     deadline=None,
+    derandomize=True,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
 )
 

@@ -49,7 +49,7 @@ from ..exceptions import (
     FingerError,
     UnknownNameError,
 )
-from ._chain import chain_maps
+from ._chain import ChainMaps, chain_maps
 from .backends._choice import choose_backend, select_backend
 from .backends._frames import shift
 from .backends.base import ContactProblem, KinematicsBackend
@@ -82,6 +82,9 @@ class Finger:
             ``Closing()``: +1).
         held_reasons: ``{joint: reason}`` for the held joints whose reason the builder
             knows (see :attr:`held_reasons`).
+        maps: The chain's angle and limit maps when the builder has computed them
+            already (:meth:`from_description` does, to decide the closing side);
+            default: computed here.
 
     Attributes:
         robot: The loaded URDF and its full Pinocchio model.
@@ -139,6 +142,7 @@ class Finger:
         backend: str = "auto",
         closing: Closing | None = None,
         held_reasons: Mapping[str, str] | None = None,
+        maps: ChainMaps | None = None,
     ) -> None:
         joints, phalanges, contacts = tuple(joints), tuple(phalanges), tuple(contacts)
         if [c.link for c in contacts] != [p.link for p in phalanges]:
@@ -151,9 +155,10 @@ class Finger:
         held = _held_above(robot, coupling, phalanges)
         rounding = axis_rounding(robot, joints[first:])
         chosen, reason = choose_backend(reference, flexion_axis, backend, name, rounding)
-        maps = chain_maps(
-            robot, coupling, joints, phalanges, np.sign(axes @ flexion_axis), name=name
-        )
+        if maps is None:
+            maps = chain_maps(
+                robot, coupling, joints, phalanges, np.sign(axes @ flexion_axis), name=name
+            )
 
         self.robot = robot
         self.model = robot.model
@@ -326,7 +331,7 @@ class Finger:
         infos = measure_phalanges(robot, joints, phalanges, tip, full.c)
         axes = joint_axes(robot, joints, full.c)
         signs = np.sign(axes @ axes[joints.index(moving[0])])
-        maps = chain_maps(robot, full, joints, infos, signs)
+        maps = chain_maps(robot, full, joints, infos, signs, name=name)
         side = decide(Closing.coerce(closing), maps.lower, maps.upper)
         infos = orient(robot, full, infos, side.sign)
         cts = contacts_for(infos, contacts, robot.urdf.link_map)
@@ -340,6 +345,7 @@ class Finger:
             backend=backend,
             closing=side,
             held_reasons=held_reasons,
+            maps=maps,  # orienting the normals changes no angle or limit
         )
 
     # ------------------------------------------------------------------ sizes, names

@@ -434,16 +434,9 @@ def compile_chain(
 ) -> PlanarChain:
     """Compile the planar kinematics of a Pinocchio model under a coupling, unchecked.
 
-    Args:
-        model: Pinocchio model (every joint one revolute coordinate).
-        S: (nq, n) coupling matrix, rows in the model's configuration order.
-        c: (nq,) coupling offsets [rad].
-        axis: (3,) flexion axis in the base frame.
-        joint_ids: Parent joint id of each phalanx link frame.
-        link_translations: (m, 3) each phalanx link frame's origin in its joint frame [m].
-        link_rotations: (m, 3, 3) each phalanx link frame's orientation in its joint frame.
-        axis_tol: Sine of the largest angle between a moving joint's axis and ``axis``
-            compiled as parallel (at least :data:`AXIS_TOL`).
+    The arguments are those of :func:`handmodel.model.backends._compile.chain_terms`
+    (frames, units and shapes there); ``axis_tol`` is raised to at least
+    :data:`AXIS_TOL`.
 
     Raises:
         NotCompilable: The phalanx frames cannot be compiled (the message says why).

@@ -3,11 +3,15 @@
 A synthetic free closure of the bundled SoftHand finger: the tendon force rises and
 falls, the finger closes with no contact, the IMUs (with noise and gyroscope bias) and
 the motor current (with noise) are recorded. VQF gives the orientations, the IMUs the
-joint angles; then both calibration methods fit k and P to the same samples:
+joint angles; then both calibration methods fit k and P to the same samples, every
+sample as eq. (28) is printed:
 
 * ``lattice``: the paper's exhaustive lattice plus a gradient refinement;
 * ``fast``: the exact structured solution (the cost separates per joint and the
   ligament torque is linear in (k, k P)).
+
+Last, the optional filter: the fast fit without the samples in the first ``3 / ks`` rad
+of each joint (``min_angle="auto"``), where the joint-limit factor is steep.
 
 Run from the repository root::
 
@@ -67,16 +71,32 @@ def main(argv=None) -> int:
         )
         results[method] = (time.perf_counter() - t0, cal)
         print(cal.summary())
+        print(_errors(cal))
         print(f"wall time {results[method][0]:.4f} s\n")
     (t_lat, lat), (t_fast, fast) = results["lattice"], results["fast"]
     print(f"fast is {t_lat / t_fast:.0f}x faster; cost lattice / fast - 1 = "
           f"{lat.cost / fast.cost - 1:+.2e}")  # fmt: skip
+    kw = {"R": DEFAULTS.R, "beta": DEFAULTS.beta, "ks": DEFAULTS.ks, "g": G}
+    auto = hm.calibrate(finger, q, motor.force(current), DEFAULTS.r, min_angle="auto", **kw)
+    print('\nwith min_angle="auto" (samples near the joint limit left out):')
+    print(auto.summary())
+    print(_errors(auto))
     try:
         path = fast.plot(out / "fig9.png", time=t, names=["proximal", "middle", "distal"])
         print(f"Fig. 9: {path}")
     except hm.OptionalDependencyError as e:
         print(e)
     return 0
+
+
+def _errors(cal) -> str:
+    """The fitted parameters' relative errors against the truth [%]."""
+    ek = 100 * np.abs(np.asarray(cal.k) / np.asarray(DEFAULTS.k) - 1)
+    eP = 100 * np.abs(np.asarray(cal.P) / np.asarray(DEFAULTS.P) - 1)
+    return (
+        "error k [%]  " + "  ".join(f"{v:10.3f}" for v in ek) + "\n"
+        "error P [%]  " + "  ".join(f"{v:10.3f}" for v in eP)
+    )
 
 
 if __name__ == "__main__":

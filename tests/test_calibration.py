@@ -98,7 +98,9 @@ def test_fast_is_the_bounded_optimum(softhand_finger, closure):
 
 def test_noisy_closure_within_tolerance(softhand_finger, closure):
     """The whole chain: synthetic IMUs with noise and bias, VQF, motor current with
-    noise. Stated tolerance: k and P within 2 %."""
+    noise. Eq. 28 as printed (the default, every sample): k and P within 4 %; leaving
+    out the samples at the joint-limit factor (``min_angle="auto"``) fits the truth
+    better, within 2 %."""
     t, q, f = closure
     s = synthetic.imu_readings(
         softhand_finger, t, q, G, acc_noise=0.02, gyr_noise=0.002, gyr_bias=0.002, rng=11
@@ -107,15 +109,65 @@ def test_noisy_closure_within_tolerance(softhand_finger, closure):
     motor = DEFAULTS.motor()
     current = synthetic.motor_current(f, motor, noise=0.002, rng=12)
     cal = _cal(softhand_finger, post.q, motor.force(current))
-    assert 0.5 < cal.used.mean() < 1.0
-    assert _rel(cal.k, DEFAULTS.k) < 0.02
-    assert _rel(cal.P, DEFAULTS.P) < 0.02
-    # keeping the samples at the joint-limit factor (min_angle=None) fits worse
-    raw = _cal(softhand_finger, post.q, motor.force(current), min_angle=None)
-    assert _rel(raw.k, DEFAULTS.k) > _rel(cal.k, DEFAULTS.k)
+    assert cal.used.all()
+    assert _rel(cal.k, DEFAULTS.k) < 0.04
+    assert _rel(cal.P, DEFAULTS.P) < 0.04
+    auto = _cal(softhand_finger, post.q, motor.force(current), min_angle="auto")
+    assert 0.5 < auto.used.mean() < 1.0
+    assert _rel(auto.k, DEFAULTS.k) < 0.02
+    assert _rel(auto.P, DEFAULTS.P) < 0.02
+    assert _rel(auto.k, DEFAULTS.k) < _rel(cal.k, DEFAULTS.k)
     assert cal.cost > 0
     # the paper reports a free-closure torque error below 0.1 N mm; the rms here
     assert np.all(cal.rms < 2e-3)
+
+
+def _eq28_cost(finger, q, f, k, P) -> float:
+    """Eq. (28) written out independently: sum over every sample of
+    ||r f - E_{P,k}(q) - G(q)||^2 [N^2 m^2], with the ligament torque of NOTES.md,
+    E_i(h) = 4 k_i R^2 [cos(beta) - cos(beta + h_i) + P_i] sin(beta + h_i) tanh(ks h_i)."""
+    R, beta, ks = DEFAULTS.R, DEFAULTS.beta, DEFAULTS.ks
+    k, P = np.asarray(k)[None], np.asarray(P)[None]
+    E = 4 * k * R**2 * (np.cos(beta) - np.cos(beta + q) + P) * np.sin(beta + q)
+    E = E * np.tanh(ks * q)
+    y = np.asarray(DEFAULTS.r)[None] * f[:, None] - finger.gravity(q, G)
+    return float(np.sum((y - E) ** 2))
+
+
+@pytest.mark.parametrize("method", ["fast", "lattice"])
+def test_default_is_eq28_as_printed(softhand_finger, closure, method):
+    """Both methods by default minimise eq. (28) over every sample, including those
+    near the joint limit: the reported cost is the independent eq. (28) over all
+    samples at the fitted k, P, and it equals the optimum an independent bounded
+    solver finds for that cost. The joint-limit filter (``min_angle="auto"``) fits
+    another cost: its parameters cost more in eq. (28)."""
+    from scipy.optimize import least_squares
+
+    _, q, f = closure
+    rng = np.random.default_rng(3)
+    qn = q + rng.normal(scale=2e-3, size=q.shape)  # posture noise [rad]
+    fn = f + rng.normal(scale=0.02, size=f.shape)  # tendon-force noise [N]
+    assert np.any(qn < 3.0 / DEFAULTS.ks)  # samples the filter would drop
+    cal = _cal(softhand_finger, qn, fn, method=method, lattice=(3, 3))
+    assert cal.used.all() and cal.used.shape == q.shape
+    cost = _eq28_cost(softhand_finger, qn, fn, cal.k, cal.P)
+    assert cal.cost == pytest.approx(cost, rel=1e-9)
+
+    def res(x):  # k in N/mm, as the lattice bounds
+        R, beta, ks = DEFAULTS.R, DEFAULTS.beta, DEFAULTS.ks
+        k, P = x[:3][None] * 1e3, x[3:][None]
+        E = 4 * k * R**2 * (np.cos(beta) - np.cos(beta + qn) + P) * np.sin(beta + qn)
+        y = np.asarray(DEFAULTS.r)[None] * fn[:, None] - softhand_finger.gravity(qn, G)
+        return (y - E * np.tanh(ks * qn)).ravel()
+
+    x0 = np.concatenate([np.asarray(DEFAULTS.k) / 1e3, DEFAULTS.P])
+    ref = least_squares(res, x0, bounds=([0] * 6, [30] * 3 + [3] * 3), xtol=1e-15, ftol=1e-15)
+    ref_cost = float(np.sum(ref.fun**2))
+    assert cost == pytest.approx(ref_cost, rel=1e-6)
+    assert cost <= ref_cost * (1 + 1e-9) or method == "lattice"
+    filtered = _cal(softhand_finger, qn, fn, method=method, lattice=(3, 3), min_angle="auto")
+    assert not filtered.used.all()
+    assert _eq28_cost(softhand_finger, qn, fn, filtered.k, filtered.P) > cost * (1 + 1e-3)
 
 
 def test_fig9_plot(softhand_finger, closure, tmp_path):

@@ -192,7 +192,7 @@ def test_mahony_matches_ahrs(softhand_finger, closure):
     t, q, _ = closure
     t, q = t[:300], q[:300]
     s = synthetic.imu_readings(softhand_finger, t, q, G, rng=3, **NOISE)
-    ref = filters.orientations(t, s.gyr, s.acc, "ahrs")
+    ref = filters.orientations(t, s.gyr, s.acc, "ahrs", k_I=0.3)  # ahrs' own default gains
     dt = np.concatenate([[t[1] - t[0]], np.diff(t)])
     euler, _ = mahony.MahonyFilter(integration="euler").run(s.gyr, s.acc, dt)
     exp, _ = mahony.MahonyFilter().run(s.gyr, s.acc, dt)

@@ -27,7 +27,10 @@ def test_tendon_force_noise_matches_the_closed_form(est, softhand_finger):
     res = est.estimate(Q, F, noise=Noise(f=0.3))
     v = np.linalg.solve(softhand_finger.reduced_jacobian(Q), np.asarray(P.r))
     np.testing.assert_allclose(res.covariance, 0.09 * np.outer(v, v), rtol=1e-6, atol=1e-14)
-    np.testing.assert_allclose(res.std, 0.3 * np.abs(v), rtol=1e-6)
+    lin_std = np.sqrt(np.diag(res.covariance))
+    np.testing.assert_allclose(lin_std, 0.3 * np.abs(v), rtol=1e-6)
+    # the std through the clip: below the linear one, as raw is a few std above zero
+    assert np.all(res.std <= lin_std) and np.all(res.std > 0.99 * lin_std)
 
 
 def test_stiffness_noise_matches_the_closed_form(est, softhand_finger):
@@ -63,9 +66,11 @@ def test_covariance_is_a_covariance_for_every_method(softhand_finger, rng):
         assert np.all(np.linalg.eigvalsh(res.covariance) > -1e-12)
         assert res.std.shape == (4, 3)
         # a force clipped to zero (or a phalanx outside the detected contact model)
-        # stays zero under small perturbations: no variance
+        # stays zero under small perturbations: no variance in the linearisation
+        # (the clip itself: tests/test_uncertainty_clipping.py)
         zero = res.raw < -1e-3 if method != "located" else res.details.levels == ""
-        assert np.all(res.std[zero] < 1e-6)
+        lin_var = np.diagonal(res.covariance, axis1=1, axis2=2)
+        assert np.all(lin_var[zero] < 1e-12)
 
 
 def test_no_noise_no_covariance(est):

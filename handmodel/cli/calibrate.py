@@ -19,8 +19,10 @@ def register(sub) -> None:
         help="identify the elastic field's parameters from a free-closure log",
         description="Fit the model file's [elastic] field to a free-closure log (the "
         "ligament's k and P, paper eq. 28; a linear spring's k and q0) and write it to a "
-        "parameters file (TOML) for 'handmodel estimate --params'. Samples with a "
-        "coordinate on a joint stop are left out of that coordinate's fit. A hand's model file "
+        "parameters file (TOML) for 'handmodel estimate --params'. The ligament's fit is "
+        "eq. 28 as printed, every sample, unless --min-angle leaves the samples near a "
+        "joint's lower limit out; a spring's fit leaves out the samples with a coordinate "
+        "on a joint stop (its reaction is unknown). A hand's model file "
         "([hand] table) fits every finger under the one tendon force; the parameters file "
         "then runs over the hand's coordinates, fingers in order (--plot writes one PNG "
         "per finger, PLOT_<finger>.png).",
@@ -35,9 +37,10 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--min-angle",
-        default="auto",
-        help="leave samples with a coordinate below this [rad] out of that joint's fit: "
-        "a number, 'auto' (3 / ks, the default) or 'none'",
+        default="none",
+        help="ligament: leave samples with a coordinate below this [rad] out of that "
+        "joint's fit: a number, 'auto' (3 / ks, where the joint-limit factor is steep) or "
+        "'none' (the default: every sample, eq. 28 as printed)",
     )
     p.set_defaults(func=run)
 

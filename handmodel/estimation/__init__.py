@@ -7,7 +7,8 @@
   (:data:`METHODS`, :func:`method_names`);
 * :mod:`~handmodel.estimation.hand`: a whole hand under one tendon;
 * :mod:`~handmodel.estimation.streaming`: one sample at a time, preallocated;
-* :mod:`~handmodel.estimation.uncertainty`: covariances by linearisation;
+* :mod:`~handmodel.estimation.uncertainty`: covariances by linearisation, error bars
+  through the clipping at zero, or sampled;
 * :mod:`~handmodel.estimation.calibration`: identifying the SoftHand ligament (eq. 28);
 * :mod:`~handmodel.estimation.fit_elastic`: calibrating any elastic field;
 * :mod:`~handmodel.estimation.stops`: samples on a joint stop.
@@ -20,7 +21,7 @@ from .hand import HandEstimate, HandEstimator
 from .methods import METHODS, method_names
 from .problem import Estimate, EstimationProblem, PinvDetails, RelaxedDetails, ResultantDetails
 from .streaming import StreamingEstimator
-from .uncertainty import Noise
+from .uncertainty import ForceUncertainty, Noise
 
 __all__ = [
     "METHODS",
@@ -29,6 +30,7 @@ __all__ = [
     "Estimate",
     "EstimationProblem",
     "FieldCalibration",
+    "ForceUncertainty",
     "HandEstimate",
     "HandEstimator",
     "Noise",

@@ -25,10 +25,11 @@ Two methods:
   feasible, else the best point of the polygon's edges (each a one-dimensional
   quadratic). No search, no iteration: the global optimum of the same cost.
 
-Samples near a joint's lower limit are left out of that joint's fit by default
-(``min_angle="auto"``: half angles below ``3 / ks``, where the heuristic joint-limit
+By default every sample enters the cost, as eq. 28 is printed. Optionally
+(``min_angle``) samples near a joint's lower limit are left out of that joint's fit:
+``min_angle="auto"`` drops half angles below ``3 / ks``, where the heuristic joint-limit
 factor ``tanh(ks h)`` is below 99.5 % and its slope ``ks`` turns a 0.1 degree posture
-error into a large torque error); the residuals are still reported for every sample.
+error into a large torque error; the residuals are still reported for every sample.
 
 Units: k [N/m], P [-], R [m], beta [rad], ks [1/rad], torques [N m].
 """
@@ -414,7 +415,7 @@ def calibrate(
     k_bounds=K_BOUNDS,
     P_bounds=P_BOUNDS,
     lattice: tuple[int, int] = (4, 4),
-    min_angle: float | str | None = "auto",
+    min_angle: float | str | None = None,
     progress=None,
 ) -> Calibration:
     """Identify the SoftHand ligament stiffness k and pre-stretch P from a free closure.
@@ -432,8 +433,9 @@ def calibrate(
         k_bounds: Search bounds of the stiffness [N/m] (default the paper's lattice).
         P_bounds: Search bounds of the pre-stretch [-] (default the paper's lattice).
         lattice: Points per axis for the lattice method.
-        min_angle: Leave samples with a coordinate below this [rad] out of that
-            joint's fit; ``"auto"``: ``3 / ks``; ``None``: use every sample.
+        min_angle: ``None`` (default): every sample, eq. 28 as printed. A number
+            [rad]: leave samples with a coordinate below it out of that joint's fit;
+            ``"auto"``: below ``3 / ks``.
         progress: Callback ``progress(done, total)`` (lattice).
 
     Returns:

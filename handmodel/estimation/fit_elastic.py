@@ -23,8 +23,9 @@ point or ignored) and fits by the field's structure:
 
 Samples where a coordinate is within ``limit_tol`` of a limit are left out of that
 coordinate's balance (its stop may carry a reaction; :mod:`handmodel.estimation.stops`);
-for the ligament also those below ``min_angle`` (``"auto"``: ``3 / ks``, where its
-joint-limit factor is steep). Residuals are reported for every sample.
+for the ligament, optionally, also those below ``min_angle`` (``"auto"``: ``3 / ks``,
+where its joint-limit factor is steep; default: none, as in eq. 28). Residuals are
+reported for every sample.
 
 Units: q [rad], torques [N m]; LinearSpring k [N m/rad], q0 [rad].
 """
@@ -104,7 +105,7 @@ def calibrate_elastic(
     *,
     g=(0.0, 0.0, -9.81),
     limit_tol: float = 1e-6,
-    min_angle: float | str | None = "auto",
+    min_angle: float | str | None = None,
     fixed: tuple[str, ...] = (),
     bounds: Mapping[str, tuple[float, float]] | None = None,
 ) -> FieldCalibration:
@@ -122,7 +123,7 @@ def calibrate_elastic(
         limit_tol: Samples with a coordinate within this of a limit [rad] are left out
             of that coordinate's balance.
         min_angle: Ligament only: leave samples below this [rad] out; ``"auto"``:
-            ``3 / ks``; ``None``: keep them.
+            ``3 / ks``; ``None`` (default): keep them (eq. 28).
         fixed: Parameter names held at the template's values (LinearSpring: ``"k"`` or
             ``"q0"``; CustomField: any declared name).
         bounds: CustomField: ``{name: (low, high)}`` for ``least_squares``.

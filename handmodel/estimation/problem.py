@@ -12,8 +12,12 @@ independent coordinates [N m].
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .uncertainty import ForceUncertainty
 
 
 @dataclass(frozen=True)
@@ -193,6 +197,9 @@ class Estimate:
         underdetermined: (N,) fewer coordinates than phalanges (a coupled finger): the
             ``n`` torques cannot determine ``m`` per-phalanx forces, whatever the
             method; the ``"resultant"`` method reports what they determine.
+        uncertainty: The spread of ``forces`` under input noise, through the clipping
+            at zero (a :class:`~handmodel.estimation.uncertainty.ForceUncertainty`:
+            mean, std, bias), when requested; ``None`` otherwise.
     """
 
     method: str
@@ -214,6 +221,7 @@ class Estimate:
     reaction: np.ndarray | None = None
     force_range: np.ndarray | None = None
     underdetermined: np.ndarray | bool = False
+    uncertainty: ForceUncertainty | None = None
 
     @property
     def residual_norm(self) -> np.ndarray:
@@ -232,7 +240,11 @@ class Estimate:
 
     @property
     def std(self) -> np.ndarray | None:
-        """(N, m) standard deviation of ``forces`` [N], if a covariance was computed."""
+        """(N, m) standard deviation of ``forces`` [N], if a covariance was computed:
+        ``uncertainty.std`` (through the clipping at zero, or sampled) when set, else
+        the square root of the covariance's diagonal."""
+        if self.uncertainty is not None:
+            return self.uncertainty.std
         if self.covariance is None:
             return None
         return np.sqrt(np.maximum(np.diagonal(self.covariance, axis1=-2, axis2=-1), 0.0))

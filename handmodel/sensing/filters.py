@@ -13,8 +13,20 @@ an inertial frame with z up) from its gyroscope and accelerometer:
   (numbers: ``benchmarks/bench_filters.py``).
 * ``"mahony"``: the paper's passive complementary filter, eq. (27)
   (:class:`~handmodel.sensing.mahony.MahonyFilter`), vectorised over IMUs; any sample
-  times.
+  times. By default it also estimates the gyroscope bias (Mahony's integral term,
+  ``k_I = 0.3``), which eq. (27) as printed does not have.
 * ``"ahrs"``: the ``ahrs`` package's Mahony filter, for comparison (pure Python, slow).
+  By default it runs eq. (27) as printed: the first-order step ``A + A (delta + Omega)
+  dt`` with the proportional correction only (``k_P = 1``, ``k_I = 0``).
+
+``ahrs`` refuses ``k_I = 0`` (and ``k_P = 0``): its constructor requires both gains to
+be positive (``ahrs.utils.core._assert_numerical_positive_variable``). Its update step
+reads the gains from the filter's ``k_P`` and ``k_I`` attributes at every call, so the
+filter is built with its default gains and the requested ones (any values >= 0) are
+then set on those attributes; with ``k_I = 0`` its bias estimate stays at zero and the
+step is eq. (27) exactly. One difference remains, ``ahrs``' own: a sample whose
+gyroscope reads exactly zero on all three axes leaves the orientation unchanged (no
+gravity correction on that step), which a noisy gyroscope does not produce.
 """
 
 from __future__ import annotations
@@ -35,6 +47,10 @@ VQF_PARAMS = {"restBiasEstEnabled": False}
 
 #: Largest relative deviation of a sample interval from the mean that VQF accepts.
 RATE_TOLERANCE = 0.01
+
+#: Integral gain [rad/s^2] of each Mahony filter when not given: this package's filter
+#: estimates the gyroscope bias; ``ahrs`` runs eq. (27) as printed.
+DEFAULT_K_I = {"mahony": 0.3, "ahrs": 0.0}
 
 
 def _readings(time, gyr, acc) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -64,7 +80,7 @@ def orientations(
     method: str = DEFAULT_FILTER,
     *,
     k_P: float = 1.0,
-    k_I: float = 0.3,
+    k_I: float | None = None,
     vqf_params: dict | None = None,
     progress=None,
 ) -> np.ndarray:
@@ -75,8 +91,9 @@ def orientations(
         gyr: (N, K, 3) body rates [rad/s].
         acc: (N, K, 3) specific force [m/s^2].
         method: ``"vqf"``, ``"mahony"`` or ``"ahrs"``.
-        k_P: Proportional gain of the Mahony filters.
-        k_I: Integral gain of the Mahony filters.
+        k_P: Proportional gain of the Mahony filters [rad/s].
+        k_I: Integral gain of the Mahony filters [rad/s^2]; ``None``: 0.3 for
+            ``"mahony"``, 0 for ``"ahrs"`` (eq. 27 as printed), :data:`DEFAULT_K_I`.
         vqf_params: VQF parameters (``vqf.VQF`` names), on top of :data:`VQF_PARAMS`.
         progress: Optional callback ``progress(samples_done)`` (Mahony).
 
@@ -84,13 +101,16 @@ def orientations(
         (N, K, 4) quaternions.
 
     Raises:
-        ParameterError: Unknown method.
+        ParameterError: Unknown method, or a negative or non-finite gain.
         InputError: Bad shapes; for VQF, a sample rate that is not constant.
         OptionalDependencyError: ``vqf`` or ``ahrs`` not installed.
     """
     if method not in FILTERS:
         raise ParameterError(f"unknown filter {method!r}; choose one of {', '.join(FILTERS)}")
     t, g, a = _readings(time, gyr, acc)
+    if k_I is None:
+        k_I = DEFAULT_K_I.get(method, 0.0)
+    MahonyFilter(k_P, k_I)  # the gains' checks, for both Mahony filters
     options = {"k_P": k_P, "k_I": k_I, "vqf_params": vqf_params, "progress": progress}
     return _RUNNERS[method](t, g, a, **options)
 
@@ -138,6 +158,20 @@ def _vqf(t, gyr, acc, *, vqf_params, **_) -> np.ndarray:
     return out
 
 
+def _ahrs_mahony(Mahony, k_P: float, k_I: float, frequency: float):
+    """An ``ahrs`` Mahony filter with gains ``k_P``, ``k_I`` >= 0 (zero allowed).
+
+    Built with ``ahrs``' default gains, which its constructor accepts, then the given
+    gains set on the attributes its update step reads (see the module docstring).
+    """
+    try:
+        f = Mahony(frequency=frequency)
+    except (TypeError, ValueError) as e:
+        raise ParameterError(f"ahrs' Mahony filter refused frequency {frequency} Hz: {e}") from e
+    f.k_P, f.k_I = float(k_P), float(k_I)
+    return f
+
+
 def _ahrs(t, gyr, acc, *, k_P, k_I, **_) -> np.ndarray:
     """The ``ahrs`` package's Mahony filter, one sample and one IMU at a time."""
     try:
@@ -147,7 +181,7 @@ def _ahrs(t, gyr, acc, *, k_P, k_I, **_) -> np.ndarray:
     dt = np.diff(t)
     out = np.empty((*gyr.shape[:2], 4))
     for k in range(gyr.shape[1]):
-        f = Mahony(k_P=k_P, k_I=k_I, frequency=1.0 / float(np.mean(dt)))
+        f = _ahrs_mahony(Mahony, k_P, k_I, 1.0 / float(np.mean(dt)))
         q = gravity_quat(acc[0, k])
         out[0, k] = q
         for n in range(1, len(t)):

@@ -115,6 +115,10 @@ class Method:
             that a sample with a coordinate at a joint stop is re-solved with the stop's
             reaction as an extra unknown (:mod:`handmodel.estimation.stops`); for the
             other methods such a sample is flagged and never marked valid.
+        clips: Its forces are ``[raw]^+``, a solution smooth in the inputs clipped at
+            zero afterwards (not a constraint of the solve), so that the uncertainty
+            propagates through the clipping in closed form (a rectified Gaussian,
+            :mod:`handmodel.estimation.uncertainty`).
     """
 
     name: str
@@ -126,6 +130,7 @@ class Method:
     surfaces: bool = False
     conditional: Conditional | None = None
     stops: bool = False
+    clips: bool = False
 
     def __post_init__(self) -> None:
         if not self.name.isidentifier():

@@ -37,4 +37,5 @@ METHOD = Method(
     solve=solve,
     streamable=True,
     stops=True,
+    clips=True,
 )

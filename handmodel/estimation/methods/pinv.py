@@ -92,4 +92,5 @@ METHOD = Method(
         ),
     ),
     details=PinvDetails,
+    clips=True,
 )

@@ -4,7 +4,9 @@ The bundled SoftHand finger (palm up, tendon 8 N) is pushed by an object on its 
 phalanx, 80 % of the way to the tip, with a force inclined 20 degrees inside a friction
 cone of mu = 0.5. The quasi-static solver finds the posture; the estimators see only
 the posture, the tendon force and gravity. Then the same estimate with error bars from
-joint-angle, tendon-force and stiffness noise.
+joint-angle, tendon-force and stiffness noise, and the paper's estimate (its proximal
+force clipped to zero) with error bars through the clip: the closed form beside 4000
+draws of the whole estimator.
 
 Run:  .venv/bin/python examples/compare_estimators.py
 The full comparison (table + figure): handmodel reproduce compare --out DIR
@@ -12,6 +14,7 @@ The full comparison (table + figure): handmodel reproduce compare --out DIR
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -59,5 +62,22 @@ noise = hm.Noise(q=math.radians(0.5) / 2, f=0.1, parameters={"k": 0.05 * np.asar
 est = hm.ContactEstimator(finger, params.ligament(), params.r, method="located", friction=MU)
 res = est.estimate(q, 8.0, g, noise=noise)
 print("\nlocated with noise (0.5 deg per joint, 0.1 N tendon, 5 % stiffness):")
-for name, f, s in zip(finger.phalanges, res.forces, res.std):
-    print(f"  {name:32s} {f:.4f} +- {s:.4f} N")
+for name, f, s, held in zip(finger.phalanges, res.forces, res.std, res.uncertainty.unresolved):
+    note = "  (held at zero by the detected contact model: sample to resolve)" if held else ""
+    print(f"  {name:32s} {f:.4f} +- {s:.4f} N{note}")
+
+# the paper's estimate clips the proximal force to zero: its error bars through the clip
+# (closed form, rectified Gaussian) beside a Monte Carlo of the whole estimator
+paper = hm.ContactEstimator(finger, params.ligament(), params.r)
+closed = paper.estimate(q, 8.0, g, noise=noise).uncertainty
+sampled = paper.estimate(
+    q, 8.0, g, noise=dataclasses.replace(noise, samples=4000, seed=0)
+).uncertainty
+raw = np.array2string(paper.estimate(q, 8.0, g).raw, precision=3)
+print(f"\npaper with the same noise: raw {raw} N")
+print(f"  (std of raw {np.array2string(closed.raw_std, precision=3)}); mean, std, bias [N]:")
+print(f"  {'':32s} {'closed form':>24s}   {'4000 draws':>24s}")
+for k, name in enumerate(finger.phalanges):
+    c = f"{closed.mean[k]:.3f} {closed.std[k]:.3f} {closed.bias[k]:+.3f}"
+    s = f"{sampled.mean[k]:.3f} {sampled.std[k]:.3f} {sampled.bias[k]:+.3f}"
+    print(f"  {name:32s} {c:>24s}   {s:>24s}")

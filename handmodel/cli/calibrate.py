@@ -31,7 +31,12 @@ def register(sub) -> None:
     p.add_argument("--log", required=True, help="free-closure log (CSV or NPZ)")
     p.add_argument("--out", required=True, help="parameters file to write (TOML)")
     p.add_argument("--method", choices=("fast", "lattice"), default="fast")
-    p.add_argument("--filter", choices=FILTERS, default=DEFAULT_FILTER, help="IMU filter")
+    p.add_argument(
+        "--filter",
+        choices=FILTERS,
+        default=DEFAULT_FILTER,
+        help="IMU filter (ahrs: eq. 27 as printed, k_P = 1, k_I = 0)",
+    )
     p.add_argument(
         "--plot", metavar="PNG", help="also save the Fig. 9 plot here (.png, .pdf, .svg)"
     )

@@ -54,6 +54,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .estimation.hand import HandEstimate, HandEstimator
     from .estimation.problem import Estimate, EstimationProblem
     from .estimation.relaxed import PhalanxSurface
+    from .estimation.shared import GraspHypothesis, SharedHandEstimator
     from .estimation.streaming import StreamingEstimator
     from .estimation.uncertainty import Noise
     from .model.contact import Contact
@@ -99,6 +100,7 @@ _LAZY: dict[str, tuple[str, str | None]] = {
     "EstimationProblem": ("handmodel.estimation.problem", "EstimationProblem"),
     "Finger": ("handmodel.model.finger", "Finger"),
     "ForceViewer": ("handmodel.viz", "ForceViewer"),
+    "GraspHypothesis": ("handmodel.estimation.shared", "GraspHypothesis"),
     "Hand": ("handmodel.model.hand", "Hand"),
     "HandEstimate": ("handmodel.estimation.hand", "HandEstimate"),
     "HandEstimator": ("handmodel.estimation.hand", "HandEstimator"),
@@ -112,6 +114,7 @@ _LAZY: dict[str, tuple[str, str | None]] = {
     "PhalanxSurface": ("handmodel.estimation.relaxed", "PhalanxSurface"),
     "QuasiStaticSolver": ("handmodel.sim", "QuasiStaticSolver"),
     "RobotDescription": ("handmodel.description.urdf", "RobotDescription"),
+    "SharedHandEstimator": ("handmodel.estimation.shared", "SharedHandEstimator"),
     "SoftHandLigament": ("handmodel.terms.elastic", "SoftHandLigament"),
     "StreamingEstimator": ("handmodel.estimation.streaming", "StreamingEstimator"),
     "SynergyPlugin": ("handmodel.model.plugins", "SynergyPlugin"),
@@ -168,6 +171,7 @@ __all__ = [
     "Finger",
     "FingerError",
     "ForceViewer",
+    "GraspHypothesis",
     "Hand",
     "HandEstimate",
     "HandEstimator",
@@ -190,6 +194,7 @@ __all__ = [
     "PlanarityError",
     "QuasiStaticSolver",
     "RobotDescription",
+    "SharedHandEstimator",
     "SoftHandLigament",
     "SolverError",
     "StreamingEstimator",

@@ -302,9 +302,20 @@ def test_bad_coupling_specs(robot, kwargs, error, match):
         _resolve(robot, **kwargs)
 
 
-def test_rigid_coupling_across_fingers_is_refused(robot):
-    with pytest.raises(hm.CouplingError, match="two fingers"):
-        Hand.from_description(robot, {"toy_b_proximal_joint": "toy_a_proximal_joint"})
+def test_rigid_coupling_across_fingers_shares_the_coordinate(robot):
+    # one master for both fingers' proximal joints: one hand coordinate, shared
+    hand = Hand.from_description(robot, {"toy_b_proximal_joint": "toy_a_proximal_joint"})
+    assert hand.shared == {"toy_a_proximal_joint": ("a", "b")}
+    assert hand.coordinate_names == (
+        "toy_a_proximal_joint",
+        "toy_a_distal_joint",
+        "toy_b_distal_joint",
+    )
+    assert hand["b"].coordinate_names == ("toy_a_proximal_joint", "toy_b_distal_joint")
+    np.testing.assert_array_equal(hand.indices["b"], [0, 2])
+    # per-finger balances would each claim the shared coordinate's whole torque
+    with pytest.raises(hm.ParameterError, match="'toy_a_proximal_joint'.*SharedHandEstimator"):
+        hm.HandEstimator(hand, None, hand.transmission(0.004))
 
 
 def test_name_rule_with_zero_partner_multiplier():

@@ -86,6 +86,15 @@ def _print_held(hand) -> None:
             print(f"  {j} = {v:.4g}: {reasons.get(j, 'held')}")
 
 
+def _print_shared(hand) -> None:
+    for c, names in getattr(hand, "shared", {}).items():
+        print(
+            f"shared coordinate {c}: moves fingers {', '.join(names)} (one motor across "
+            "fingers: its balance involves all their contacts; estimate them together "
+            "with SharedHandEstimator)"
+        )
+
+
 # ---------------------------------------------------------------------- model files
 def _terms_lines(model, target) -> dict[str, list[str]]:
     """Each finger's transmission, motor and elastic lines (a hand's split per finger)."""
@@ -123,6 +132,7 @@ def _info_model(path: Path) -> int:
             f"finger(s) leaving {list(hand.palms)}"
         )
         _print_held(hand)
+        _print_shared(hand)
         if hand.inputs:
             held = ", ".join(f"{j} = {v:.4g}" for j, v in hand.inputs.items())
             print("input joints [rad]: " + held)
@@ -146,6 +156,7 @@ def _hand_fingers(robot, path):
         return None
     print(f"URDF {path}: a hand with {len(hand.fingers)} finger(s) leaving {list(hand.palms)}")
     _print_held(hand)
+    _print_shared(hand)
     return list(hand.fingers.values())
 
 

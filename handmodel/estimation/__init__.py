@@ -6,6 +6,8 @@
 * :mod:`~handmodel.estimation.methods`: one module per method and their registry
   (:data:`METHODS`, :func:`method_names`);
 * :mod:`~handmodel.estimation.hand`: a whole hand under one tendon;
+* :mod:`~handmodel.estimation.shared`: fingers that share coordinates (one motor across
+  fingers), one balance for the whole hand;
 * :mod:`~handmodel.estimation.streaming`: one sample at a time, preallocated;
 * :mod:`~handmodel.estimation.uncertainty`: covariances by linearisation;
 * :mod:`~handmodel.estimation.calibration`: identifying the SoftHand ligament (eq. 28);
@@ -19,6 +21,7 @@ from .fit_elastic import FieldCalibration, calibrate_elastic
 from .hand import HandEstimate, HandEstimator
 from .methods import METHODS, method_names
 from .problem import Estimate, EstimationProblem, PinvDetails, RelaxedDetails, ResultantDetails
+from .shared import GraspHypothesis, SharedDetails, SharedHandEstimator
 from .streaming import StreamingEstimator
 from .uncertainty import Noise
 
@@ -29,12 +32,15 @@ __all__ = [
     "Estimate",
     "EstimationProblem",
     "FieldCalibration",
+    "GraspHypothesis",
     "HandEstimate",
     "HandEstimator",
     "Noise",
     "PinvDetails",
     "RelaxedDetails",
     "ResultantDetails",
+    "SharedDetails",
+    "SharedHandEstimator",
     "StreamingEstimator",
     "calibrate",
     "calibrate_elastic",

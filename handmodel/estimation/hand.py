@@ -71,7 +71,8 @@ class HandEstimator:
 
     Raises:
         ParameterError, UnknownNameError: A finger's parameters are missing or do not
-            match its coordinates.
+            match its coordinates, or fingers share a coordinate (``hand.shared``: use
+            :class:`~handmodel.estimation.shared.SharedHandEstimator`).
     """
 
     def __init__(
@@ -88,6 +89,14 @@ class HandEstimator:
             raise ParameterError(
                 "give the tendon moment arms: a HandTransmission (hand.transmission(rho)) "
                 "or {finger: r}"
+            )
+        if hand.shared:
+            c, names = next(iter(hand.shared.items()))
+            raise ParameterError(
+                f"coordinate {c!r} is shared by fingers {', '.join(names)} (one motor "
+                "across fingers): its balance involves all their contacts, so the fingers "
+                "cannot be estimated one by one; use "
+                "handmodel.SharedHandEstimator(hand, elastic, transmission)"
             )
         tr = (
             transmission

@@ -44,10 +44,11 @@ import numpy as np
 from .._validation import as_batch
 from ..description import urdf as _urdf
 from ..description.limits import URDFLimits
-from ..exceptions import CouplingError, FingerError, ParameterError, UnknownNameError
+from ..exceptions import FingerError, ParameterError, UnknownNameError
 from ..terms import transmission as _transmission
 from ..terms.transmission import HandTransmission
 from . import closing as _closing
+from . import shared as _shared
 from .coupling import Coupling
 from .finger import Finger
 from .hand_spec import HandLayout, HandSpec
@@ -170,6 +171,16 @@ class Hand:
         palms: The links the fingers leave.
         plugins: Synergy plugin blocks read from the file.
         spec: The :class:`HandSpec` the hand was built from.
+        shared: ``{coordinate: (finger, ...)}``, the coordinates two or more fingers
+            share (a rigid coupling ties their joints to one master: one motor across
+            fingers, as on a Robotiq gripper; :mod:`handmodel.model.shared`). Such a
+            coordinate is one entry of the hand vector, and its balance involves every
+            one of those fingers' contacts: estimate them together with
+            :class:`~handmodel.estimation.shared.SharedHandEstimator`.
+        indices: ``{finger: (n_f,) int}``, where each finger's coordinates sit in the
+            hand vector.
+        slices: ``{finger: slice}`` of the hand vector (an index array where a finger's
+            coordinates are not consecutive there).
     """
 
     def __init__(
@@ -198,11 +209,9 @@ class Hand:
         self.palms = tuple(palms)
         self.plugins = tuple(plugins)
         self.spec = spec if spec is not None else HandSpec(locked=locked, inputs=inputs)
-        sizes = [f.n for f in self.fingers.values()]
-        ends = np.cumsum([0, *sizes])
-        self.slices = {
-            name: slice(int(a), int(b)) for name, a, b in zip(self.fingers, ends[:-1], ends[1:])
-        }
+        self.shared = _shared.shared_coordinates(self.fingers)
+        self.indices = _shared.finger_indices(self.fingers, self.coordinate_names)
+        self.slices = {k: _shared.as_slice(v) for k, v in self.indices.items()}
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -319,15 +328,9 @@ class Hand:
             locked[j] = values[j] = m.multiplier * values[m.master] + m.offset
         full = layout.split.coupling(values)
         fingers = _build_fingers(robot, full, layout.flexion, spec, layout.split, layout.reasons)
-        # every finger's coordinates in the hand coupling, in finger order
-        coords = [c for f in fingers.values() for c in f.coordinate_names]
-        if len(set(coords)) != len(coords):
-            dup = next(c for c in coords if coords.count(c) > 1)
-            raise CouplingError(
-                f"coordinate {dup!r} moves joints of two fingers; a rigid coupling ties "
-                "fingers together: give the fingers separate couplings",
-                joint=dup,
-            )
+        # every finger's coordinates in the hand coupling, each once (a coordinate
+        # several fingers share, one motor across fingers, is one column)
+        coords = list(_shared.hand_coordinates(fingers))
         rest = {c: 0.0 for c in full.coordinate_names if c not in coords}
         coupling = full.select(coords, rest)  # free joints of no finger: held at 0
         locked, reasons = _held(coupling, spec.inputs, layout.reasons, layout.split, rest)
@@ -390,13 +393,13 @@ class Hand:
     # ------------------------------------------------------------------ sizes, names
     @property
     def n(self) -> int:
-        """Independent coordinates of all fingers together."""
-        return sum(f.n for f in self.fingers.values())
+        """Independent coordinates of all fingers together (a shared one counted once)."""
+        return len(self.coordinate_names)
 
     @property
     def coordinate_names(self) -> tuple[str, ...]:
-        """Every finger's coordinates, fingers in order."""
-        return tuple(c for f in self.fingers.values() for c in f.coordinate_names)
+        """Every finger's coordinates, fingers in order, each once (see :attr:`shared`)."""
+        return _shared.hand_coordinates(self.fingers)
 
     @property
     def synergy_joints(self) -> tuple[str, ...]:
@@ -443,7 +446,8 @@ class Hand:
         sizes = {len(p) for p in parts}
         if len(sizes) != 1:
             raise ParameterError(f"fingers have different sample counts: {sorted(sizes)}")
-        out = np.concatenate(parts, axis=1)
+        given = dict(zip(self.fingers, parts))
+        out = _shared.join(given, self.indices, self.n, self.shared, self.coordinate_names)
         return out[0] if single else out
 
     def _per_finger(self, q) -> tuple[dict[str, np.ndarray], bool]:

@@ -306,3 +306,31 @@ def test_robotiq_grasp_is_recovered_under_the_hypothesis(path):
         plain = est.estimate([q], A_fd[0] @ lam + g_fd[0], G, hypothesis=None)
         assert plain.underdetermined and not plain.valid
         assert np.all(lam <= plain.force_range[:, 1] + 1e-9)
+
+
+# ---------------------------------------------------------------------- shared and own
+def test_a_finger_with_shared_and_own_coordinates():
+    """The right distal joint freed (its <mimic> dropped): the hand has the shared motor
+    and the right finger's own distal coordinate. Gravity on the shared coordinate comes
+    from every body at the hand's posture, the right distal joint included."""
+    text = GRIPPER.read_text().replace(
+        '<mimic joint="right_proximal_joint" multiplier="-1" offset="0"/>', ""
+    )
+    hand = hm.Hand.from_description(hm.description.load(text, from_string=True))
+    assert hand.coordinate_names == ("motor_joint", "right_distal_joint")
+    assert hand.shared == {"motor_joint": ("left", "right")}
+    np.testing.assert_array_equal(hand.indices["right"], [0, 1])
+    ref = Reference(text, from_string=True)
+    for q in ([0.3, -0.5], [0.6, 0.2]):
+        _check_identities(hand, ref, q)
+    lam = np.array([0.0, 1.2, 0.0, 1.2])
+    for q, holds in (([0.4, -0.4], True), ([0.4, -0.1], False)):  # pads parallel or not
+        A_fd, g_fd = _differences(hand, ref, q)
+        need = A_fd @ lam + g_fd  # r f - E = J^T lambda + G: the motor on the first,
+        # a spring on the free distal coordinate (k = 0.05 N m/rad, its rest set to fit)
+        spring = hm.LinearSpring([0.0, 0.05], [0.0, q[1] + need[1] / 0.05])
+        est = hm.SharedHandEstimator(hand, spring, [1.0, 0.0], hypothesis=hm.GraspHypothesis())
+        res = est.estimate(q, need[0], G)
+        assert res.details.consistent == holds and res.valid == holds, q
+        if holds:
+            np.testing.assert_allclose(res.forces, lam, rtol=1e-6, atol=1e-9)

@@ -46,7 +46,7 @@ import numpy as np
 
 from .. import _linalg
 from .._validation import as_batch, as_real, as_samples, as_vectors
-from ..exceptions import ParameterError, UnknownNameError
+from ..exceptions import InputError, ParameterError, UnknownNameError
 from ..model.hand import Hand
 from ..model.shared import stack
 from ..terms.elastic import field_size
@@ -324,6 +324,10 @@ class SharedHandEstimator:
             ``underdetermined`` where the system solved does not fix every force,
             ``valid`` where it does, within limits and ``consistent``; ``raw`` is the
             minimum-norm solution; ``details`` a :class:`SharedDetails`.
+
+        The force ranges take two linear programmes per phalanx and sample where the
+        system leaves forces free (milliseconds per sample,
+        ``benchmarks/bench_shared.py``); a determined system needs none.
         """
         hyp = self.hypothesis if hypothesis is ... else hypothesis
         A, tau, dirs = problem.A, problem.tau, problem.directions
@@ -423,7 +427,7 @@ class SharedHandEstimator:
 def _is_numbers(x) -> bool:
     try:
         as_real(x, "load")
-    except Exception:
+    except InputError:
         return False
     return True
 

@@ -35,13 +35,15 @@ def test_fig3_paper_estimate_recovers_both_forces(fig3):
     np.testing.assert_allclose(fig3.paper, [0.0, fig3.F, fig3.F], atol=1e-12)
 
 
-def test_fig3_naive_estimate_puts_its_largest_force_off_the_finger(fig3):
+def test_fig3_naive_estimate_is_not_the_true_load(fig3):
     mags = fig3.pinv_magnitudes
     k = int(np.argmax(mags))
     assert k == 2  # the distal phalanx carries the largest naive force, as in the paper
-    assert fig3.pinv_off_phalanx[k]
-    # its line of action crosses the distal axis beyond the tip: |offset| > L/2
+    # its line of action crosses the distal axis beyond the tip: |offset| > L/2 ...
     assert abs(fig3.pinv_offset[k]) > fig3.L / 2
+    # ... yet, at lc = L, it still meets the distal body (the box is 14 mm thick); the
+    # two smaller forces miss theirs (see tests/test_planes.py for the lc dependence)
+    assert not fig3.pinv_off_phalanx[k] and fig3.pinv_off_phalanx[:2].all()
     # and it is not the pair of unit forces: the naive estimate is a different load
     assert not np.allclose(mags, [0.0, fig3.F, fig3.F], atol=0.1)
     # the naive wrenches do explain the joint torques (minimum norm, exact)
@@ -133,7 +135,9 @@ def test_cli_reproduce_writes_figures(tmp_path, capsys):
     data = json.loads((tmp_path / "fig4.json").read_text())
     assert "R_e" in data["reading"] and "paper" in data["summary"]
     fig3 = json.loads((tmp_path / "fig3.json").read_text())
-    assert fig3["pinv"]["off_phalanx"][2] is True
+    assert fig3["pinv"]["off_phalanx"] == [True, True, False]
+    assert fig3["setup"]["lc_m"] == fig3["setup"]["L_m"]
+    assert [r["lc_m"] for r in fig3["lc_sweep"]] == list(paper_fig3.LC_SWEEP)
     assert math.isclose(fig3["paper_estimate_N"][1], 1.0, abs_tol=1e-12)
 
 

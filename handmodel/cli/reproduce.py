@@ -25,6 +25,10 @@ REPRODUCTIONS: dict[str, tuple[str, str]] = {
         "handmodel.paper.fig4:reproduce_fig4",
         "Fig. 4: sensitivity of the estimate to inclined forces and moments",
     ),
+    "fig4_readings": (
+        "handmodel.paper.fig4_readings:reproduce_fig4_readings",
+        "Fig. 4: which readings of Sec. V reproduce the paper's worst case (a table)",
+    ),
     "grasps": (
         "handmodel.paper.grasps:reproduce",
         "Fig. 10-11: cylinder grasps in MuJoCo, estimated vs true force per phalanx",

@@ -23,6 +23,20 @@ from ..model.finger import Finger
 from ..sim.quasistatic import Loads, QuasiStaticSolver
 from ..terms.elastic import SoftHandLigament
 from ._common import PHALANX_NAMES, write_outputs
+from ._error_measures import error_index
+
+#: Where the moment ``M`` of Sec. V acts (``Fig4Setup.moment_on``).
+MOMENT_READINGS = {
+    "phalanx": "a pure moment M on the loaded phalanx",
+    "distal": "a pure moment M on the distal phalanx, whichever phalanx carries the force",
+    "joint": "a torque M at the loaded phalanx's joint: M on the phalanx, -M on the link "
+    "before it (the base for the proximal phalanx)",
+}
+#: How the inclination ``gamma`` enters the force (``Fig4Setup.gamma_form``).
+GAMMA_READINGS = {
+    "tangent": "f = F [1, sin(gamma)] (normal, tangential), as printed: |f| = F sqrt(1 + sin^2)",
+    "angle": "f = F [cos(gamma), sin(gamma)]: gamma the angle to the normal, |f| = F",
+}
 
 #: The paper's statements about Fig. 4 (Sec. V), for side-by-side reporting.
 PAPER_FIG4 = {
@@ -48,7 +62,9 @@ class Fig4Setup:
     * not given, taken from the bundled SoftHand finger: phalanx ``L = 9 mm``, virtual
       link ``D = 13 mm``, each half joint in [0, pi/4], ligament angle ``beta = 30 deg``,
       ``ks = 80``; no gravity (eq. 20 has none);
-    * the force acts at the phalanx midpoint; ``M`` is a pure moment on the same phalanx.
+    * the force acts at the phalanx midpoint; ``M`` is a pure moment on the same phalanx
+      (``moment_on``, see :data:`MOMENT_READINGS`), and ``gamma`` enters as
+      ``F [1, sin(gamma)]`` (``gamma_form``, see :data:`GAMMA_READINGS`).
 
     Attributes:
         gammas: Force inclinations [rad] (default: 31 steps over [-pi/4, pi/4] plus
@@ -59,6 +75,8 @@ class Fig4Setup:
         L, D: Phalanx and virtual link lengths [m].
         k: Ligament stiffness [N/m]; P: pre-stretch [-]; R_envelope: [m]; beta: [rad];
         ks: [1/rad]; r: tendon moment arm per coordinate [m].
+        moment_on: Where ``M`` acts, a key of :data:`MOMENT_READINGS`.
+        gamma_form: How ``gamma`` enters, a key of :data:`GAMMA_READINGS`.
     """
 
     gammas: tuple[float, ...] = tuple(
@@ -75,8 +93,21 @@ class Fig4Setup:
     beta: float = math.radians(30.0)
     ks: float = 80.0
     r: float = 0.001
+    moment_on: str = "phalanx"
+    gamma_form: str = "tangent"
 
     def __post_init__(self) -> None:
+        if self.moment_on not in MOMENT_READINGS:
+            raise ParameterError(
+                f"moment_on must be one of {sorted(MOMENT_READINGS)}, got {self.moment_on!r}"
+            )
+        if self.gamma_form not in GAMMA_READINGS:
+            raise ParameterError(
+                f"gamma_form must be one of {sorted(GAMMA_READINGS)}, got {self.gamma_form!r}"
+            )
+        for name in ("L", "D", "k", "R_envelope", "r"):
+            if not getattr(self, name) > 0:
+                raise ParameterError(f"{name} must be > 0 (SI units), got {getattr(self, name)}")
         for name in ("gammas", "forces", "tendon", "moments"):
             v = np.asarray(getattr(self, name), float)
             if v.ndim != 1 or v.size == 0 or not np.all(np.isfinite(v)):
@@ -118,9 +149,9 @@ class Fig4Setup:
                 "k": "0.5 N/mm = 500 N/m (linear ligament stiffness, eq. 25)",
                 "not_in_paper": "L, D, joint limits, beta, ks from the bundled SoftHand finger; "
                 "no gravity",
-                "force": "phalanx j pushes on the object with F (n + sin(gamma) u) at its "
-                "midpoint (n palmar normal, u along the phalanx toward the tip); the moment M "
-                "acts on the same phalanx about the flexion axis",
+                "force": "phalanx j pushes on the object at its midpoint (n palmar normal, u "
+                "along the phalanx toward the tip): " + GAMMA_READINGS[self.gamma_form],
+                "moment": MOMENT_READINGS[self.moment_on] + " (about the flexion axis)",
                 "error_index": "eq. (21): ||f_hat - f_ext|| / ||f_ext||, 2-D (normal, "
                 "tangential) force of every phalanx stacked",
                 "statistics": "mean line and band over the M = 0 cases, dotted min/max over "
@@ -142,6 +173,13 @@ class Fig4Result:
         at_stop: (3, nG, nF, nf, nM) the equilibrium has a joint on a stop.
         converged: (3, nG, nF, nf, nM) the equilibrium solve converged.
         max_residual: Largest equilibrium stationarity over the sweep [N m].
+        estimate: (3, nG, nF, nf, nM, 3) the paper's estimate (eq. 19, clipped) of every
+            phalanx's normal force [N], per loaded phalanx and case (every case, also
+            the excluded ones).
+        raw: The same before the clipping of eq. (19) [N].
+        normal, tangential: (nG, nF, nf, nM) the true normal and tangential force of the
+            loaded phalanx on the object [N] (tangential toward the tip).
+        q: (3, nG, nF, nf, nM, n) the equilibrium postures [rad].
     """
 
     setup: Fig4Setup
@@ -149,6 +187,11 @@ class Fig4Result:
     at_stop: np.ndarray
     converged: np.ndarray
     max_residual: float
+    estimate: np.ndarray | None = None
+    raw: np.ndarray | None = None
+    normal: np.ndarray | None = None
+    tangential: np.ndarray | None = None
+    q: np.ndarray | None = None
 
     def curves(self) -> dict[str, dict[str, np.ndarray]]:
         """Per phalanx, per gamma: mean, min and max over M = 0 (the band) and min, max
@@ -229,7 +272,11 @@ def fig4_sweep(setup: Fig4Setup | None = None, *, progress: bool | None = None) 
     tendon_index = np.array([setup.tendon.index(v) for v in f])
     q_free = free.q[tendon_index]
     N = len(G)
+    Fn, Ft = true_force(setup, F, G)
     error = np.full((3, N), np.nan)
+    estimate = np.zeros((3, N, 3))
+    raw = np.zeros((3, N, 3))
+    postures = np.zeros((3, N, finger.n))
     at_stop = np.zeros((3, N), bool)
     conv = np.zeros((3, N), bool)
     worst = 0.0
@@ -239,19 +286,18 @@ def fig4_sweep(setup: Fig4Setup | None = None, *, progress: bool | None = None) 
         n_ = sl.stop - sl.start
         normal = np.zeros((n_, 3))
         tangential = np.zeros((n_, 3))
-        moment = np.zeros((n_, 3))
-        normal[:, j] = F[sl]
-        tangential[:, j] = F[sl] * np.sin(G[sl])
-        moment[:, j] = -M[sl]  # M on the phalanx; from_contact_forces takes it on the object
+        normal[:, j] = Fn[sl]
+        tangential[:, j] = Ft[sl]
+        moment = _moment_on_object(setup.moment_on, j, M[sl])
         loads = Loads.from_contact_forces(finger, normal, tangential, moment)
         eq = solver.equilibrium(f[sl], loads, q0=q_free[sl])
         est = estimator.estimate(eq.q, f[sl])
-        diff = (est.forces - normal) ** 2
-        err = np.sqrt(diff.sum(axis=1) + tangential[:, j] ** 2) / np.hypot(
-            normal[:, j], tangential[:, j]
-        )
+        err = error_index("stacked", est.forces, j, Fn[sl], Ft[sl])
         keep = eq.converged & eq.interior
         error[j, sl] = np.where(keep, err, np.nan)
+        estimate[j, sl] = est.forces
+        raw[j, sl] = est.raw
+        postures[j, sl] = eq.q
         at_stop[j, sl] = ~eq.interior
         conv[j, sl] = eq.converged
         worst = max(worst, float(np.max(eq.max_residual)))
@@ -261,7 +307,35 @@ def fig4_sweep(setup: Fig4Setup | None = None, *, progress: bool | None = None) 
         at_stop=at_stop.reshape((3, *shape)),
         converged=conv.reshape((3, *shape)),
         max_residual=worst,
+        estimate=estimate.reshape((3, *shape, 3)),
+        raw=raw.reshape((3, *shape, 3)),
+        normal=Fn.reshape(shape),
+        tangential=Ft.reshape(shape),
+        q=postures.reshape((3, *shape, finger.n)),
     )
+
+
+def true_force(setup: Fig4Setup, F, gamma) -> tuple[np.ndarray, np.ndarray]:
+    """The loaded phalanx's normal and tangential force on the object [N] for magnitudes
+    ``F`` [N] and inclinations ``gamma`` [rad] under ``setup.gamma_form``."""
+    F, gamma = np.asarray(F, float), np.asarray(gamma, float)
+    if setup.gamma_form == "angle":
+        return F * np.cos(gamma), F * np.sin(gamma)
+    return F, F * np.sin(gamma)
+
+
+def _moment_on_object(where: str, j: int, M: np.ndarray) -> np.ndarray:
+    """(N, 3) moments on the object (``Loads.from_contact_forces`` convention: the
+    finger feels the opposite) for a moment ``M`` [N m] on the finger read as ``where``
+    (:data:`MOMENT_READINGS`) with the force on phalanx ``j``."""
+    out = np.zeros((len(M), 3))
+    if where == "distal":
+        out[:, 2] = -M
+    else:
+        out[:, j] = -M
+        if where == "joint" and j > 0:
+            out[:, j - 1] = M  # the joint's reaction on the link before
+    return out
 
 
 def plot_fig4(result: Fig4Result, path) -> Path:

@@ -167,6 +167,8 @@ def test_readings_table_and_verdicts():
         assert loaded["numbers"][n]["worst_all_M"] <= base["numbers"][n]["worst_all_M"] + 1e-12
     with pytest.raises(hm.ParameterError, match="was not run"):
         res.row(fr.Reading(moment_on="joint"))
+    with pytest.raises(hm.ParameterError, match="readings is empty"):
+        fr.fig4_readings(True, progress=False, readings=[])
 
 
 def test_cli_reproduce_fig4_readings_quick(tmp_path):

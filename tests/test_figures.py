@@ -137,6 +137,9 @@ def test_cli_reproduce_writes_figures(tmp_path, capsys):
     fig3 = json.loads((tmp_path / "fig3.json").read_text())
     assert fig3["pinv"]["off_phalanx"] == [True, True, False]
     assert fig3["setup"]["lc_m"] == fig3["setup"]["L_m"]
+    boxes = fig3["setup"]["phalanx_collision_shapes"]
+    assert [len(v) for v in boxes.values()] == [1, 1, 1]
+    assert all(v[0]["kind"] == "box" for v in boxes.values())
     assert [r["lc_m"] for r in fig3["lc_sweep"]] == list(paper_fig3.LC_SWEEP)
     assert math.isclose(fig3["paper_estimate_N"][1], 1.0, abs_tol=1e-12)
 

@@ -79,6 +79,18 @@ class Fig3Result:
         """(3,) magnitude of each naive force [N]."""
         return np.hypot(self.pinv_wrenches[:, 0], self.pinv_wrenches[:, 1])
 
+    def _bodies(self) -> dict:
+        """Per phalanx link, its collision shapes: kind, size [m], placement [m]."""
+        from ..description.geometry import shapes
+
+        return {
+            link: [
+                {"kind": sh.kind, "size": sh.size, "transform": sh.transform}
+                for sh in shapes(self.finger.robot, link, "collision")
+            ]
+            for link in self.finger.phalanges
+        }
+
     def to_dict(self) -> dict:
         """The numbers, JSON-ready, in SI units."""
         return {
@@ -91,8 +103,8 @@ class Fig3Result:
                 "sphere_radius_m": self.radius,
                 "lc_m": self.lc,
                 "lc": "moment scale of the naive minimum norm: moments enter as M / lc",
-                "phalanx_body": "collision boxes of the phalanges (full length L, 16 mm "
-                "wide, 14 mm thick, centred on the phalanx axis)",
+                "phalanx_body": "the phalanges' collision shapes (URDF)",
+                "phalanx_collision_shapes": self._bodies(),
                 "off_phalanx": "the naive force's line of action (with the flexion axis: a "
                 "plane) misses the phalanx's collision geometry",
                 "convention": "forces the phalanges exert on the sphere; moments about the "

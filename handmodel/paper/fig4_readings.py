@@ -35,6 +35,7 @@ __all__ = [
     "Reading",
     "ReadingsResult",
     "fig4_readings",
+    "readings_grid",
     "reproduce_fig4_readings",
     "score",
 ]
@@ -244,8 +245,9 @@ class ReadingsResult:
                 "tendon_N": self.grid.tendon,
                 "M_Nm": self.grid.moments,
             },
-            "fixed": "R_e = 10 mm ligament envelope, r = 1 mm tendon arm (f in [25, 75] N), "
-            "k = 500 N/m, P = 0, beta = 30 deg, ks = 80, half joints in [0, pi/4], no gravity",
+            "grid_setup": self.grid.reading(),
+            "grid_setup_note": "the baseline's setup; each reading replaces moment_on, "
+            "gamma_form, L and D",
             "bound": BOUND,
             "mean_tolerance": MEAN_TOLERANCE,
             "max_equilibrium_residual_Nm": self.max_residual,
@@ -302,6 +304,8 @@ def fig4_readings(
     """
     if readings is None:
         readings = [Reading(*c) for c in itertools.product(*(list(v) for v in AXES.values()))]
+    if not readings:
+        raise ParameterError("readings is empty; give at least one Reading (or None for all)")
     grid = readings_grid(quick)
     by_scenario: dict[tuple, list[Reading]] = {}
     for r in readings:

@@ -37,11 +37,11 @@ def main() -> None:
 
     # One object in detail: where MuJoCo put the contacts, against the midpoints that
     # hypothesis H1* assumes.
-    record = run_grasp("rigid30", settings)
+    record = run_grasp("rigid60", settings)
     finger = record.fingers()["left"]
     q = record.q[-1, 0]
     origins, rotations, _ = finger.kinematics(q)
-    print("\nrigid30, left finger, final posture: contact point along each phalanx")
+    print("\nrigid60, left finger, final posture: contact point along each phalanx")
     for j, ph in enumerate(finger.phalanx_info):
         p = record.point[-1, 0, j]
         if np.any(np.isnan(p)):
@@ -53,7 +53,7 @@ def main() -> None:
             f"  {ph.link:<22} {1e3 * along:6.2f} mm from its joint "
             f"(midpoint {1e3 * ph.length / 2:.2f} mm, length {1e3 * ph.length:.2f} mm)"
         )
-    left = result["objects"][0]["fingers"]["left"]
+    left = result["objects"][1]["fingers"]["left"]
     print(f"  relative error (eq. 21) at the end: {left['relative_error_final']:.3f}")
 
 

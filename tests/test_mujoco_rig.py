@@ -46,8 +46,9 @@ BALANCE_TOL = 1e-3
 
 @pytest.fixture(scope="module")
 def grasp() -> GraspRecord:
-    """The 30 mm rigid cylinder grasp with the default settings (3.5 s simulated)."""
-    return run_grasp("rigid30")
+    """The 60 mm rigid cylinder grasp (proximal and distal contacts) with the default
+    settings (3.5 s simulated)."""
+    return run_grasp("rigid60")
 
 
 @pytest.fixture(scope="module")
@@ -275,7 +276,11 @@ def test_estimate_is_exact_where_the_hypotheses_hold():
     """Frictionless face contacts push along the phalanx normals (H2*); given the true
     contact points instead of the midpoints (H1*), the estimator recovers MuJoCo's forces
     to the balance tolerance. At the midpoints it does not: the error is H1*'s."""
-    obj = dataclasses.replace(OBJECTS["rigid30"], friction=0.0)
+    # a 30 mm cylinder between close fingers (45 mm apart), touched by the proximal and
+    # distal faces: without friction the experiments' objects slip out to the fingertips
+    obj = dataclasses.replace(
+        OBJECTS["rigid30"], center=(0.0, 0.0175), spacing=0.045, friction=0.0
+    )
     rec = run_grasp(obj)
     cmp = compare(rec)
     fg = rec.fingers()["left"]
@@ -330,6 +335,12 @@ def test_bad_inputs_name_the_culprit():
         SimSettings(timestep=0.0)
     with pytest.raises(hm.ParameterError, match="record_every"):
         SimSettings(record_every=1e-5)
+    with pytest.raises(hm.ParameterError, match="rest_speed"):
+        SimSettings(rest_speed=0.0)
+    with pytest.raises(hm.ParameterError, match="rest_timeout"):
+        SimSettings(rest_timeout=-1.0)
+    with pytest.raises(hm.ParameterError, match="noslip_iterations"):
+        SimSettings(noslip_iterations=2.5)
     with pytest.raises(hm.ParameterError, match="radius"):
         GraspObject("bad", -0.01, (0.0, 0.02))
     with pytest.raises(hm.ParameterError, match="solimp"):

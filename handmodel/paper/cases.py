@@ -42,6 +42,9 @@ class Cases:
         tolerance: ``fit_tolerance`` for ``located`` (relative torque residual a
             contact model may leave: the torques of simulated grasps are consistent to
             about 1e-3 only).
+        source: Where the cases come from (the MuJoCo grasps: the object's name).
+        points: (N, m, 3) true points of application in the base frame [m] (NaN
+            without contact), when known.
     """
 
     name: str
@@ -55,6 +58,8 @@ class Cases:
     normal: np.ndarray
     location: np.ndarray
     tolerance: float = 1e-6
+    source: str = ""
+    points: np.ndarray | None = None
 
     @property
     def size(self) -> int:
@@ -147,50 +152,66 @@ def _balanced_per_phalanx(keep: np.ndarray, which: np.ndarray, m: int, most: int
 
 
 def grasp_cases(
-    objects=("rigid30", "rigid60", "soft60"), every: int = 10, tolerance: float = 1e-2
+    objects=("rigid30", "rigid60", "soft60"),
+    every: int = 10,
+    tolerance: float = 1e-2,
+    settings=None,
 ) -> list[Cases]:
-    """Samples of the MuJoCo cylinder grasps, one :class:`Cases` per finger.
+    """Samples of the MuJoCo cylinder grasps, one :class:`Cases` per object and finger.
 
     Every ``every``-th recorded sample with tendon force above 1 N whose recorded
     balance closes (``|r f - E - G - sum J^T F_true| <= tolerance |r f|``: the motion
-    is slow enough to be quasi-static), for the three objects.
+    is slow enough to be quasi-static), for each object. Each object's cases carry the
+    fingers of its own simulation (:meth:`GraspRecord.fingers`) and its name in
+    ``source``.
+
+    Args:
+        objects: Names of :data:`~handmodel.sim.mujoco.objects.OBJECTS` or
+            :class:`~handmodel.sim.mujoco.objects.GraspObject` instances.
+        every: Keep one recorded sample in ``every``.
+        tolerance: Relative balance a sample must close to; also ``located``'s
+            ``fit_tolerance``.
+        settings: The simulation settings (default :class:`SimSettings`).
 
     Raises:
         OptionalDependencyError: MuJoCo is not installed.
     """
     from ..sim.mujoco.rig import run_grasp
 
-    params = softhand.DEFAULTS
-    per_side: dict[str, dict[str, list]] = {side: {} for side in SIDES}
-    fingers = None
-    g = None
+    out = []
     for obj in objects:
-        rec = run_grasp(obj)
-        fingers = fingers or rec.fingers()
+        rec = run_grasp(obj, settings)
+        fingers = rec.fingers()
         g = np.asarray(rec.settings.gravity, float)
         for side in SIDES:
-            rows, surfaces = per_side[side], phalanx_surfaces(fingers[side])
+            rows: dict[str, list] = {}
+            surfaces = phalanx_surfaces(fingers[side])
             for t in range(0, len(rec), every):
                 sample = _grasp_sample(rec, side, fingers[side], surfaces, t, tolerance)
                 for key, v in (sample or {}).items():
                     rows.setdefault(key, []).append(v)
-    return [
-        Cases(
-            "mujoco_grasps",
-            fingers[side],
-            params,
-            1.0,
-            q=np.array(rows["q"]),
-            f=np.array(rows["f"]),
-            g=g,
-            vectors=np.array(rows["vec"]),
-            normal=np.array(rows["n"]),
-            location=np.array(rows["u"]),
-            tolerance=tolerance,
-        )
-        for side, rows in per_side.items()
-        if rows
-    ]
+            if rows:
+                out.append(_grasp_family(rec.name, fingers[side], g, rows, tolerance))
+    return out
+
+
+def _grasp_family(name: str, finger: Finger, g, rows: dict[str, list], tolerance: float):
+    """One object's and finger's samples as a :class:`Cases` of ``mujoco_grasps``."""
+    return Cases(
+        "mujoco_grasps",
+        finger,
+        softhand.DEFAULTS,
+        1.0,
+        q=np.array(rows["q"]),
+        f=np.array(rows["f"]),
+        g=g,
+        vectors=np.array(rows["vec"]),
+        normal=np.array(rows["n"]),
+        location=np.array(rows["u"]),
+        tolerance=tolerance,
+        source=name,
+        points=np.array(rows["p"]),
+    )
 
 
 def _grasp_sample(rec, side: str, fg: Finger, surfaces, t: int, tolerance: float) -> dict | None:
@@ -219,4 +240,5 @@ def _grasp_sample(rec, side: str, fg: Finger, surfaces, t: int, tolerance: float
         if np.all(np.isfinite(p)) and F[k] @ nrm[k] > CONTACT_THRESHOLD:
             local = rotations[0, k].T @ (p - origins[0, k])
             u[k] = float(np.clip((local - srf.start) @ srf.tangent / srf.length, 0, 1))
-    return {"q": q, "f": rec.f[t], "vec": F, "n": np.einsum("kc,kc->k", F, nrm), "u": u}
+    n = np.einsum("kc,kc->k", F, nrm)
+    return {"q": q, "f": rec.f[t], "vec": F, "n": n, "u": u, "p": rec.point[t, s_i]}

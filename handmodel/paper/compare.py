@@ -26,8 +26,10 @@ Cases:
 * **MuJoCo grasps** (:mod:`handmodel.sim.mujoco.rig`, when MuJoCo is installed):
   every 10th recorded sample of the paper's three cylinder grasps (tendon force above
   1 N, motion slow enough that the recorded balance closes to 1 % of ``|r f|``), both
-  fingers; the true force is MuJoCo's summed contact force on each phalanx, projected
-  on the flexion plane, at its recorded point; friction coefficient 1 as in the
+  fingers, each object's samples with its own simulation's fingers (one
+  :class:`Cases` per object and finger, pooled); the true force is MuJoCo's
+  summed contact force on each phalanx, projected on the flexion plane, at its
+  recorded point; friction coefficient 1 as in the
   simulation, and ``located`` accepts a 1 % torque residual (``fit_tolerance``).
 
 Metrics (per family and estimator):
@@ -303,8 +305,9 @@ def _setup(seed: int, n_cases: int, sizes: dict[str, int]) -> dict:
         "single_relaxed_sampling": "2 x cases drawn, equal kept cases per touched phalanx",
         "cases_kept": sizes,
         "truth": "quasi-static equilibria (handmodel.sim.quasistatic), interior only; "
-        "MuJoCo grasps: every 10th settled sample (balance closes to 1e-2 |r f|) of "
-        "each cylinder grasp, both fingers, friction 1, located fit_tolerance 1e-2",
+        "MuJoCo grasps: every 10th quasi-static sample (balance closes to 1e-2 |r f|) of "
+        "each cylinder grasp, with that grasp's own fingers, both fingers, friction 1, "
+        "located fit_tolerance 1e-2",
         "timing": "wall-clock build + solve per family divided by its size, this run",
     }
 

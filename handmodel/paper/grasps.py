@@ -88,8 +88,13 @@ class GraspComparison:
             "max_equality_error_rad": float(rec.equality_error.max()),
             "limit_active_at_end": bool(rec.limit_active[-1]),
             "final_speed_rad_s": float(rec.speed[-1]),
+            "at_rest": rec.at_rest,
+            "rest_speed_rad_s": rec.settings.rest_speed,
+            "hold_s": float(rec.time[-1] - rec.settings.ramp_time),
             "fingers": {},
         }
+        margin = rec.limit_margin()
+        hold = rec.hold
         true_c, est_c = self.in_contact()
         rms, rel = self.rms_error(), self.relative_error()
         for s_i, side in enumerate(SIDES):
@@ -108,6 +113,10 @@ class GraspComparison:
                 "rms_error_N": float(rms[s_i]),
                 "relative_error_final": float(rel[s_i]),
                 "balance_residual_relative": float(np.linalg.norm(bal) / max(rf, 1e-300)),
+                "limit_margin_final_deg": np.degrees(margin[s_i]).tolist(),
+                "true_normal_hold_drift_N": float(
+                    np.abs(self.true_normal[hold, s_i] - self.true_normal[-1, s_i]).max()
+                ),
                 "estimate_valid_final": bool(self.valid[-1, s_i]),
             }
         return out
@@ -265,7 +274,7 @@ def table(summaries: Sequence[dict], side: str = "left") -> str:
     head = (
         f"{'object':<9}{'f [N]':>7}  {'true N [N] (prox, mid, dist)':<30}"
         f"{'estimated [N]':<24}{'contact true/est':<18}{'RMS [N]':>8}{'rel. err':>9}"
-        f"{'balance':>9}"
+        f"{'balance':>9}{'prox. margin':>13}"
     )
     lines = [head, "-" * len(head)]
     for s in summaries:
@@ -282,6 +291,7 @@ def table(summaries: Sequence[dict], side: str = "left") -> str:
             f"{flags(fs['in_contact_true']) + ' / ' + flags(fs['in_contact_estimated']):<18}"
             f"{fs['rms_error_N']:>8.3f}{fs['relative_error_final']:>9.3f}"
             f"{fs['balance_residual_relative']:>9.1e}"
+            f"{fs['limit_margin_final_deg'][0]:>9.1f} deg"
         )
     return "\n".join(lines)
 
@@ -329,19 +339,28 @@ def reproduce_grasps(
         comparisons.append(cmp)
         summaries.append(cmp.summary())
         if verbose:
-            print(f"simulated {rec.name}: {len(rec)} samples, {rec.time[-1]:.2f} s")
+            rest = "at rest" if rec.at_rest else "NOT at rest"
+            print(
+                f"simulated {rec.name}: {len(rec)} samples, {rec.time[-1]:.2f} s, {rest} "
+                f"(largest joint speed {rec.speed[-1]:.1e} rad/s)"
+            )
     plot_forces(comparisons, out / "grasps_forces.png")
     plot_postures(comparisons, out / "grasps_postures.png")
     if images and len(images) == len(comparisons):
         _save_images(images, [c.record.name for c in comparisons], out / "grasps_mujoco.png")
     result = {
         "description": (
-            "Grasp experiments of Fig. 10-11 rebuilt in MuJoCo from urdf/softhand_gripper.urdf. "
+            "Grasp experiments of Fig. 10-11 rebuilt in MuJoCo from softhand.gripper_urdf() "
+            "with the object's finger spacing (the same gripper for all). "
             "True force: MuJoCo contact forces summed per phalanx, projected on the phalanx "
             "palmar normal. Estimate: the paper's eq. (19) from half angles, tendon force "
             f"and gravity. Contact: normal force > {CONTACT_THRESHOLD} N. RMS: over every "
             "recorded sample and phalanx. Relative error: eq. (21) at the final sample. "
-            "Balance: |r f - E - G - sum J^T F_true| / |r f| at the final sample."
+            "Balance: |r f - E - G - sum J^T F_true| / |r f| at the final sample. The hold "
+            "lasts until the largest joint speed is below rest_speed (at_rest): the final "
+            "sample is a static equilibrium. Limit margin: distance of each relative joint "
+            "angle to its nearer limit at the end [deg]. Hold drift: largest change of a "
+            "true normal force from the start of the hold to its end [N]."
         ),
         "settings": _plain(settings or SimSettings()),
         "images": render_note,
@@ -364,7 +383,8 @@ def _save_images(images: Sequence[np.ndarray], titles: Sequence[str], path: Path
     save_figure(fig, path, dpi=80)
 
 
-#: Settings of ``--quick`` runs: a shorter ramp and hold (the grasps settle less).
+#: Settings of ``--quick`` runs: a shorter ramp and minimum hold (the hold still lasts
+#: until the grasp is at rest).
 QUICK_SETTINGS = SimSettings(ramp_time=1.0, settle_time=0.3)
 
 

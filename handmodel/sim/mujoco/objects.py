@@ -101,15 +101,30 @@ class GraspObject:
         return 2 * self.radius
 
 
-#: The paper's three objects: 30 mm rigid, 60 mm rigid, 60 mm soft (diameters). Each sits
-#: between the fingers at about the height of the proximal phalanges' midpoints; the
-#: fingers are spaced so their extended palmar faces clear it by 0.5 mm (30 mm: spacing
-#: 45 mm) or 0.1 mm (60 mm: the bundled gripper's 74.2 mm) on each side.
+#: The finger spacing of the grasp experiments [m]: one gripper for every object. The
+#: extended palmar faces are 62.2 mm apart (the fingers are 14 mm thick), so the 60 mm
+#: cylinders clear them by 1.1 mm on each side and the fingers must move to touch them.
+GRASP_SPACING = 0.0762
+
+#: The paper's three objects: 30 mm rigid, 60 mm rigid, 60 mm soft (diameters), all on
+#: the same gripper (:data:`GRASP_SPACING`). Each is held by a mount in a fixed place
+#: midway between the fingers, clear of the extended fingers; the closing fingers come to
+#: it. The 60 mm cylinders sit at the height of the proximal phalanges (axis 15 mm above
+#: the finger bases), the 30 mm one at 35 mm, where the closing fingertips pinch it (lower,
+#: the proximal phalanges cannot reach it and the fingertips cross under it). "Soft" is
+#: MuJoCo's soft contact (a compliant contact law, millimetres of penetration) on a rigid
+#: cylinder, not a deformable body.
 OBJECTS: dict[str, GraspObject] = {
-    "rigid30": GraspObject("rigid30", 0.015, (0.0, 0.0175), spacing=0.045),
-    "rigid60": GraspObject("rigid60", 0.030, (0.0, 0.015)),
+    "rigid30": GraspObject("rigid30", 0.015, (0.0, 0.035), spacing=GRASP_SPACING),
+    "rigid60": GraspObject("rigid60", 0.030, (0.0, 0.015), spacing=GRASP_SPACING),
     "soft60": GraspObject(
-        "soft60", 0.030, (0.0, 0.015), soft=True, solref=(0.02, 1.0), solimp=(0.9, 0.95, 0.01)
+        "soft60",
+        0.030,
+        (0.0, 0.015),
+        soft=True,
+        solref=(0.02, 1.0),
+        solimp=(0.9, 0.95, 0.01),
+        spacing=GRASP_SPACING,
     ),
 }
 
@@ -146,6 +161,15 @@ class SimSettings:
         armature: Rotor inertia added to every half joint [kg m^2] (zero at rest).
         gravity: Gravity in the palm frame [m/s^2].
         equality_solref: MuJoCo ``solref`` of the rolling-joint equalities.
+        noslip_iterations: Iterations of MuJoCo's noslip solver after each step. MuJoCo's
+            friction is a soft constraint: without it, a contact under a tangential load
+            slips slowly for ever (a creep of hundredths of rad/s); with it, friction
+            holds and the grasp comes to rest.
+        rest_speed: The hold goes on past ``settle_time`` until the largest joint speed
+            is below this [rad/s]: the reported grasp is a static equilibrium.
+        rest_timeout: Longest extra hold after ``settle_time`` waiting for rest [s]; a
+            grasp still moving then is reported as not at rest
+            (:attr:`GraspRecord.at_rest`), never as settled.
     """
 
     f_final: float = 10.0
@@ -157,18 +181,31 @@ class SimSettings:
     armature: float = 1e-6
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
     equality_solref: tuple[float, float] = (5e-4, 1.0)
+    noslip_iterations: int = 10
+    rest_speed: float = 1e-6
+    rest_timeout: float = 5.0
 
     def __post_init__(self) -> None:
-        for name in ("f_final", "settle_time", "damping", "armature"):
+        for name in ("f_final", "settle_time", "damping", "armature", "rest_timeout"):
             v = getattr(self, name)
             _require(_non_negative(v), f"SimSettings.{name} must be >= 0, got {v}")
         for name in ("ramp_time", "timestep", "record_every"):
             v = getattr(self, name)
             _require(_positive(v), f"SimSettings.{name} must be > 0 [s], got {v}")
         _require(
+            _positive(self.rest_speed),
+            f"SimSettings.rest_speed must be > 0 [rad/s], got {self.rest_speed}",
+        )
+        _require(
             self.record_every >= self.timestep,
             f"SimSettings.record_every ({self.record_every} s) must be >= the timestep "
             f"({self.timestep} s)",
+        )
+        _require(
+            isinstance(self.noslip_iterations, (int, np.integer))
+            and not isinstance(self.noslip_iterations, bool)
+            and self.noslip_iterations >= 0,
+            f"SimSettings.noslip_iterations must be an integer >= 0, got {self.noslip_iterations}",
         )
         g = np.asarray(self.gravity, float)
         _require(
@@ -179,8 +216,13 @@ class SimSettings:
 
     @property
     def duration(self) -> float:
-        """Total simulated time [s]."""
+        """Simulated time before the rest check: ramp and minimum hold [s]."""
         return self.ramp_time + self.settle_time
+
+    @property
+    def longest(self) -> float:
+        """Longest simulated time: ramp, hold and :attr:`rest_timeout` [s]."""
+        return self.duration + self.rest_timeout
 
     def tendon_force(self, t) -> np.ndarray:
         """The commanded tendon force at time ``t`` [s]: a smoothstep ramp [N]."""

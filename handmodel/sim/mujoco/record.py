@@ -74,6 +74,26 @@ class GraspRecord:
     def __len__(self) -> int:
         return len(self.time)
 
+    @property
+    def at_rest(self) -> bool:
+        """Whether the last sample is at rest: its largest joint speed is below the
+        settings' ``rest_speed``."""
+        return bool(self.speed[-1] < self.settings.rest_speed)
+
+    @property
+    def hold(self) -> np.ndarray:
+        """(T,) bool: the samples of the hold, after the ramp (the force constant)."""
+        return self.time >= self.settings.ramp_time - 1e-12
+
+    def limit_margin(self, sample: int = -1) -> np.ndarray:
+        """(2, n) distance of each coordinate to its nearer joint limit at a sample, in
+        relative phalanx angle (twice the half angle) [rad]; negative past a limit."""
+        margin = np.empty_like(self.q[sample])
+        for s_i, fg in enumerate(self.fingers().values()):
+            h = self.q[sample, s_i]
+            margin[s_i] = 2 * np.minimum(h - np.asarray(fg.lower), np.asarray(fg.upper) - h)
+        return margin
+
     def fingers(self) -> dict[str, Finger]:
         """``{side: Finger}`` built from the record's URDF (palm as base frame)."""
         return gripper_fingers(urdf.load(self.urdf, from_string=True))

@@ -21,20 +21,25 @@ loads (:mod:`handmodel.sim.mujoco.mjcf`), plus what a URDF cannot say:
 * **Contacts**: the phalanges touch the object and the other finger's phalanges, never
   their own finger, the palm or the finger bases.
 * **Objects**: cylinders with their axis normal to the flexion plane, fixed in the world
-  (held by the experimenter's mount): 30 mm and 60 mm rigid (stiff contact,
+  (held by the experimenter's mount), all grasped by the same gripper (finger spacing
+  :data:`~handmodel.sim.mujoco.objects.GRASP_SPACING`), clear of the extended fingers:
+  the closing fingers come to them. 30 mm and 60 mm rigid (stiff contact,
   ``solref = (0.002, 1)``, ``solimp = (0.99, 0.999, 0.001)``: hundredths of a millimetre
   of penetration), 60 mm soft (MuJoCo soft contact, ``solref = (0.02, 1)``,
-  ``solimp = (0.9, 0.95, 0.01)``: millimetres). Friction coefficient 1 (the paper covers
-  its objects with neoprene), elliptic friction cones. The object's geom has priority,
-  so its friction, ``solref`` and ``solimp`` are those of its contacts (MuJoCo would
-  otherwise mix them with the phalanges' defaults).
+  ``solimp = (0.9, 0.95, 0.01)``: millimetres; a compliant contact law on a rigid
+  cylinder, not a deformable body). Friction coefficient 1 (the paper covers
+  its objects with neoprene), elliptic friction cones, and MuJoCo's noslip solver
+  (``SimSettings.noslip_iterations``) so that friction holds instead of creeping. The
+  object's geom has priority, so its friction, ``solref`` and ``solimp`` are those of its
+  contacts (MuJoCo would otherwise mix them with the phalanges' defaults).
 
-The motor force ramps smoothly from 0 to its final value, then holds while the gripper
-settles. At every recorded instant the record holds the half angles, the tendon force
-and the TRUE contact force on every phalanx: the sum of MuJoCo's contact forces
-(``mj_contactForce``) on that phalanx, as the force the phalanx exerts on what it
-touches (the library's sign), its point of application and the residual moment when a
-phalanx has several contacts.
+The motor force ramps smoothly from 0 to its final value, then holds until the gripper
+is at rest (largest joint speed below ``SimSettings.rest_speed``, 1e-6 rad/s): the last
+sample is a static equilibrium. At every recorded instant the record holds the half
+angles, the tendon force and the TRUE contact force on every phalanx: the sum of
+MuJoCo's contact forces (``mj_contactForce``) on that phalanx, as the force the phalanx
+exerts on what it touches (the library's sign), its point of application and the
+residual moment when a phalanx has several contacts.
 
 The estimator then sees only the posture, the tendon force and gravity, as on the real
 gripper. Its output (a normal force per phalanx, at the midpoint) is compared with the
@@ -155,6 +160,8 @@ class GripperRig:
             gravity=_mjcf._fmt(s.gravity),
             integrator="implicitfast",
             cone="elliptic",
+            noslip_iterations=str(s.noslip_iterations),
+            noslip_tolerance="1e-12",  # MuJoCo's 1e-6 leaves a creep of 3e-6 rad/s
         )
         world = ET.SubElement(root, "worldbody")
         # a camera looking along +y at the flexion plane, for offscreen images
@@ -372,6 +379,10 @@ class GripperRig:
     def run(self, progress=None) -> GraspRecord:
         """Ramp the tendon, hold, and record (see :class:`SimSettings`).
 
+        The hold lasts ``settle_time``, then goes on until the largest joint speed is
+        below ``rest_speed`` (at most ``rest_timeout`` more); the last sample is the
+        state where it stopped, at rest unless :attr:`GraspRecord.at_rest` says not.
+
         Args:
             progress: Optional callable ``progress(fraction)`` called at each record.
 
@@ -383,14 +394,16 @@ class GripperRig:
         mujoco.mj_resetData(m, d)
         mujoco.mj_forward(m, d)
         steps = round(s.duration / s.timestep)
+        longest = round(s.longest / s.timestep)
         every = max(1, round(s.record_every / s.timestep))
         rows: dict[str, list] = {k: [] for k in _RECORD_KEYS}
-        for k in range(steps + 1):
-            if k % every == 0 or k == steps:
+        for k in range(longest + 1):
+            done = k == longest or (k >= steps and self._speed() < s.rest_speed)
+            if k % every == 0 or done:
                 self._record(rows)
                 if progress is not None:
-                    progress(k / steps)
-            if k == steps:
+                    progress(min(k / steps, 1.0))
+            if done:
                 break
             d.ctrl[0] = float(s.tendon_force(d.time + s.timestep))
             self._apply_ligaments()
@@ -405,6 +418,10 @@ class GripperRig:
             joint_names=self.joint_names,
             **{k: np.array(v) for k, v in rows.items()},
         )
+
+    def _speed(self) -> float:
+        """The largest joint speed now [rad/s]."""
+        return float(np.abs(self.data.qvel).max()) if self.model.nv else 0.0
 
     def _record(self, rows: dict[str, list]) -> None:
         mujoco = _mujoco()
@@ -428,7 +445,7 @@ class GripperRig:
         rows["equality_error"].append(float(err))
         limit = int(mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT)
         rows["limit_active"].append(bool(np.any(d.efc_type[: d.nefc] == limit)))
-        rows["speed"].append(float(np.abs(d.qvel).max()) if m.nv else 0.0)
+        rows["speed"].append(self._speed())
 
 
 _RECORD_KEYS = (

@@ -11,8 +11,10 @@ import pytest
 
 pytest.importorskip("mujoco", reason="the MuJoCo rig needs the [sim] extra")
 
+import handmodel as hm
 from handmodel.designs import softhand
 from handmodel.paper.cases import grasp_cases
+from handmodel.paper.compare import evaluate
 from handmodel.paper.grasps import QUICK_SETTINGS, compare
 from handmodel.sim.mujoco.objects import (
     CONTACT_THRESHOLD,
@@ -117,6 +119,19 @@ def test_grasp_cases_come_from_their_own_grasp(records):
         assert np.all(gap < 1e-9) and np.all(gap > -depth), (c.source, gap.min(), gap.max())
         if o.soft:  # not the rigid 60 mm one, of the same size
             assert gap.min() < -1e-4
+    # the comparison pools the six families; the paper's eq. (21) error, rederived
+    res = evaluate(cases, {"paper": {"method": "paper"}})["paper"]
+    rel = []
+    for c in cases:
+        est = hm.ContactEstimator(c.finger, PARAMS.ligament(), PARAMS.r).estimate(c.q, c.f, c.g)
+        vec = est.forces[..., None] * c.finger.contact_directions(c.q)
+        truth = c.vectors.reshape(c.size, -1)
+        norm = np.linalg.norm(truth, axis=1)
+        err = np.linalg.norm(vec.reshape(c.size, -1) - truth, axis=1)
+        forced = norm > CONTACT_THRESHOLD
+        rel.append(err[forced] / norm[forced])
+    np.testing.assert_allclose(res["relative_error_median"], np.median(np.concatenate(rel)))
+    assert 0.0 < res["detection_accuracy"] <= 1.0
 
 
 def _closes(rec, s_i: int, t: int) -> bool:

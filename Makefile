@@ -21,14 +21,17 @@ demo: $(STAMP)
 	@echo "The handmodel command is $(BIN)/handmodel. To call it as handmodel, put it on PATH:"
 	@echo "  source $(BIN)/activate    (or: export PATH=\"\$$PWD/$(BIN):\$$PATH\")"
 
-test: $(STAMP)
-	$(BIN)/python -m ruff check .
-	$(BIN)/python -m ruff format --check .
+test: lint
 	$(BIN)/python -m pytest -q
 
+# ruff, then mypy on the package (settings in pyproject.toml, cache in .mypy_cache).
 lint: $(STAMP)
 	$(BIN)/python -m ruff check .
 	$(BIN)/python -m ruff format --check .
+	@echo "mypy handmodel (type check)"
+	@$(BIN)/python -m mypy --cache-dir .mypy_cache handmodel || { \
+	  echo "mypy: the type errors above fail the lint; fix the annotations" \
+	  "(a '# type: ignore[code]' only with its code and the reason)" >&2; exit 1; }
 
 format: $(STAMP)
 	$(BIN)/python -m ruff format .
@@ -47,4 +50,4 @@ bench: $(STAMP)
 	for f in benchmarks/bench_*.py; do $(BIN)/python $$f || exit 1; done
 
 clean:
-	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache
+	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache .mypy_cache

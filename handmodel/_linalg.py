@@ -59,7 +59,7 @@ def _lambda_max_sym3(b00, b11, b22, b01, b02, b12) -> np.ndarray:
     low = np.flatnonzero(r < 0)
     if len(low):
         lam3 = q[low] + 2.0 * p[low] * np.cos(phi[low] + 2.0 * np.pi / 3.0)
-        top = _top_of_complement(*(b[low] for b in (b00, b11, b22, b01, b02, b12)), lam3)
+        top = _top_of_complement(b00[low], b11[low], b22[low], b01[low], b02[low], b12[low], lam3)
         lam[low] = np.where(np.isfinite(top), top, lam[low])
     return lam
 

@@ -22,7 +22,8 @@ def bar(total: int, desc: str) -> Iterator[Any]:
     The bar is advanced by hand (``bar.update(n)``); it is closed on exit.
     """
     enabled = None if sys.stderr.isatty() else False
-    it = progress(range(total), enabled, total=total, desc=desc, unit="sample")
+    # a tqdm bar (untyped), or the range itself without one
+    it: Any = progress(range(total), enabled, total=total, desc=desc, unit="sample")
     if not hasattr(it, "update"):
         yield None
         return

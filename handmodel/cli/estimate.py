@@ -89,7 +89,9 @@ def forces_table(target, meas, est, rows=slice(None)) -> tuple[list[str], np.nda
 
 def _estimate_blocks(target, meas, estimators, n: int) -> tuple[list[str], np.ndarray, int]:
     """Header, rows and invalid count, estimating :data:`BLOCK` samples at a time."""
-    header, blocks, nbad = [], [], 0
+    header: list[str] = []
+    blocks: list[np.ndarray] = []
+    nbad = 0
     with bar(n, "estimating") as b:
         for s in range(0, n, BLOCK):
             sl = slice(s, min(s + BLOCK, n))

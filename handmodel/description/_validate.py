@@ -87,14 +87,16 @@ def _check_tree(joints, link_names: list[str], label: str, limits: URDFLimits) -
     children: dict[str, list[str]] = {name: [] for name in link_names}
     for e in joints:
         jname = e.get("name")
+        ends: dict[str, str] = {}
         for tag in ("parent", "child"):
             lk = _link_of(e, tag)
-            if lk not in known:
+            if lk is None or lk not in known:
                 raise URDFError(
                     f"joint {jname!r} names {tag} link {lk!r}, which the file does not define",
                     label,
                 )
-        parent, child = _link_of(e, "parent"), _link_of(e, "child")
+            ends[tag] = lk
+        parent, child = ends["parent"], ends["child"]
         if parent == child:
             raise URDFError(
                 f"joint {jname!r} has link {child!r} as both parent and child; a joint "

@@ -157,6 +157,8 @@ def load_mesh(robot: _urdf.RobotDescription, shape: Shape) -> tuple[np.ndarray, 
         tm = trimesh.load(str(path), force="mesh")
     except Exception as e:  # trimesh raises assorted types on unreadable files
         raise URDFError(f"link {shape.link!r}: cannot read mesh {path} ({e})") from e
+    if not isinstance(tm, trimesh.Trimesh):
+        raise URDFError(f"link {shape.link!r}: mesh {path} holds no triangle mesh")
     return np.asarray(tm.vertices) * np.asarray(shape.size), np.asarray(tm.faces)
 
 

@@ -10,7 +10,7 @@ Nothing here evaluates a posture other than the reference one.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,7 +61,9 @@ def _synergy_branch(robot, joint, synergy) -> bool:
     return bool(movable) and all(m in synergy for m in movable)
 
 
-def find_fingers(robot, synergy_joints):
+def find_fingers(
+    robot: _urdf.RobotDescription, synergy_joints: Collection[str]
+) -> tuple[list[str], list[tuple[str, list[str]]], list[str]]:
     """Palms, ``[(palm, chain)]`` and the movable joints above the palms."""
     synergy = set(synergy_joints)
     skip = {
@@ -184,7 +186,7 @@ def flexion_joints(
     robot: _urdf.RobotDescription,
     chain: Sequence[str],
     q_full: np.ndarray | None = None,
-    fixed: Sequence[str] = (),
+    fixed: Collection[str] = (),
 ) -> tuple[list[str], dict[str, str]]:
     """Which joints of a chain flex the finger at its held configuration, and why the
     others are held.
@@ -454,7 +456,12 @@ def _tip_point(placed: _Placed, link, M_link, tip, previous) -> np.ndarray:
     name = _default_tip_link(robot, link)
     if name is not None:
         end = _tip_link_point(robot, link, M_link, name)
-        axis = M_link.rotation.T @ robot.parent_joint(link).axis
+        joint = robot.parent_joint(link)
+        if joint is None:
+            raise FingerError(
+                f"phalanx {link!r} is the root link; a phalanx hangs from its joint", link=link
+            )
+        axis = M_link.rotation.T @ joint.axis
         if np.linalg.norm(end - (end @ axis) * axis) > _ON_AXIS:
             return end
         # a frame at the joint origin (on its axis) is no fingertip: use the geometry

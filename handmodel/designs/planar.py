@@ -181,7 +181,7 @@ def _synergy_mimics(mimics, synergy) -> list[tuple[str, float, float] | None]:
         raise ParameterError(
             f"synergy needs {len(mimics)} ratios (one per joint), got {len(ratios)}"
         )
-    out = []
+    out: list[tuple[str, float, float] | None] = []
     for i, (m, ratio) in enumerate(zip(mimics, ratios)):
         if m is not None:
             raise ParameterError(

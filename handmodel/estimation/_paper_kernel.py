@@ -11,6 +11,7 @@ limits and flags), so that both agree to round-off. Arrays and units: see
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numba as nb
 import numpy as np
@@ -21,7 +22,7 @@ ELASTIC_NONE, ELASTIC_LIGAMENT, ELASTIC_LINEAR, ELASTIC_GIVEN = 0, 1, 2, 3
 #: Samples per parallel block (scratch buffers are allocated once per block).
 BLOCK = 512
 
-_JIT = {"cache": True, "error_model": "numpy", "nogil": True}
+_JIT: dict[str, Any] = {"cache": True, "error_model": "numpy", "nogil": True}
 
 
 @nb.njit(**_JIT)

@@ -21,13 +21,13 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping
 from types import MappingProxyType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .. import _linalg
 from .._validation import as_batch, as_real, as_samples, as_vectors, unbatch
-from ..exceptions import InputError, ParameterError
+from ..exceptions import FingerError, InputError, ParameterError
 from ..model.finger import Finger
 from ..terms.elastic import ElasticField, field_size
 from ..terms.transmission import Transmission
@@ -35,6 +35,9 @@ from . import stops
 from ._finite import finite_rows, solve_finite
 from .methods import get_method, method_names, resolve_options
 from .problem import Estimate, EstimationProblem
+
+if TYPE_CHECKING:
+    from .fused import FusedPaper
 
 #: Names of the registered estimation methods (:data:`handmodel.estimation.methods.METHODS`).
 METHODS = method_names()
@@ -123,7 +126,7 @@ class ContactEstimator:
         from .fused import choose_kernel
 
         self.kernel, self.kernel_reason = choose_kernel(self, kernel)
-        self._fused = None
+        self._fused: FusedPaper | None = None
 
     @property
     def options(self) -> Mapping[str, Any]:
@@ -157,12 +160,14 @@ class ContactEstimator:
         fg = self.finger
         arr, single, f_arr, gs = self._inputs(q, f, g)
         N = len(arr)
-        E = np.zeros((N, fg.n)) if self.elastic is None else self._elastic(arr)
+        E = self._elastic(arr)
         # A, frames and gravity in one evaluation by the finger's backend (the compiled
         # planar chain: one pass over chunks, without the contact Jacobians)
         with np.errstate(over="ignore", invalid="ignore"):  # overflow is flagged per sample
             contact = fg.contact_problem(arr, gs)
         A, points, dirs, G = contact.A, contact.points, contact.directions, contact.gravity
+        if points is None or dirs is None:  # asked for with frames=True (the default)
+            raise FingerError(f"finger {fg.name!r}: its backend returned no contact frames")
         if G is None:
             G = np.zeros((N, fg.n))
         with np.errstate(over="ignore", invalid="ignore"):
@@ -197,6 +202,9 @@ class ContactEstimator:
         return arr, single, f_arr, gs
 
     def _elastic(self, q: np.ndarray) -> np.ndarray:
+        """``E(q)`` (N, n) [N m] for ``q`` (N, n), zeros without a field."""
+        if self.elastic is None:
+            return np.zeros(q.shape)
         with np.errstate(over="ignore", invalid="ignore"):  # checked just below
             E = np.asarray(self.elastic.torque(q), dtype=float)
         if E.shape != q.shape:

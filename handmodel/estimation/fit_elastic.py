@@ -172,6 +172,7 @@ def fit_elastic(
     names = list(names) if names is not None else [f"joint {i + 1}" for i in range(q.shape[1])]
     fixed = tuple(fixed)
     evaluations = 0
+    fitted: LinearSpring | SoftHandLigament | CustomField
     if isinstance(elastic, LinearSpring):
         _known(fixed, ("k", "q0"), "LinearSpring")
         fitted = _fit_springs(elastic, q, y, mask, fixed, names)

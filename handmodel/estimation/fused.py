@@ -137,7 +137,9 @@ class FusedPaper:
         self._k = _kernel_module()
         self._source = (estimator.finger, estimator.elastic, estimator.transmission)
         fg = estimator.finger
-        chain: PlanarChain = fg.backend
+        chain = fg.backend
+        if not isinstance(chain, PlanarChain):
+            raise ParameterError(f"the fused kernel cannot run: {unsupported_reason(estimator)}")
         self.chain = chain
         self.n, self.m = fg.n, fg.m
         mats = chain.contact_matrices(fg.contact_points_local, fg.contact_directions_local)
@@ -157,7 +159,7 @@ class FusedPaper:
     def _elastic_setup(self, field) -> None:
         k, n = self._k, self.n
         zeros = np.zeros(n)
-        self._e = (zeros, zeros, zeros, zeros)
+        self._e: tuple[np.ndarray, ...] = (zeros, zeros, zeros, zeros)
         self._ks = 0.0
         if field is None:
             self._ekind = k.ELASTIC_NONE
@@ -197,11 +199,12 @@ class FusedPaper:
         csr = self._csr.get(key)
         if csr is None:
             blocks = list(self._base)
-            G = self.chain.gravity_matrix
-            if gcomp == 1:  # folded as the planar chain folds it
-                blocks.append(np.einsum("kcn,c->kn", G, gs))
-            elif gcomp == 3:
-                blocks.append(G.reshape(self.chain.K, 3 * self.n))
+            if gs is not None:
+                G = self.chain.gravity_matrix
+                if gcomp == 1:  # folded as the planar chain folds it
+                    blocks.append(np.einsum("kcn,c->kn", G, gs))
+                else:
+                    blocks.append(G.reshape(self.chain.K, 3 * self.n))
             M = np.concatenate(blocks, axis=1)
             cols, rows = np.nonzero(M.T)  # column-major: rows ascending per column
             colptr = np.zeros(M.shape[1] + 1, dtype=np.int64)

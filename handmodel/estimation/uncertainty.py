@@ -27,8 +27,10 @@ import copy
 import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._validation import as_batch, as_samples
 from ..exceptions import ParameterError
@@ -53,10 +55,21 @@ class Noise:
             its magnitude (at least ``step`` times its standard deviation).
     """
 
-    q: float | np.ndarray = 0.0
+    # The default is an array-like like any argument: __post_init__ stores an array.
+    q: np.ndarray = 0.0  # type: ignore[assignment]
     f: float = 0.0
-    parameters: Mapping[str, float | np.ndarray] = field(default_factory=dict)
+    parameters: Mapping[str, np.ndarray] = field(default_factory=dict)
     step: float = 1e-6
+
+    if TYPE_CHECKING:  # the constructor takes array-likes; __post_init__ stores arrays
+
+        def __init__(
+            self,
+            q: ArrayLike = 0.0,
+            f: float = 0.0,
+            parameters: Mapping[str, ArrayLike] = ...,  # default: none
+            step: float = 1e-6,
+        ) -> None: ...
 
     def __post_init__(self) -> None:
         q = _deviations(self.q, "Noise.q", " [rad]")

@@ -29,7 +29,7 @@ pad of a parallel linkage (which translates) it is the side the pad travels towa
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -94,7 +94,7 @@ def vote(values) -> int:
     return int(np.sign(total)) if np.isfinite(total) else 0
 
 
-def limit_vote(lower: Sequence[float], upper: Sequence[float]) -> int:
+def limit_vote(lower: Iterable[float], upper: Iterable[float]) -> int:
     """+1, -1 or 0 (undecided) from the coordinates' limit ranges [rad] (rule 3)."""
     mids = []
     for lo, hi in zip(lower, upper):
@@ -122,8 +122,8 @@ def facing_vote(points: np.ndarray, normals: np.ndarray, others: np.ndarray) -> 
 
 def decide(
     given: Closing | None,
-    lower: Sequence[float],
-    upper: Sequence[float],
+    lower: Iterable[float],
+    upper: Iterable[float],
     synergy: int = 0,
     facing: int = 0,
 ) -> Closing:
@@ -170,7 +170,7 @@ def orient(robot, coupling, phalanges: Sequence, sign: int) -> list:
             ends.append((M.translation + M.rotation @ p.midpoint, M.rotation @ p.normal))
         v = (ends[0][0] - ends[1][0]) / 2e-6
         n = ends[0][1] + ends[1][1]
-        along = float(n @ v) / max(np.linalg.norm(n), 1e-300)
-        flip = along < 0 if abs(along) > 1e-6 * max(np.linalg.norm(v), 1e-12) else own < 0
+        along = float(n @ v) / max(float(np.linalg.norm(n)), 1e-300)
+        flip = along < 0 if abs(along) > 1e-6 * max(float(np.linalg.norm(v)), 1e-12) else own < 0
         out.append(dataclasses.replace(p, normal=-p.normal) if flip else p)
     return out

@@ -11,6 +11,8 @@ import numpy as np
 from ..exceptions import ContactError
 
 if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
     from ..description.tree import Phalanx
 
 
@@ -29,6 +31,10 @@ class Contact:
     link: str
     point: np.ndarray
     direction: np.ndarray
+
+    if TYPE_CHECKING:  # the constructor takes array-likes; __post_init__ stores arrays
+
+        def __init__(self, link: str, point: ArrayLike, direction: ArrayLike) -> None: ...
 
     def __post_init__(self) -> None:
         point = np.array(self.point, dtype=float).reshape(-1)

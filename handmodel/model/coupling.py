@@ -27,8 +27,10 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._validation import as_batch
 from ..description.urdf import Mimic, RobotDescription
@@ -53,6 +55,16 @@ class Coupling:
     coordinate_names: tuple[str, ...]
     S: np.ndarray
     c: np.ndarray
+
+    if TYPE_CHECKING:  # the constructor takes what __post_init__ converts
+
+        def __init__(
+            self,
+            joint_names: Sequence[str],
+            coordinate_names: Sequence[str],
+            S: ArrayLike,
+            c: ArrayLike,
+        ) -> None: ...
 
     def __post_init__(self) -> None:
         S = np.array(self.S, dtype=float)

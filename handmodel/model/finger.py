@@ -442,7 +442,7 @@ class Finger:
         q, *_ = np.linalg.lstsq(A, (arr - b).T, rcond=None)
         return q.T[0] if single else q.T
 
-    def within_limits(self, q, tol: float = 1e-9) -> np.ndarray:
+    def within_limits(self, q, tol: float = 1e-9) -> bool | np.ndarray:
         """Whether every finger joint is within its URDF limits (``tol`` [rad] slack).
 
         Returns:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -57,6 +58,20 @@ class HandSpec:
     tips: object = None
     phalanges: Mapping[str, Sequence[str]] = field(default_factory=dict)
     closing: Mapping[str, int] = field(default_factory=dict)
+
+    if TYPE_CHECKING:  # the constructor takes what __post_init__ converts (None: default)
+
+        def __init__(
+            self,
+            roles: CouplingRoles | Mapping[str, object] | None = None,
+            locked: Mapping[str, float] | None = None,
+            inputs: Sequence[str] | Mapping[str, float] = (),
+            palm: str | None = None,
+            contacts: Mapping[str, Mapping[str, object]] | None = None,
+            tips: object = None,
+            phalanges: Mapping[str, Sequence[str]] | None = None,
+            closing: Mapping[str, int] | None = None,
+        ) -> None: ...
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -179,7 +194,9 @@ def _flexion(robot, found, q0, preheld, split: CouplingSplit, reasons: dict[str,
     """``({finger: chain}, {finger: flexion joints}, held joints)`` from the chains, the
     axes judged at the held configuration ``q0``; ``reasons`` gets why each chain joint
     that is not a flexion joint is held."""
-    chains, flexion, held = {}, {}, set()
+    chains: dict[str, tuple[str, ...]] = {}
+    flexion: dict[str, tuple[str, ...]] = {}
+    held: set[str] = set()
     for (_p, chain), label in zip(found, finger_names([chain for _, chain in found], robot)):
         chains[label] = tuple(chain)
         fixed = set(preheld)
@@ -283,7 +300,7 @@ class HandLayout:
     chains: Mapping[str, tuple[str, ...]]
     flexion: Mapping[str, tuple[str, ...]]
     locked: Mapping[str, float]
-    followers: Mapping[str, object]
+    followers: Mapping[str, _urdf.Mimic]
     reasons: Mapping[str, str] = field(default_factory=dict)
 
     def owner(self, robot: _urdf.RobotDescription, link: str) -> str | None:

@@ -101,7 +101,9 @@ def _numeric_params(name, tags: Mapping[str, str], robot) -> dict[str, float]:
 def _joint_values(ns: str, params: Mapping[str, float], joints):
     """``(ratios, stiffness, unmatched)``: the ``synS_*`` and ``k_*`` tags given to the
     joints they name (``<ns>_<finger>_<part>_joint``), and the tags that name none."""
-    ratios, stiffness, unmatched = {}, {}, []
+    ratios: dict[str, float] = {}
+    stiffness: dict[str, float] = {}
+    unmatched: list[str] = []
     for tag, value in params.items():
         m = re.fullmatch(r"(synS|k)_([a-z]+)_j(\d+)", tag)
         if m is None:

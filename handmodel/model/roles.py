@@ -10,6 +10,7 @@ from __future__ import annotations
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -141,7 +142,7 @@ class CouplingRoles:
             raise CouplingError(f"couplings must be a table, got {type(data).__name__}")
         keys = ("rigid", "synergy", "rigid_rules", "synergy_patterns", "synergy_joints")
         _check_keys(data, keys)
-        kw: dict[str, object] = {}
+        kw: dict[str, Any] = {}  # checked by __post_init__
         for key in ("rigid", "synergy"):
             if key in data:
                 kw[key] = {

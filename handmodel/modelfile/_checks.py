@@ -137,7 +137,7 @@ def link_values(tab: Mapping, name: str, size: int | None, where: str) -> dict:
     """``{link: mass}`` (``size=None``) or ``{link: (size,) floats}`` of table ``name``."""
     if not isinstance(tab, Mapping):
         raise ModelFileError(f"{where}: [{name}] must be a table link = ..., got {tab!r}")
-    out = {}
+    out: dict[str, float | tuple[float, ...]] = {}
     for link, v in tab.items():
         if size is None:
             out[str(link)] = _mass(link, v, where)

@@ -25,7 +25,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..model.hand import Hand, HandLayout, HandSpec
     from ..model.roles import CouplingRoles
     from ..terms.transmission import Motor, Transmission
-    from .schema import ModelFile
+    from .schema import HandTable, ModelFile
 
 __all__ = ["estimator", "finger", "hand", "hand_spec", "merged_roles", "motor", "transmission"]
 
@@ -95,12 +95,13 @@ def finger(mf: ModelFile) -> Finger:
         "closing": mf.closing,
     }
     try:
-        if mf.roles is None:
+        roles = merged_roles(mf)  # None without [roles]
+        if roles is None:
             coupling = {k: tuple(v) for k, v in mf.coupling.items()} or None
             return Finger.from_description(
                 robot, contacts or None, coupling=coupling, ignore_mimic=mf.ignore_mimic, **common
             )
-        split = merged_roles(mf).resolve(robot.movable_joints, robot.mimics)
+        split = roles.resolve(robot.movable_joints, robot.mimics)
         return Finger.from_description(
             robot, contacts or None, coupling=split.coupling(mf.locked), **common
         )
@@ -114,8 +115,8 @@ def hand_spec(mf: ModelFile) -> HandSpec:
     (they are assigned to fingers by :func:`hand`)."""
     from ..model.hand import HandSpec
 
-    ht = mf.hand_table
-    roles = merged_roles(mf)
+    ht = _hand_table(mf)
+    roles: CouplingRoles | Mapping[str, object] | None = merged_roles(mf)
     if roles is None:
         roles = {k: tuple(v) for k, v in mf.coupling.items()} or None
     return HandSpec(
@@ -127,6 +128,20 @@ def hand_spec(mf: ModelFile) -> HandSpec:
         phalanges=dict(ht.phalanges),
         closing=_hand_closing(mf),
     )
+
+
+def _hand_table(mf: ModelFile) -> HandTable:
+    """The file's ``[hand]`` table.
+
+    Raises:
+        ModelFileError: The file has none.
+    """
+    if mf.hand_table is None:
+        raise ModelFileError(
+            f"{mf.path}: no [hand] table; add one (it may be empty) to read the URDF "
+            "as a whole hand, or use ModelFile.finger() for one finger"
+        )
+    return mf.hand_table
 
 
 def _hand_closing(mf: ModelFile) -> dict[str, Any]:
@@ -173,11 +188,7 @@ def hand(mf: ModelFile) -> Hand:
     from ..model.hand import Hand
     from ..model.inertia import with_inertias
 
-    if mf.hand_table is None:
-        raise ModelFileError(
-            f"{mf.path}: no [hand] table; add one (it may be empty) to read the URDF "
-            "as a whole hand, or use ModelFile.finger() for one finger"
-        )
+    _hand_table(mf)
     robot = _robot(mf)
     spec = hand_spec(mf)
     try:

@@ -321,7 +321,7 @@ class ModelFile:
 
     def _keyed_tables(self) -> dict[str, dict[str, Any]]:
         """The per-link and per-joint tables, those that are not empty."""
-        tables = {
+        tables: dict[str, dict[str, Any]] = {
             "contacts": {k: dict(v) for k, v in self.contacts.items()},
             "coupling": {k: list(v) for k, v in self.coupling.items()},
             "locked": dict(self.locked),

@@ -8,6 +8,7 @@ lists. Files are written atomically (:func:`handmodel._io.atomic_write_text`).
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -27,9 +28,9 @@ def toml_loads(text: str, where: str) -> dict:
         ModelFileError: The text is not valid TOML.
         OptionalDependencyError: Python 3.10 without ``tomli``.
     """
-    try:
+    if sys.version_info >= (3, 11):
         import tomllib
-    except ImportError:  # Python 3.10
+    else:
         try:
             import tomli as tomllib
         except ImportError as e:

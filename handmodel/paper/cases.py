@@ -174,6 +174,8 @@ def grasp_cases(
                 sample = _grasp_sample(rec, side, fingers[side], surfaces, t, tolerance)
                 for key, v in (sample or {}).items():
                     rows.setdefault(key, []).append(v)
+    if fingers is None or g is None:  # no objects
+        return []
     return [
         Cases(
             "mujoco_grasps",

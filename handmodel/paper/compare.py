@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -157,7 +158,7 @@ def _metrics(parts: list[dict[str, np.ndarray]], total: int, m: int) -> dict:
         np.concatenate([p[k] for p in parts])
         for k in ("rel", "per", "match", "loc", "time", "which")
     )
-    out = {
+    out: dict[str, Any] = {
         "relative_error_median": float(np.median(rel)),
         "relative_error_mean": float(np.mean(rel)),
         "relative_error_p90": float(np.percentile(rel, 90)),
@@ -273,7 +274,7 @@ def run_comparison(
 def _goal(results: dict[str, dict]) -> dict:
     """Per relaxed family, the best estimator and its median error over the paper's;
     the largest error of each estimator where the paper's hypotheses hold."""
-    goal = {}
+    goal: dict[str, dict[str, Any]] = {}
     for fam in ("single_relaxed", "multi_relaxed", "mujoco_grasps"):
         if fam not in results:
             continue

@@ -11,6 +11,7 @@ import math
 import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -25,7 +26,7 @@ from ..terms.elastic import SoftHandLigament
 from ._common import PHALANX_NAMES, write_outputs
 
 #: The paper's statements about Fig. 4 (Sec. V), for side-by-side reporting.
-PAPER_FIG4 = {
+PAPER_FIG4: dict[str, Any] = {
     "error_at_gamma_0": 0.0,
     "worst_case_bound_for_abs_gamma_le_0.3": 0.5,
     "largest_mean_error": {"proximal": 0.6, "medial": 0.8, "distal": 1.0},

@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -79,7 +80,7 @@ class GraspComparison:
         """Numbers for JSON: per finger, the final forces, contacts and errors (the
         balance with the simulation's own parameters)."""
         rec = self.record
-        out = {
+        out: dict[str, Any] = {
             "object": None if rec.object is None else _plain(rec.object),
             "tendon_force_final_N": float(rec.f[-1]),
             "method": self.method,

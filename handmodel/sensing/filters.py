@@ -98,7 +98,9 @@ def orientations(
 def _mahony(t, gyr, acc, *, k_P, k_I, progress, **_) -> np.ndarray:
     """This package's Mahony filter (eq. 27)."""
     dt = np.diff(t)
-    q, _ = MahonyFilter(k_P, k_I).run(gyr, acc, np.concatenate([[dt[0]], dt]), progress=progress)
+    q, _bias = MahonyFilter(k_P, k_I).run(
+        gyr, acc, np.concatenate([[dt[0]], dt]), progress=progress
+    )
     return q
 
 

@@ -221,7 +221,7 @@ class Log:
         extra = [(f"{n} [{self.extra_units.get(n, '-')}]", v) for n, v in self.extra.items()]
         cols = [
             ("time [s]", self.time),
-            *(c for c in effort if c[1] is not None),
+            *((h, v) for h, v in effort if v is not None),
             *self._imu_columns(),
             *self._encoder_and_gravity_columns(),
             *extra,
@@ -239,7 +239,9 @@ class Log:
 
     def _imu_columns(self) -> list[tuple[str, np.ndarray]]:
         """``imu{j}_{acc,gyr}_{x,y,z}`` header entries and their (N,) SI values."""
-        cols = []
+        cols: list[tuple[str, np.ndarray]] = []
+        if self.acc is None or self.gyr is None:  # no IMU readings
+            return cols
         for k, j in enumerate(self.imus):
             for kind, arr, unit in (("acc", self.acc, "m/s^2"), ("gyr", self.gyr, "rad/s")):
                 for a, axis in enumerate("xyz"):

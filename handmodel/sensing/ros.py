@@ -173,7 +173,8 @@ def read_bag(path: str | os.PathLike, finger, joints: str, current: str) -> Log:
         ctopic, parts = split_field(current, reader.topics)
         cconns = _connection(reader, ctopic, where, "--current")
         names = list(finger.coordinate_names)
-        t_j, q = [], []
+        t_j: list[int] = []
+        q: list[list[float]] = []
         for conn, t_ns, raw in reader.messages(connections=jconns):
             msg = reader.deserialize(raw, conn.msgtype)
             index = {n: i for i, n in enumerate(msg.name)}

@@ -20,6 +20,7 @@ parameters.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -256,7 +257,7 @@ def synthetic_log(
     rng = np.random.default_rng(rng)
     t = np.asarray(time, float)
     fs = as_samples(f, len(t), "f")
-    kwargs = {}
+    kwargs: dict[str, Any] = {}  # Log's optional columns
     if motor is not None:
         kwargs["current"] = motor_current(fs, motor, current_noise, rng)
     else:

@@ -10,8 +10,10 @@ the estimators' convention (forces the phalanges exert on the object) into it.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._validation import check_finite
 from ..exceptions import InputError
@@ -70,6 +72,12 @@ class Loads:
     point: np.ndarray
     moment: np.ndarray
     base_force: np.ndarray
+
+    if TYPE_CHECKING:  # the constructor takes array-likes; __post_init__ stores arrays
+
+        def __init__(
+            self, force: ArrayLike, point: ArrayLike, moment: ArrayLike, base_force: ArrayLike
+        ) -> None: ...
 
     def __post_init__(self) -> None:
         f = np.asarray(self.force, dtype=float)

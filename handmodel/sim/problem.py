@@ -68,8 +68,8 @@ class Equilibrium:
     converged: np.ndarray
     iterations: np.ndarray
     tol: float
-    lower: np.ndarray = field(repr=False, default=None)
-    upper: np.ndarray = field(repr=False, default=None)
+    lower: np.ndarray | None = field(repr=False, default=None)
+    upper: np.ndarray | None = field(repr=False, default=None)
 
     @property
     def stationarity(self) -> np.ndarray:
@@ -86,7 +86,7 @@ class Equilibrium:
         """(N,) no coordinate rests on a stop: the balance ``R(q) = 0`` holds as is."""
         return ~np.any(self.at_limit != 0, axis=-1)
 
-    def check(self, tol: float | None = None) -> np.ndarray:
+    def check(self, tol: float | None = None) -> bool | np.ndarray:
         """Recheck every case from the stored arrays.
 
         A case passes when ``|R + reaction| <= tol`` on every coordinate, the reaction
@@ -104,6 +104,6 @@ class Equilibrium:
         ok &= np.all(np.where(lim == 0, np.abs(rho) <= tol, True), axis=-1)
         ok &= np.all(np.where(lim < 0, rho >= -tol, True), axis=-1)
         ok &= np.all(np.where(lim > 0, rho <= tol, True), axis=-1)
-        if self.lower is not None:
+        if self.lower is not None and self.upper is not None:
             ok &= np.all((q >= self.lower - 1e-12) & (q <= self.upper + 1e-12), axis=-1)
         return bool(ok[0]) if np.ndim(self.q) == 1 else ok

@@ -14,9 +14,10 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._validation import as_batch
 from ..exceptions import ParameterError
@@ -62,6 +63,14 @@ class _Diagonal:
     """Shared batching for fields whose i-th torque depends on q_i only."""
 
     size: int
+
+    def _torque(self, q: np.ndarray) -> np.ndarray:
+        """``E(q)`` for q (N, n) [rad] -> (N, n) [N m]; each field defines it."""
+        raise NotImplementedError
+
+    def _dtorque(self, q: np.ndarray) -> np.ndarray:
+        """``dE_i/dq_i`` for q (N, n) [rad] -> (N, n) [N m/rad]; each field defines it."""
+        raise NotImplementedError
 
     def _q(self, q) -> tuple[np.ndarray, bool]:
         n = self.size if self.size > 1 else np.shape(q)[-1] if np.ndim(q) else 1
@@ -117,6 +126,12 @@ class SoftHandLigament(_Diagonal):
     beta: np.ndarray
     ks: float = 80.0
     size: int = field(init=False, repr=False)
+
+    if TYPE_CHECKING:  # the constructor takes array-likes; __post_init__ stores arrays
+
+        def __init__(
+            self, k: ArrayLike, P: ArrayLike, R: ArrayLike, beta: ArrayLike, ks: float = 80.0
+        ) -> None: ...
 
     def __post_init__(self) -> None:
         p = _params(k=self.k, P=self.P, R=self.R, beta=self.beta)
@@ -177,8 +192,13 @@ class LinearSpring(_Diagonal):
     """
 
     k: np.ndarray
-    q0: np.ndarray = 0.0
+    # The default is an array-like like any argument: __post_init__ stores an array.
+    q0: np.ndarray = 0.0  # type: ignore[assignment]
     size: int = field(init=False, repr=False)
+
+    if TYPE_CHECKING:  # the constructor takes array-likes; __post_init__ stores arrays
+
+        def __init__(self, k: ArrayLike, q0: ArrayLike = 0.0) -> None: ...
 
     def __post_init__(self) -> None:
         p = _params(k=self.k, q0=self.q0)

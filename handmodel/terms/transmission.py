@@ -16,9 +16,10 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._validation import as_samples
 from ..exceptions import ParameterError, UnknownNameError
@@ -33,6 +34,10 @@ class Transmission:
     """
 
     r: np.ndarray
+
+    if TYPE_CHECKING:  # the constructor takes an array-like; __post_init__ stores an array
+
+        def __init__(self, r: ArrayLike) -> None: ...
 
     def __post_init__(self) -> None:
         r = np.array(self.r, dtype=float).reshape(-1)

@@ -369,9 +369,9 @@ class ArrowState:
         level = int(s.level(abs(force)))
         rotation = frame_with_y(np.sign(force) * direction) if level >= 0 else None
         bar = bool(level >= 0 and std is not None and std > 0)
-        if bar:
+        if bar and std is not None:
             out.append(Change("error", position=point, rotation=rotation))
-            for name, M in error_bar_offsets(s.length(force), s.scale * std).items():
+            for name, M in error_bar_offsets(float(s.length(force)), s.scale * std).items():
                 out.append(Change(f"error/{name}", position=M[:3, 3], stretch=float(M[1, 1])))
         out += self._visibility(self._error, key, "error", bar, self._start[2])
         if level >= 0:
@@ -382,7 +382,7 @@ class ArrowState:
             )
         out += self._level_changes(key, level)
         shown = bool(true is not None and abs(true) > s.min_force)
-        if shown:
+        if shown and true is not None:
             R = frame_with_y(np.sign(true) * np.asarray(true_direction, float))
             out.append(
                 Change("true", position=true_point, rotation=R, stretch=float(s.length(true)))

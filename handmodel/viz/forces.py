@@ -259,7 +259,7 @@ def force_frames(finger, name: str, q, forces, *, std=None, true=None, single: b
             ForceFrame.from_vectors(pts[t], normals[t], vectors[t], _row(sd, t), _row(tr, t))
             for t in range(frames)
         ]
-    values = np.zeros((frames, m)) if forces is None else checked(forces, "forces")
+    values = np.zeros((frames, m)) if forces is None else rows(forces, "forces", name, m, count)
     sd = checked(std, "std")
     pts, normals, _ = finger.contact_frames(q)
     return [

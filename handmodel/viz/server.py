@@ -39,6 +39,7 @@ import subprocess
 import sys
 import threading
 from collections.abc import Sequence
+from typing import IO, cast
 
 from ..exceptions import OptionalDependencyError, ViewerError
 from . import _guard
@@ -332,7 +333,8 @@ class MeshcatServer:
         return ViewerError(f"the meshcat server failed to start ({value})")
 
     def _drain(self) -> None:
-        for raw in self.process.stdout:
+        stdout = cast(IO[bytes], self.process.stdout)  # started with stdout=PIPE
+        for raw in stdout:
             self._lines.put(raw.decode("utf-8", "replace").strip())
         self._lines.put(None)
 

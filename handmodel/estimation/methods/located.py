@@ -61,6 +61,10 @@ def conditional(
     """(N, m) normal forces [N] of the contact model ``details.levels`` chose per sample."""
     from ..relaxed import fit_model
 
+    if details.levels is None:
+        raise ParameterError(
+            "the details carry no relaxation levels; give the details of a 'located' estimate"
+        )
     cols = columns(problem, estimator)
     mu = estimator.options["friction"] or 0.0
     out = np.zeros((problem.size, estimator.finger.m))

@@ -140,7 +140,7 @@ class PinocchioBackend:
         del J
         G = None if g is None else self.gravity(q, g)
         if not frames:
-            pts = dirs = None
+            return ContactProblem(A, None, None, G)
         return ContactProblem(A, pts, dirs, G)
 
     # ------------------------------------------------------------------ gravity

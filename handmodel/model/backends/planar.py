@@ -331,7 +331,7 @@ class PlanarChain:
             np.multiply(b[:, nm : 2 * nm], b[:, 3 * nm : 4 * nm], out=tmp[:c])
             A2[s:e] += tmp[:c]
             col = 4 * nm
-            if frames:
+            if pts is not None and dirs is not None:  # frames
                 pts[s:e] = b[:, col : col + 3 * m].reshape(c, m, 3)
                 dirs[s:e] = b[:, col + 3 * m : col + 6 * m].reshape(c, m, 3)
                 col += 6 * m
@@ -373,7 +373,16 @@ class PlanarChain:
 
     @property
     def gravity_matrix(self) -> np.ndarray:
-        """(K, 3, n): ``S^T g_full = sum_c g_c (F @ G[:, c, :])``."""
+        """(K, 3, n): ``S^T g_full = sum_c g_c (F @ G[:, c, :])``.
+
+        Raises:
+            FingerError: Gravity is not compiled (``gravity_ok`` is false).
+        """
+        if self._G is None:
+            raise FingerError(
+                f"gravity is not compiled for this chain ({self.gravity_reason}); "
+                "evaluate it with the Pinocchio backend"
+            )
         return self._G
 
 
@@ -381,11 +390,7 @@ class _Gravity:
     """Accumulates ``S^T g_full`` chunk by chunk (g one vector, or one per sample)."""
 
     def __init__(self, chain: PlanarChain, g: np.ndarray, N: int) -> None:
-        if chain._G is None:
-            raise FingerError(
-                f"gravity is not compiled for this chain ({chain.gravity_reason}); "
-                "evaluate it with the Pinocchio backend"
-            )
+        G = chain.gravity_matrix  # raises if gravity is not compiled
         K, n = chain.K, chain.n
         self.g = np.asarray(g, float)
         self.out = np.empty((N, n))
@@ -393,13 +398,13 @@ class _Gravity:
         if self.g.ndim == 1:
             M = chain._gravity_maps.get(self.key)
             if M is None:  # one gravity vector: folded into the map, kept for reuse
-                M = np.ascontiguousarray(np.einsum("kcn,c->kn", chain._G, self.g))
+                M = np.ascontiguousarray(np.einsum("kcn,c->kn", G, self.g))
                 if len(chain._gravity_maps) > 16:
                     chain._gravity_maps.clear()
                 chain._gravity_maps[self.key] = M
             self.M = M
         else:
-            self.M = np.ascontiguousarray(chain._G.reshape(K, 3 * n))
+            self.M = np.ascontiguousarray(G.reshape(K, 3 * n))
             self.H = np.empty((min(N, CHUNK), 3, n))
 
     def chunk(self, f: np.ndarray, s: int, e: int) -> None:

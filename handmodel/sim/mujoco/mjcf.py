@@ -45,8 +45,8 @@ def _quat(R: np.ndarray) -> np.ndarray:
     else:
         s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
         q = [(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s]
-    q = np.asarray(q)
-    return q / np.linalg.norm(q)
+    v = np.asarray(q)
+    return v / np.linalg.norm(v)
 
 
 def _place(el: ET.Element, T: np.ndarray) -> None:

@@ -86,7 +86,7 @@ class GraspRecord:
     def is_balanced(self, tol: float = 1e-3, sample: int = -1) -> bool:
         """Whether the balance closes on both fingers to ``tol`` relative to ``|r f|``
         (meaningful at rest: the balance omits inertia and damping)."""
-        rf = np.linalg.norm(np.asarray(self.params.r) * self.f[sample])
+        rf = float(np.linalg.norm(np.asarray(self.params.r) * self.f[sample]))
         return all(
             np.linalg.norm(self.balance(side, sample)) <= tol * max(rf, 1e-300) for side in SIDES
         )

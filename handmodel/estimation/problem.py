@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
+    from .shared import SharedDetails
     from .uncertainty import ForceUncertainty
 
 
@@ -214,7 +215,7 @@ class Estimate:
     valid: np.ndarray
     points: np.ndarray
     directions: np.ndarray
-    details: PinvDetails | RelaxedDetails | ResultantDetails | None = None
+    details: PinvDetails | RelaxedDetails | ResultantDetails | SharedDetails | None = None
     covariance: np.ndarray | None = None
     at_limit: np.ndarray | None = None
     determined: np.ndarray | None = None

@@ -46,7 +46,7 @@ import numpy as np
 
 from .. import _linalg
 from .._validation import as_batch, as_real, as_samples, as_vectors
-from ..exceptions import InputError, ParameterError, UnknownNameError
+from ..exceptions import FingerError, InputError, ParameterError, UnknownNameError
 from ..model.hand import Hand
 from ..model.shared import stack
 from ..terms.elastic import field_size
@@ -281,6 +281,8 @@ class SharedHandEstimator:
             with np.errstate(over="ignore", invalid="ignore"):
                 cp = finger.contact_problem(qk)
             maps[k] = cp.A
+            if cp.points is None or cp.directions is None:
+                raise FingerError(f"finger {k!r}: its contact problem has no contact points")
             points.append(cp.points)
             dirs.append(cp.directions)
             inside &= np.asarray(finger.within_limits(qk), bool).reshape(N)
@@ -471,10 +473,10 @@ def _hand_arms(hand: Hand, transmission) -> Transmission:
                     )
                 r[i], owner[i] = a, owner.get(i, k)
         return Transmission(r)
-    tr = transmission if isinstance(transmission, Transmission) else Transmission(transmission)
-    if tr.n != hand.n:
+    given = transmission if isinstance(transmission, Transmission) else Transmission(transmission)
+    if given.n != hand.n:
         raise ParameterError(
-            f"transmission has {tr.n} moment arms but the hand has {hand.n} coordinates "
+            f"transmission has {given.n} moment arms but the hand has {hand.n} coordinates "
             f"{list(hand.coordinate_names)}"
         )
-    return tr
+    return given

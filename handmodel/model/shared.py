@@ -21,6 +21,7 @@ a shared coordinate's balance involves the contacts of every finger it moves.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -29,7 +30,7 @@ from ..exceptions import InputError
 __all__ = ["finger_indices", "hand_coordinates", "join", "shared_coordinates", "stack"]
 
 
-def hand_coordinates(fingers: Mapping[str, object]) -> tuple[str, ...]:
+def hand_coordinates(fingers: Mapping[str, Any]) -> tuple[str, ...]:
     """Every finger's coordinates, each once, in the order the fingers first name them."""
     out: list[str] = []
     for f in fingers.values():
@@ -37,7 +38,7 @@ def hand_coordinates(fingers: Mapping[str, object]) -> tuple[str, ...]:
     return tuple(out)
 
 
-def shared_coordinates(fingers: Mapping[str, object]) -> dict[str, tuple[str, ...]]:
+def shared_coordinates(fingers: Mapping[str, Any]) -> dict[str, tuple[str, ...]]:
     """``{coordinate: (finger, ...)}`` for every coordinate two or more fingers have."""
     owners: dict[str, list[str]] = {}
     for name, f in fingers.items():
@@ -46,12 +47,12 @@ def shared_coordinates(fingers: Mapping[str, object]) -> dict[str, tuple[str, ..
     return {c: tuple(v) for c, v in owners.items() if len(v) > 1}
 
 
-def finger_indices(fingers: Mapping[str, object], coordinates) -> dict[str, np.ndarray]:
+def finger_indices(fingers: Mapping[str, Any], coordinates) -> dict[str, np.ndarray]:
     """``{finger: (n_f,) int}``: where each finger's coordinates sit in ``coordinates``."""
     pos = {c: i for i, c in enumerate(coordinates)}
     out = {}
     for name, f in fingers.items():
-        idx = np.array([pos[c] for c in f.coordinate_names], dtype=int)
+        idx = np.array([pos[c] for c in f.coordinate_names], dtype=np.intp)
         idx.setflags(write=False)
         out[name] = idx
     return out

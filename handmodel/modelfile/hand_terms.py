@@ -12,6 +12,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from ..exceptions import HandModelError, ModelFileError
 from .elastic import elastic_field
 
@@ -44,7 +46,8 @@ def split_transmission(mf: ModelFile, hand: Hand) -> dict[str, tuple[float, ...]
             f"on each of the hand's {hand.n} coordinates [m])"
         )
     _check_size(mf, "[transmission] r", mf.r, hand)
-    return {k: tuple(mf.r[s]) for k, s in hand.slices.items()}
+    r = np.asarray(mf.r, float)
+    return {k: tuple(float(x) for x in r[s]) for k, s in hand.slices.items()}
 
 
 def split_elastic(mf: ModelFile, hand: Hand, params: Mapping[str, Any] | None = None):

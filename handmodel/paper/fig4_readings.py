@@ -156,16 +156,22 @@ def score(result: Fig4Result, measure: str, exclusion: str) -> dict:
     small = np.abs(g) <= 0.3 + 1e-12
     zero = np.isclose(g, 0.0)
     m0 = s.moments.index(0.0)
+    raw, estimate = result.raw, result.estimate
+    normal, tangential = result.normal, result.tangential
+    if raw is None or estimate is None or normal is None or tangential is None:
+        raise ParameterError(
+            "the Fig. 4 result has no per-case estimates to score: run fig4_sweep()"
+        )
     out = {}
     with warnings.catch_warnings():  # all-NaN slices stay NaN
         warnings.simplefilter("ignore", RuntimeWarning)
         for j, name in enumerate(PHALANX_NAMES):
-            err = error_index(measure, result.estimate[j], j, result.normal, result.tangential)
+            err = error_index(measure, estimate[j], j, normal, tangential)
             keep = result.converged[j].copy()
             if exclusion != "scored":
                 keep &= ~result.at_stop[j]
             if exclusion == "stops_invalid":
-                keep &= result.raw[j].min(axis=-1) >= -NEGATIVE_TOLERANCE
+                keep &= raw[j].min(axis=-1) >= -NEGATIVE_TOLERANCE
             e = np.where(keep, err, np.nan)
             mean0 = np.nanmean(e[..., m0].reshape(len(g), -1), axis=1)
             out[name] = {

@@ -29,8 +29,14 @@ UNTYPED = {
     ("README.md", "Beyond the paper"): (
         "Estimate.details is the union of every method's details; res.details.tangential "
         "needs isinstance(res.details, RelaxedDetails)",
-        r'Item "\w+" of "PinvDetails \| RelaxedDetails \| ResultantDetails \| None" has no '
-        r'attribute "(tangential|location|levels)"',
+        r'Item "\w+" of "PinvDetails \| RelaxedDetails \| ResultantDetails \| '
+        r'(SharedDetails \| )?None" has no attribute "(tangential|location|levels)"',
+    ),
+    ("README.md", "Bring your own hand"): (
+        "Estimate.force_range is None unless the estimate is underdetermined; "
+        "res.force_range[:, 1] needs a check that it is not None",
+        r'Value of type "ndarray\[tuple\[Any, \.\.\.\], dtype\[Any\]\] \| None" is not '
+        r"indexable",
     ),
     ("README.md", "From a recorded log to forces"): (
         "ModelFile.elastic_params is None for a file without [elastic]; el['R'] needs a "

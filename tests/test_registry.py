@@ -118,6 +118,7 @@ def test_options_are_validated_and_defaulted(softhand_finger):
         "friction": 1.0,
         "fit_tolerance": 1e-6,
         "criterion": "parameters",
+        "solver": "auto",
     }
     with pytest.raises(hm.ParameterError, match="friction=mu"):
         METHODS["friction_cone"].configure({})

@@ -30,7 +30,9 @@ from .relaxed import RelaxedSolution, SurfaceColumns, assemble, fit_model
 __all__ = ["solve_friction_cone"]
 
 
-def solve_friction_cone(cols: SurfaceColumns, tau: np.ndarray, mu: float) -> RelaxedSolution:
+def solve_friction_cone(
+    cols: SurfaceColumns, tau: np.ndarray, mu: float, *, solver: str = "auto"
+) -> RelaxedSolution:
     """Least-tangential forces inside the friction cones that best explain ``tau``.
 
     Args:
@@ -38,10 +40,16 @@ def solve_friction_cone(cols: SurfaceColumns, tau: np.ndarray, mu: float) -> Rel
             (:func:`handmodel.estimation.relaxed.surface_columns`).
         tau: (N, n) generalised force to explain [N m].
         mu: Friction coefficient, >= 0.
+        solver: ``"auto"``, ``"compiled"`` or ``"reference"``
+            (:mod:`handmodel.estimation.relaxed_solver`); the results agree to round-off.
 
     Returns:
         The per-phalanx normal and tangential forces, their residual and points.
     """
+    from .relaxed_solver import friction_cone, resolve_solver
+
+    if resolve_solver(solver) == "compiled":
+        return friction_cone(cols, tau, mu)
     N, m = tau.shape[0], cols.Na.shape[2]
     model = ("friction",) * m
     wrench = np.zeros((N, m, 3))

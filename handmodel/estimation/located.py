@@ -139,6 +139,7 @@ def solve_located(
     tolerance: float = 1e-6,
     criterion: str = "parameters",
     scale=None,
+    solver: str = "auto",
 ) -> RelaxedSolution:
     """Detect the phalanges in contact, locate each contact and estimate its force.
 
@@ -149,6 +150,8 @@ def solve_located(
         tolerance: Relative torque residual under which a model explains a sample.
         criterion: ``"parameters"`` (default) or ``"contacts"``.
         scale: (N,) torque scale [N m] the tolerance is also relative to (default 0).
+        solver: ``"auto"``, ``"compiled"`` or ``"reference"``
+            (:mod:`handmodel.estimation.relaxed_solver`); the results agree to round-off.
 
     Returns:
         Forces, tangential forces, locations ``u`` and the chosen levels per phalanx.
@@ -162,6 +165,11 @@ def solve_located(
     residual = np.zeros_like(tau)
     levels = np.full((N, m), "", dtype=object)
     scale = np.zeros(N) if scale is None else np.broadcast_to(np.asarray(scale, float), (N,))
+    from .relaxed_solver import located, resolve_solver
+
+    if resolve_solver(solver) == "compiled":
+        limits = tolerance * np.maximum(np.linalg.norm(tau, axis=1), scale) + 1e-12
+        return located(cols, tau, mu, groups, top, limits)
     for s in range(N):
         limit = tolerance * max(np.linalg.norm(tau[s]), scale[s]) + 1e-12
         fit = _select(cols, s, tau[s], groups, top, mu, limit)

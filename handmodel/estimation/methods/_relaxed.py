@@ -8,7 +8,7 @@ import numpy as np
 
 from ...exceptions import ParameterError
 from ..problem import RelaxedDetails
-from .method import Solution
+from .method import Option, Solution
 
 if TYPE_CHECKING:
     from ..estimator import ContactEstimator
@@ -23,11 +23,30 @@ def check_friction(value) -> float:
     return float(value)
 
 
-def columns(problem: EstimationProblem, estimator: ContactEstimator) -> SurfaceColumns:
-    """The palmar-surface columns of the estimator's finger at the problem's postures."""
-    from ..relaxed import surface_columns
+def check_solver(value) -> str:
+    """One of :data:`handmodel.estimation.relaxed_solver.SOLVERS`."""
+    from ..relaxed_solver import check_solver as check
 
-    return surface_columns(estimator.finger, problem.q, estimator.surfaces, problem.A)
+    return check(value)
+
+
+#: The ``solver`` option both relaxed methods take.
+SOLVER = Option(
+    "solver",
+    '"auto" (compiled where numba is installed), "compiled" or "reference" (SciPy): '
+    "the same results to round-off",
+    default="auto",
+    check=check_solver,
+)
+
+
+def columns(problem: EstimationProblem, estimator: ContactEstimator) -> SurfaceColumns:
+    """The palmar-surface columns of the estimator's finger at the problem's postures
+    (one matrix product per chunk on a planar chain:
+    :mod:`handmodel.estimation._relaxed_columns`)."""
+    from .._relaxed_columns import columns as planar_columns
+
+    return planar_columns(estimator, problem.q, problem.A)
 
 
 def solution(sol: RelaxedSolution, *, levels: bool) -> Solution:

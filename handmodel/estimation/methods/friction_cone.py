@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from ..problem import RelaxedDetails
-from ._relaxed import check_friction, columns, solution
+from ._relaxed import SOLVER, check_friction, columns, solution
 from .method import Method, Option, Solution
 
 if TYPE_CHECKING:
@@ -26,7 +26,10 @@ def solve(problem: EstimationProblem, estimator: ContactEstimator) -> Solution:
 
     mu = estimator.options["friction"]
     return solution(
-        solve_friction_cone(columns(problem, estimator), problem.tau, mu), levels=False
+        solve_friction_cone(
+            columns(problem, estimator), problem.tau, mu, solver=estimator.options["solver"]
+        ),
+        levels=False,
     )
 
 
@@ -43,6 +46,7 @@ METHOD = Method(
             required=True,
             hint="the friction coefficient: friction=mu (e.g. 0.5)",
         ),
+        SOLVER,
     ),
     details=RelaxedDetails,
     surfaces=True,

@@ -13,7 +13,7 @@ import numpy as np
 
 from ...exceptions import ParameterError
 from ..problem import RelaxedDetails
-from ._relaxed import check_friction, columns, solution
+from ._relaxed import SOLVER, check_friction, columns, solution
 from .method import Method, Option, Solution
 
 if TYPE_CHECKING:
@@ -51,6 +51,7 @@ def solve(problem: EstimationProblem, estimator: ContactEstimator) -> Solution:
         tolerance=opts["fit_tolerance"],
         criterion=opts["criterion"],
         scale=np.linalg.norm(estimator.transmission.torque(problem.f), axis=-1),
+        solver=opts["solver"],
     )
     return solution(sol, levels=True)
 
@@ -96,6 +97,7 @@ METHOD = Method(
             default="parameters",
             check=check_criterion,
         ),
+        SOLVER,
     ),
     details=RelaxedDetails,
     surfaces=True,

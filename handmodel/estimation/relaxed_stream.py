@@ -1,0 +1,203 @@
+"""One-sample-at-a-time ``friction_cone`` and ``located`` for a control loop.
+
+:class:`RelaxedStreamingEstimator` wraps a :class:`~handmodel.ContactEstimator` built
+with ``method="friction_cone"`` or ``"located"`` on a finger compiled to a planar
+chain. Per sample it computes ``tau = r f - E - G`` and the paper's contact map as
+:class:`~handmodel.StreamingEstimator` does (the same buffers and formulas), the
+palmar-surface columns as one product of the chain's features with fixed matrices
+(:mod:`handmodel.estimation._relaxed_columns`), and solves the sample with the compiled
+solver of :mod:`handmodel.estimation.relaxed_solver` on the calling thread. The results
+equal the batch :meth:`ContactEstimator.estimate` of the same sample to round-off
+(``tests/test_relaxed_kernel.py``); a step's time is measured by
+``benchmarks/bench_relaxed.py``. Needs numba (``pip install 'handmodel[fast]'``).
+
+Example::
+
+    est = ContactEstimator(finger, ligament, r, method="located", friction=0.5)
+    stream = RelaxedStreamingEstimator(est)
+    for q, f in samples:                   # q (n,) [rad], f [N]
+        forces = stream.update(q, f)       # (m,) [N], a buffer: copy it to keep it
+        stream.location, stream.levels     # where, and which contact model
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..exceptions import FingerError, OptionalDependencyError, ParameterError
+from ..model.backends.planar import PlanarChain
+from .estimator import ContactEstimator
+from .streaming import StreamingEstimator
+
+__all__ = ["RelaxedStreamingEstimator"]
+
+
+def _norm(v: np.ndarray) -> float:
+    """2-norm of a short vector on Python floats."""
+    return math.sqrt(sum(x * x for x in v.tolist()))
+
+
+_METHODS = ("friction_cone", "located")
+
+
+class RelaxedStreamingEstimator:
+    """Per-sample version of a ``friction_cone`` or ``located`` estimator.
+
+    Args:
+        estimator: A :class:`~handmodel.ContactEstimator` with one of those methods, on
+            a finger with a compiled planar model.
+
+    Attributes:
+        forces: (m,) normal force of each phalanx on the object [N] (a buffer
+            overwritten by each :meth:`update`).
+        tangential: (m,) tangential force along each segment's tangent [N].
+        location: (m,) position ``u`` in [0, 1] on each palmar segment; NaN where the
+            phalanx carries no force.
+        residual: (n,) ``sum_j J_j^T F_j - tau`` [N m].
+        tau: (n,) last ``r f - E - G`` [N m].
+        levels: (m,) the chosen model's level of each phalanx (``located``; ``""``:
+            not in contact), or ``"friction"`` everywhere (``friction_cone``).
+
+    Raises:
+        ParameterError: Another method, or ``solver="reference"``.
+        FingerError: The finger has no compiled planar model.
+        OptionalDependencyError: numba is not installed.
+    """
+
+    def __init__(self, estimator: ContactEstimator) -> None:
+        if not isinstance(estimator, ContactEstimator) or estimator.method not in _METHODS:
+            raise ParameterError(
+                "RelaxedStreamingEstimator streams a ContactEstimator built with method in "
+                f"{', '.join(_METHODS)}; for 'paper' or 'nnls' use StreamingEstimator"
+            )
+        from .relaxed_solver import _CODES, _NAMES, _full_rank, compiled_reason
+
+        if estimator.options["solver"] == "reference":
+            raise ParameterError(
+                "RelaxedStreamingEstimator runs the compiled solver; build the estimator "
+                "with solver='auto' or 'compiled'"
+            )
+        if compiled_reason():
+            raise OptionalDependencyError("numba", "fast", "RelaxedStreamingEstimator")
+        fg = estimator.finger
+        if not isinstance(fg.backend, PlanarChain):
+            raise FingerError(
+                f"finger {fg.name!r} has no compiled planar model ({fg.planar_reason}); "
+                "estimate it with ContactEstimator.estimate one sample at a time instead"
+            )
+        from . import _relaxed_kernel as kernel
+        from ._relaxed_columns import PlanarColumns
+
+        self.estimator, self.finger = estimator, fg
+        n, m = fg.n, fg.m
+        self.n, self.m = n, m
+        paper = ContactEstimator(
+            fg,
+            estimator.elastic,
+            estimator.transmission,
+            limit_tol=estimator.limit_tol,
+            kernel="numpy",
+        )
+        self._base = StreamingEstimator(paper)
+        self._cols = PlanarColumns(fg, estimator.surfaces)
+        self._kernel = kernel
+        opts = estimator.options
+        self._mu = float(opts["friction"] or 0.0)
+        if estimator.method == "located":
+            from .located import _most_relaxed, contact_models
+
+            groups = contact_models(m, self._mu, opts["criterion"])
+            flat = [model for group in groups for model in group]
+            top = flat.index(tuple(_most_relaxed(groups, opts["criterion"])))
+            starts = np.cumsum([0] + [len(g) for g in groups])
+            self._tolerance = float(opts["fit_tolerance"])
+        else:
+            flat, top, starts = [("friction",) * m], 0, []
+            self._tolerance = -1.0
+        self._models = np.array([[_CODES[lv] for lv in md] for md in flat], np.int64)
+        self._starts = np.asarray(starts, np.int64)
+        self._top = int(top)
+        self._names = _NAMES
+        self._anchor = np.ascontiguousarray(self._cols.anchor, float)
+        self._full = _full_rank(self._anchor, self._mu)
+        self._rnorm = float(np.linalg.norm(estimator.transmission.r))
+        self._last = -1
+        # buffers
+        self._q = np.zeros((1, n))
+        self._tau = np.zeros((1, n))
+        self._Na = np.zeros((1, n, m))
+        self._Nb = np.zeros((1, n, m))
+        self._T = np.zeros((1, n, m))
+        self._Fx = np.zeros((1, n, m))
+        self._limits = np.zeros(1)
+        self._wrench = np.zeros((1, m, 3))
+        self._residual = np.zeros((1, n))
+        self._chosen = np.zeros(1, np.int64)
+        self._status = np.zeros(1, np.int64)
+        self._F = np.zeros((self._cols.chain.K, 1))
+        self._out = np.zeros((1, self._cols.M.shape[1]))
+        self.forces = np.zeros(m)
+        self.tangential = np.zeros(m)
+        self.location = np.full(m, np.nan)
+        self.residual = self._residual[0]
+        self.tau = self._tau[0]
+        self.levels = np.full(m, "", dtype=object)
+
+    def update(self, q, f: float, g=None) -> np.ndarray:
+        """Estimate the contact forces of one sample.
+
+        Args:
+            q: (n,) independent coordinates [rad].
+            f: Tendon force [N].
+            g: (3,) gravity in the base frame [m/s^2]; ``None``: no gravity.
+
+        Returns:
+            (m,) normal force of each phalanx on the object [N], >= 0: the buffer
+            :attr:`forces`, overwritten by the next call (copy it to keep it).
+
+        Raises:
+            InputError: Wrong shapes or non-finite values.
+            SolverError: The sample's least squares did not converge.
+        """
+        base = self._base
+        base.update(q, f, g)  # checks the inputs; A, tau, q into its buffers
+        self._q[0] = base._q
+        self._tau[0] = base.tau
+        self._Fx[0] = base.A
+        np.dot(self._cols.chain.features(self._q, self._F).T, self._cols.M, out=self._out)
+        if self._tolerance >= 0.0:
+            scale = abs(float(f)) * self._rnorm
+            self._limits[0] = self._tolerance * max(_norm(base.tau), scale) + 1e-12
+        status = self._kernel.stream_step(
+            self._out[0],
+            self._Na,
+            self._Nb,
+            self._T,
+            self._Fx,
+            self._tau,
+            self._models,
+            self._starts,
+            self._top,
+            self._anchor,
+            self._mu,
+            self._full,
+            self._limits,
+            self._wrench,
+            self._residual,
+            self._chosen,
+            self._status,
+            self.forces,
+            self.tangential,
+            self.location,
+        )
+        if status != self._kernel.OK:
+            from ..exceptions import SolverError
+
+            raise SolverError("non-negative least squares did not converge at this sample")
+        chosen = int(self._chosen[0])
+        if chosen != self._last:
+            self.levels[:] = self._names[self._models[chosen]]
+            self._last = chosen
+        return self.forces

@@ -54,6 +54,13 @@ def register(sub) -> None:
         help="friction coefficient of the contacts (needed by --method friction_cone)",
     )
     p.add_argument("--filter", choices=FILTERS, default=DEFAULT_FILTER, help="IMU filter")
+    p.add_argument(
+        "--chunk-size",
+        type=int,
+        metavar="N",
+        help="read, estimate and write an encoder log N samples at a time (bounded "
+        "memory for long logs; the forces file is the same)",
+    )
     p.set_defaults(func=run)
 
 
@@ -109,6 +116,10 @@ def run(args) -> int:
 
     require_sensing("estimate", args.filter)
     check_writable(args.out, what="--out")  # before the work, not after it
+    if getattr(args, "chunk_size", None) is not None:
+        from ._chunked import run_chunked
+
+        return run_chunked(args, _meta)
     target, log = load(args)
     if target.model.elastic_params is None:
         raise ModelFileError(
@@ -120,18 +131,22 @@ def run(args) -> int:
     meas = measure(target, log, args.filter)
     N = log.n_samples
     header, data, nbad = _estimate_blocks(target, meas, estimators, N)
-    meta = {
+    write_table(args.out, header, data, _meta(args, target, log.meta, meas.source))
+    print(f"{N} samples, {N - nbad} valid, {nbad} flagged invalid; wrote {args.out}")
+    return 0
+
+
+def _meta(args, target, log_meta, source: str) -> dict:
+    """The forces file's metadata."""
+    return {
         "handmodel": "estimated contact forces, SI units",
         "model": str(Path(args.model)),
         "params": str(args.params or "(model file)"),
         "log": str(Path(args.log or args.bag)),
         "method": args.method,
-        "posture": meas.source,
+        "posture": source,
         "phalanges": " ".join(target.phalanges),
         "fingers": target.describe_fingers(),
         "lambda": "normal force each phalanx exerts on the object along its palmar normal",
-        **{k: v for k, v in log.meta.items() if k.startswith("ros_")},
+        **{k: v for k, v in log_meta.items() if k.startswith("ros_")},
     }
-    write_table(args.out, header, data, meta)
-    print(f"{N} samples, {N - nbad} valid, {nbad} flagged invalid; wrote {args.out}")
-    return 0

@@ -271,7 +271,16 @@ def read_log(path: str | os.PathLike, limits: TableLimits | None = None) -> Log:
         LogFormatError: Any departure from the format, naming column and row.
     """
     limits = DEFAULT_LIMITS if limits is None else limits
-    table = read_table(path, limits)
+    return log_from_table(read_table(path, limits), limits)
+
+
+def log_from_table(table: Table, limits: TableLimits | None = None) -> Log:
+    """The :class:`Log` of a parsed table (columns as :func:`read_log` reads them).
+
+    Raises:
+        LogFormatError: Any departure from the format, naming column and row.
+    """
+    limits = DEFAULT_LIMITS if limits is None else limits
     names = table.names
     if "time" not in names:
         raise LogFormatError("missing column 'time [s]'", table.path, column="time")

@@ -166,15 +166,15 @@ def _nnls(A, m, n, b, x, maxiter, ws):
             it += 1
             if it > maxiter:
                 return False
-            alpha = 2.0
+            alpha, jmin = 2.0, -1
             for j in range(n):
                 if passive[j] and s[j] <= 0.0:
                     a = x[j] / (x[j] - s[j])
                     if a < alpha:
-                        alpha = a
+                        alpha, jmin = a, j
             for j in range(n):
                 x[j] += alpha * (s[j] - x[j])
-                if passive[j] and x[j] <= tol:
+                if passive[j] and (x[j] <= tol or j == jmin):  # the blocking one leaves
                     passive[j] = False
                     x[j] = 0.0
             k = 0

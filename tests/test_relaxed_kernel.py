@@ -208,3 +208,26 @@ def test_solver_option_is_checked(softhand_finger):
         RelaxedStreamingEstimator(est)
     with pytest.raises(hm.ParameterError, match="StreamingEstimator"):
         RelaxedStreamingEstimator(hm.ContactEstimator(softhand_finger, None, P.r))
+
+
+def test_compiled_needs_numba(softhand_finger, monkeypatch):
+    from handmodel.estimation import relaxed_solver
+
+    monkeypatch.setattr(relaxed_solver, "compiled_reason", lambda: "numba is not available")
+    assert relaxed_solver.resolve_solver("auto") == "reference"
+    with pytest.raises(hm.OptionalDependencyError, match="fast"):
+        relaxed_solver.resolve_solver("compiled")
+
+
+def test_pinocchio_backend_uses_the_kinematic_columns(rng):
+    """A finger without a compiled planar chain: the columns come from its Jacobians and
+    the compiled solver gives the same forces."""
+    planar = hm.Finger.from_urdf(softhand.BUNDLED_URDF)
+    loop = hm.Finger.from_urdf(softhand.BUNDLED_URDF, backend="pinocchio")
+    from handmodel.model.backends.planar import PlanarChain
+
+    assert not isinstance(loop.backend, PlanarChain)
+    q, tau = _cases(planar, rng, 5, P.ligament())
+    ests = [_estimator(f, "located", "compiled", friction=MU) for f in (planar, loop)]
+    a, b = (_solve(e, q, tau) for e in ests)
+    np.testing.assert_allclose(a.forces, b.forces, atol=TOL)

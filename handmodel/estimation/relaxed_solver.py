@@ -8,7 +8,8 @@ solvers compute the same thing:
 * ``"reference"``: the NumPy/SciPy path of :mod:`handmodel.estimation.relaxed`
   (``scipy.optimize.nnls``, SVD and QR per model and sample);
 * ``"compiled"``: the same algorithm, step for step, compiled by numba
-  (:mod:`handmodel.estimation._relaxed_kernel`: Lawson-Hanson NNLS, Gram-Schmidt null
+  (:mod:`handmodel.estimation._relaxed_kernel` and its algebra and batch modules:
+  Lawson-Hanson NNLS, Gram-Schmidt null
   spaces and the least-distance program of the second stage on preallocated scratch
   arrays), samples in blocks on numba's threads. Needs ``pip install 'handmodel[fast]'``.
 
@@ -45,9 +46,9 @@ def check_solver(value) -> str:
 
 
 def _kernel():
-    from . import _relaxed_kernel
+    from . import _relaxed_batch
 
-    return _relaxed_kernel
+    return _relaxed_batch
 
 
 def compiled_reason() -> str:

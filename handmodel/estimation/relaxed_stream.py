@@ -87,7 +87,7 @@ class RelaxedStreamingEstimator:
                 f"finger {fg.name!r} has no compiled planar model ({fg.planar_reason}); "
                 "estimate it with ContactEstimator.estimate one sample at a time instead"
             )
-        from . import _relaxed_kernel as kernel
+        from . import _relaxed_batch as kernel
         from ._relaxed_columns import PlanarColumns
 
         self.estimator, self.finger = estimator, fg

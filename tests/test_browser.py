@@ -46,7 +46,12 @@ def result():
 
 
 #: Chromium's own background services, seen in its network log whatever the page.
-BROWSER_HOSTS = {"clients2.google.com", "update.googleapis.com", "accounts.google.com"}
+BROWSER_HOSTS = {
+    "clients2.google.com",
+    "update.googleapis.com",
+    "accounts.google.com",
+    "android.clients.google.com",
+}
 #: URL prefixes of Chromium's own background fetches (not made by the page).
 BROWSER_URLS = ("https://www.google.com/async/folae",)
 

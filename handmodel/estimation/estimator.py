@@ -189,12 +189,7 @@ class ContactEstimator:
         ``None``, one (3,) vector (folded into the compiled gravity map) or (N, 3)."""
         arr, single = as_batch(q, self.finger.n, "q")
         N = len(arr)
-        f_arr = as_samples(f, N, "f")
-        gs = None
-        if g is not None:
-            g_arr = as_real(g, "g")
-            gs = as_batch(g_arr, 3, "g")[0][0] if g_arr.ndim == 1 else as_vectors(g_arr, N, "g")
-        return arr, single, f_arr, gs
+        return arr, single, as_samples(f, N, "f"), gravity_input(g, N)
 
     def _elastic(self, q: np.ndarray) -> np.ndarray:
         with np.errstate(over="ignore", invalid="ignore"):  # checked just below
@@ -300,6 +295,19 @@ class ContactEstimator:
                 result = self._fused.estimate(self, arr, f_arr, gs)
                 return _unbatch(result) if single else result
         return self.solve(self.build(q, f, g))
+
+
+def gravity_input(g, N: int) -> np.ndarray | None:
+    """Validated gravity [m/s^2] for N samples: ``None``, one (3,) vector (folded into
+    the compiled gravity map) or (N, 3).
+
+    Raises:
+        InputError: Not real numbers of those shapes, or not finite.
+    """
+    if g is None:
+        return None
+    g_arr = as_real(g, "g")
+    return as_batch(g_arr, 3, "g")[0][0] if g_arr.ndim == 1 else as_vectors(g_arr, N, "g")
 
 
 def _transmission(finger: Finger, transmission) -> Transmission:

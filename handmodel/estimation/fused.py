@@ -12,8 +12,14 @@ and :class:`~handmodel.LinearSpring` written out; any other field is evaluated b
 first and passed in), ``tau = r f - E - G`` [N m], the joint limits, the closed-form
 2-norm condition number of :mod:`handmodel._linalg` (``n <= 3``; NumPy's SVD on the
 stored maps for larger fingers), the triangular substitution ``raw = A^-1 tau`` [N],
-the clipping and every flag of :class:`~handmodel.estimation.problem.Estimate`. Blocks
-of samples run in parallel on numba's threads (``numba.set_num_threads``).
+the clipping, the joint stops and every flag of
+:class:`~handmodel.estimation.problem.Estimate`, written into arrays allocated once per
+call; the fields that follow from these without new information (``determined``,
+``reaction``, ``force_range``, ``underdetermined``) are built when first read. Blocks of
+samples run in parallel on numba's threads (``numba.set_num_threads``).
+:class:`FusedGroup` runs several fingers (a hand, :class:`~handmodel.HandEstimator`) in
+the same call, and :class:`~handmodel.estimation.compiled_stream.CompiledStream` one
+sample at a time without allocating.
 
 The kernel repeats the NumPy path's operations in the same order, so both agree to
 round-off (tests: ``tests/test_fused.py``). It is used only where it is exact:
@@ -33,6 +39,7 @@ runs and why not the compiled one.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -40,20 +47,27 @@ import numpy as np
 from .. import _linalg
 from ..exceptions import OptionalDependencyError, ParameterError
 from ..model.backends.planar import PlanarChain
-from ..terms.elastic import LinearSpring, SoftHandLigament
-from . import stops
+from ._lazy import LazyEstimate
+from ._paper_pack import ELASTIC_GIVEN, MAX_ANGLE, Packed, pack, triangular_order
 from .problem import Estimate
 
 if TYPE_CHECKING:
     from .estimator import ContactEstimator
 
-__all__ = ["KERNELS", "FusedPaper", "choose_kernel", "unsupported_reason"]
+__all__ = [
+    "KERNELS",
+    "MAX_ANGLE",
+    "FusedGroup",
+    "FusedPaper",
+    "choose_kernel",
+    "unsupported_reason",
+]
 
 #: Values of ``ContactEstimator(kernel=...)``.
 KERNELS = ("auto", "numba", "numpy")
 
-#: Slack of the joint-limit check [rad], as :meth:`Finger.within_limits`.
-_LIMIT_TOL = 1e-9
+#: Bits of the kernel's per-finger flag (as :mod:`._paper_kernel`).
+_REDO, _FAR = 1, 2
 
 
 def unsupported_reason(estimator: ContactEstimator) -> str:
@@ -69,23 +83,9 @@ def unsupported_reason(estimator: ContactEstimator) -> str:
             f"the contact map is not square ({fg.n} coordinates, {fg.m} phalanges): "
             "the paper method takes the pseudo-inverse"
         )
-    if _order(chain, fg) is None:
+    if triangular_order(chain, fg) is None:
         return "the contact map is not triangular (not a serial chain)"
     return ""
-
-
-def _order(chain: PlanarChain, finger) -> bool | None:
-    """``True`` for an upper, ``False`` for a lower triangular map, ``None`` if neither."""
-    pattern = np.asarray(
-        chain.contact_matrices(finger.contact_points_local, finger.contact_directions_local)[
-            "pattern"
-        ]
-    )
-    if not np.any(np.tril(pattern, -1)):
-        return True
-    if not np.any(np.triu(pattern, 1)):
-        return False
-    return None
 
 
 def _kernel_module():
@@ -121,11 +121,215 @@ def choose_kernel(estimator: ContactEstimator, kernel: str) -> tuple[str, str]:
     return "numba", ""
 
 
-#: Postures beyond this angle [rad] are left to the NumPy path (see :meth:`FusedPaper.estimate`).
-MAX_ANGLE = 1e6
+def allocate(N: int, packed: Packed) -> tuple:
+    """The kernel's output arrays for ``N`` samples (see :meth:`FusedGroup.run`)."""
+    Q, M, NA = packed.widths
+    F = len(packed.H)
+    return (
+        np.empty((N, M)),  # forces [N]
+        np.empty((N, M)),  # raw [N]
+        np.empty((N, M), np.bool_),  # clipped
+        np.empty((N, Q)),  # tau [N m]
+        np.empty((N, Q)),  # residual [N m]
+        np.empty((N, Q), np.int8),  # at_limit
+        np.empty((N, F)),  # condition
+        np.empty((N, F), np.bool_),  # ill-conditioned
+        np.empty((N, F), np.bool_),  # out of limits
+        np.empty((N, F), np.bool_),  # valid
+        np.empty((N, F), np.int8),  # flag: redo, beyond a stop
+        np.empty((N if NA else 1, NA)),  # maps of fingers with n > 3 [m]
+    )
 
 
-class FusedPaper:
+class FusedGroup:
+    """The compiled ``"paper"`` estimate of several estimators in one call.
+
+    The fingers' coordinates are consecutive columns of one (N, sum n) array, their
+    phalanges consecutive columns of the outputs, in the order given; one tendon force
+    and one gravity for all (a hand's fingers share its palm frame).
+
+    Args:
+        estimators: :class:`~handmodel.ContactEstimator` s the kernel supports
+            (:func:`unsupported_reason` empty for each).
+    """
+
+    def __init__(self, estimators: Sequence[ContactEstimator]) -> None:
+        self._k = _kernel_module()
+        self.estimators = tuple(estimators)
+        self._source = [self._key(e) for e in self.estimators]
+        self._packs: dict = {}
+        self.offsets = []  # (q offset, phalanx offset) of each finger
+        qo = mo = 0
+        for e in self.estimators:
+            self.offsets.append((qo, mo))
+            qo, mo = qo + e.finger.n, mo + e.finger.m
+        self.n, self.m = qo, mo
+
+    @staticmethod
+    def _key(e: ContactEstimator) -> tuple:
+        return (e.finger, e.elastic, e.transmission)
+
+    def matches(self, estimators: Sequence[ContactEstimator]) -> bool:
+        """Whether this kernel was prepared for these estimators' fingers, elastic
+        fields and transmissions (a copy with one of them replaced needs a new one)."""
+        now = [self._key(e) for e in estimators]
+        return len(now) == len(self._source) and all(
+            x is y for a, b in zip(self._source, now) for x, y in zip(a, b)
+        )
+
+    def supports(self, gs: np.ndarray | None) -> bool:
+        """Whether a call with this gravity runs here (gravity needs the compiled map)."""
+        return gs is None or all(e.finger.backend.gravity_ok for e in self.estimators)
+
+    def packed(self, gs: np.ndarray | None) -> Packed:
+        """The packed parameters for this gravity (``None``, (3,) or per sample (N, 3))."""
+        thresholds = tuple((e.max_condition, e.clip_tol, e.limit_tol) for e in self.estimators)
+        gkey = b"" if gs is None else (gs.tobytes() if gs.ndim == 1 else b"per-sample")
+        key = (gkey, thresholds)
+        pk = self._packs.get(key)
+        if pk is None:
+            if len(self._packs) > 16:
+                self._packs.clear()
+            pk = self._packs[key] = pack(self.estimators, gs)
+        return pk
+
+    def elastic_in(self, q: np.ndarray) -> np.ndarray:
+        """(N, n) or (1, n): the fields the kernel does not write out, by NumPy [N m]."""
+        given = [i for i, e in enumerate(self.estimators) if _given(e)]
+        if not given:
+            return np.zeros((1, self.n))
+        E = np.zeros((len(q), self.n))
+        for i in given:
+            qo, n = self.offsets[i][0], self.estimators[i].finger.n
+            E[:, qo : qo + n] = self.estimators[i]._elastic(q[:, qo : qo + n])
+        return E
+
+    def run(self, q, f, gs, packed: Packed, out: tuple, serial: bool = False) -> int:
+        """Evaluate the kernel into ``out`` (:func:`allocate`); the number of flagged
+        (sample, finger) pairs (to redo by NumPy, or beyond a stop)."""
+        g2 = gs if packed.gmode == 3 else np.zeros((1, 3))
+        fn = self._k.paper_serial if serial else self._k.paper_batch
+        pk = packed
+        return fn(q, f, g2, self.elastic_in(q), pk.H, pk.HF, pk.IP, pk.FP, pk.gmode, pk.sizes, out)
+
+    def estimates(self, q: np.ndarray, f: np.ndarray, gs: np.ndarray | None) -> list[Estimate]:
+        """One batched :class:`Estimate` per estimator for validated samples.
+
+        Args:
+            q: (N, sum n) coordinates [rad], finite, fingers in order.
+            f: (N,) tendon forces [N], finite.
+            gs: Gravity [m/s^2]: ``None``, (3,) or (N, 3), finite.
+        """
+        q = np.ascontiguousarray(q, dtype=float)
+        f = np.ascontiguousarray(f, dtype=float)
+        gs = None if gs is None else np.ascontiguousarray(gs, dtype=float)
+        pk = self.packed(gs)
+        N = len(q)
+        out = allocate(N, pk)
+        flagged = self.run(q, f, gs, pk, out)
+        forces, raw, clipped, tau, resid, at, cond, ill, ool, valid, flag, A_out = out
+        frames = _Frames(self._k, q, pk, N, self.offsets)
+        results = []
+        aoff = 0
+        for i, est in enumerate(self.estimators):
+            n, m = est.finger.n, est.finger.m
+            qo, mo = self.offsets[i]
+            sq, sm = slice(qo, qo + n), slice(mo, mo + m)
+            fields = dict(
+                forces=forces[:, sm],
+                raw=raw[:, sm],
+                tau=tau[:, sq],
+                residual=resid[:, sq],
+                condition=cond[:, i],
+                ill_conditioned=ill[:, i],
+                out_of_limits=ool[:, i],
+                clipped=clipped[:, sm],
+                valid=valid[:, i],
+                at_limit=at[:, sq],
+            )
+            if n > 3:  # no closed form: the batched SVD of the NumPy path
+                c = _linalg.condition(A_out[:, aoff : aoff + n * m].reshape(N, n, m))
+                aoff += n * m
+                cond[:, i] = c
+                ill[:, i] = c > est.max_condition
+                valid[:, i] = ~ill[:, i] & ~ool[:, i] & np.all(np.isfinite(forces[:, sm]), axis=1)
+            far = redo = sub = None
+            if flagged:
+                fl = flag[:, i]
+                far = (fl & _FAR) != 0
+                # exactly singular or overflowing samples (the pseudo-inverse, as NumPy),
+                # samples at a joint stop (the stop reactions as unknowns), samples whose
+                # torques overflow and postures beyond MAX_ANGLE go through NumPy
+                redo = np.flatnonzero(fl & _REDO)
+                if len(redo):
+                    g_sub = gs[redo] if gs is not None and gs.ndim == 2 else gs
+                    sub = est.solve(est.build(q[redo, sq], f[redo], g_sub))
+                    for name, arr in fields.items():
+                        arr[redo] = getattr(sub, name)
+            lazy = _derived(N, n, m, fields["forces"], far, redo, sub)
+            lazy["points"] = frames.maker(i, 0, redo, sub)
+            lazy["directions"] = frames.maker(i, 1, redo, sub)
+            results.append(LazyEstimate.of(dict(method="paper", **fields), lazy))
+        return results
+
+
+def _given(e: ContactEstimator) -> bool:
+    from ._paper_pack import elastic_kind
+
+    return elastic_kind(e.elastic) == ELASTIC_GIVEN
+
+
+class _Frames:
+    """The contact points and directions of a batch, computed on first read."""
+
+    def __init__(self, k, q, packed: Packed, N: int, offsets) -> None:
+        self._args = (k, q, packed, N)
+        self._offsets = offsets
+        self._arrays = None
+
+    def maker(self, i: int, which: int, redo, sub):
+        """Finger ``i``'s points (``which = 0``) or directions (1), redone rows patched."""
+
+        def make():
+            if self._arrays is None:
+                k, q, pk, N = self._args
+                M = pk.widths[1]
+                self._arrays = (np.empty((N, M, 3)), np.empty((N, M, 3)))
+                k.frames_batch(q, pk.H, pk.IP, pk.FP, pk.sizes, *self._arrays)
+            mo = self._offsets[i][1]
+            m = int(self._args[2].H[i, 1])
+            arr = self._arrays[which][:, mo : mo + m]
+            if sub is not None:
+                arr[redo] = sub.points if which == 0 else sub.directions
+            return arr
+
+        return make
+
+
+def _derived(N, n, m, forces, far, redo, sub) -> dict:
+    """Makers of the fields that follow from the others (off the stops: every force
+    determined, no reaction, ``force_range`` the forces twice)."""
+
+    def patch(arr, name):
+        if sub is not None:
+            arr[redo] = getattr(sub, name)
+        return arr
+
+    def determined():
+        d = np.ones((N, m), bool)
+        if far is not None:
+            d[far] = False  # beyond a stop: out of limits, not re-solved
+        return patch(d, "determined")
+
+    return {
+        "determined": determined,
+        "reaction": lambda: patch(np.zeros((N, n)), "reaction"),
+        "force_range": lambda: patch(np.stack([forces, forces], axis=-1), "force_range"),
+        "underdetermined": lambda: np.zeros(N, bool),
+    }
+
+
+class FusedPaper(FusedGroup):
     """The compiled ``"paper"`` estimate of one estimator (see the module docstring).
 
     Args:
@@ -134,169 +338,20 @@ class FusedPaper:
     """
 
     def __init__(self, estimator: ContactEstimator) -> None:
-        self._k = _kernel_module()
-        self._source = (estimator.finger, estimator.elastic, estimator.transmission)
-        fg = estimator.finger
-        chain: PlanarChain = fg.backend
-        self.chain = chain
-        self.n, self.m = fg.n, fg.m
-        mats = chain.contact_matrices(fg.contact_points_local, fg.contact_directions_local)
-        self._base = [mats["A"], mats["points"], mats["directions"]]
-        self._csr: dict = {}
-        self._inc = np.ascontiguousarray(chain._inc, dtype=float).reshape(-1, self.n)
-        self._steps = np.array(chain._steps, dtype=np.int64).reshape(-1, 3)
-        maps = fg._maps
-        self._St = np.ascontiguousarray(maps.St, dtype=float)
-        self._c0 = np.ascontiguousarray(maps.c, dtype=float)
-        self._lo = np.ascontiguousarray(maps.joint_lower - _LIMIT_TOL, dtype=float)
-        self._hi = np.ascontiguousarray(maps.joint_upper + _LIMIT_TOL, dtype=float)
-        self._upper = bool(_order(chain, fg))
-        self._r = np.ascontiguousarray(estimator.transmission.r, dtype=float)
-        self._elastic_setup(estimator.elastic)
+        super().__init__([estimator])
 
-    def _elastic_setup(self, field) -> None:
-        k, n = self._k, self.n
-        zeros = np.zeros(n)
-        self._e = (zeros, zeros, zeros, zeros)
-        self._ks = 0.0
-        if field is None:
-            self._ekind = k.ELASTIC_NONE
-        elif type(field) is SoftHandLigament:
-            self._ekind = k.ELASTIC_LIGAMENT
-            bracket = np.cos(field.beta) + field.P  # as SoftHandLigament._torque
-            c4 = 4 * field.k * field.R**2
-            # the increment of the chain that is coordinate i alone: its cosine and
-            # sine give cos(beta + q_i) and sin(beta + q_i) by angle addition
-            unit = np.full(n, -1.0)
-            for i in range(n):
-                hit = np.flatnonzero(np.all(self._inc == np.eye(n)[i], axis=1))
-                if len(hit):
-                    unit[i] = hit[0]
-            self._e = tuple(
-                np.ascontiguousarray(np.broadcast_to(v, (n,)), dtype=float)
-                for v in (bracket, field.beta, c4, unit)
-            )
-            self._ks = float(field.ks)
-        elif type(field) is LinearSpring:
-            self._ekind = k.ELASTIC_LINEAR
-            self._e = tuple(
-                np.ascontiguousarray(np.broadcast_to(v, (n,)), dtype=float)
-                for v in (field.k, field.q0, zeros, zeros)
-            )
-        else:  # any other field: evaluated by NumPy, passed in
-            self._ekind = k.ELASTIC_GIVEN
-
-    def _matrix(self, gs: np.ndarray | None) -> tuple[tuple, int]:
-        """The combined coefficients as CSR by column, and the gravity component count."""
-        if gs is None:
-            key, gcomp = b"", 0
-        elif gs.ndim == 1:
-            key, gcomp = gs.tobytes(), 1
-        else:
-            key, gcomp = b"per-sample", 3
-        csr = self._csr.get(key)
-        if csr is None:
-            blocks = list(self._base)
-            G = self.chain.gravity_matrix
-            if gcomp == 1:  # folded as the planar chain folds it
-                blocks.append(np.einsum("kcn,c->kn", G, gs))
-            elif gcomp == 3:
-                blocks.append(G.reshape(self.chain.K, 3 * self.n))
-            M = np.concatenate(blocks, axis=1)
-            cols, rows = np.nonzero(M.T)  # column-major: rows ascending per column
-            colptr = np.zeros(M.shape[1] + 1, dtype=np.int64)
-            np.cumsum(np.bincount(cols, minlength=M.shape[1]), out=colptr[1:])
-            csr = (colptr, rows.astype(np.int64), np.ascontiguousarray(M.T[cols, rows]))
-            if len(self._csr) > 16:
-                self._csr.clear()
-            self._csr[key] = csr
-        return csr, gcomp
-
-    def matches(self, estimator: ContactEstimator) -> bool:
+    def matches(self, estimator: ContactEstimator) -> bool:  # type: ignore[override]
         """Whether this kernel was prepared for the estimator's finger, elastic field
         and transmission (a copy with one of them replaced needs a new one)."""
-        now = (estimator.finger, estimator.elastic, estimator.transmission)
-        return all(a is b for a, b in zip(self._source, now))
-
-    def supports(self, gs: np.ndarray | None) -> bool:
-        """Whether a call with this gravity runs here (gravity needs the compiled map)."""
-        return gs is None or self.chain.gravity_ok
+        return super().matches([estimator])
 
     def estimate(
         self, est: ContactEstimator, q: np.ndarray, f: np.ndarray, gs: np.ndarray | None
     ) -> Estimate:
-        """The batched :class:`Estimate` of validated samples.
+        """The batched :class:`Estimate` of validated samples (see :meth:`estimates`).
 
         Args:
-            est: The estimator (:meth:`matches` it): its thresholds, and its NumPy path
-                for the samples redone there.
-            q: (N, n) coordinates [rad], finite.
-            f: (N,) tendon forces [N], finite.
-            gs: Gravity [m/s^2]: ``None``, (3,) or (N, 3), finite.
+            est: The estimator (:meth:`matches` it).
         """
-        k = self._k
-        N, n, m = len(q), self.n, self.m
-        (colptr, rows, vals), gcomp = self._matrix(gs)
-        q = np.ascontiguousarray(q, dtype=float)
-        f = np.ascontiguousarray(f, dtype=float)
-        g2 = np.ascontiguousarray(gs, dtype=float) if gcomp == 3 else np.zeros((1, 3))
-        E_in = est._elastic(q) if self._ekind == k.ELASTIC_GIVEN else np.zeros((1, n))
-        forces, raw = np.empty((N, m)), np.empty((N, m))
-        tau, resid = np.empty((N, n)), np.empty((N, n))
-        cond = np.empty(N)
-        points, dirs = np.empty((N, m, 3)), np.empty((N, m, 3))
-        clipped = np.empty((N, m), dtype=np.bool_)
-        flags = np.empty(N, dtype=np.int64)
-        A_out = np.empty((N if n > 3 else 0, n, m))
-        k.paper_batch(
-            q, f, g2, E_in, self._inc, self._steps, colptr, rows, vals, m, gcomp,
-            self._ekind, *self._e, self._ks, self._r, self._St, self._c0, self._lo,
-            self._hi, self._upper, est.max_condition, est.clip_tol,
-            forces, raw, tau, resid, cond, points, dirs, clipped, flags, A_out,
-        )  # fmt: skip
-        ill = (flags & 1) != 0
-        out_of_limits = (flags & 2) != 0
-        valid = (flags & 4) != 0
-        if n > 3:  # no closed form: the batched SVD of the NumPy path
-            cond = _linalg.condition(A_out)
-            ill = cond > est.max_condition
-            valid = ~ill & ~out_of_limits & np.all(np.isfinite(forces), axis=1)
-        result = dict(
-            forces=forces,
-            raw=raw,
-            tau=tau,
-            residual=resid,
-            condition=cond,
-            ill_conditioned=ill,
-            out_of_limits=out_of_limits,
-            clipped=clipped,
-            valid=valid,
-            points=points,
-            directions=dirs,
-        )
-        at = stops.at_limit(q, est.finger.lower, est.finger.upper, est.limit_tol)
-        result.update(
-            at_limit=at,
-            determined=np.ones((N, m), bool),
-            reaction=np.zeros((N, n)),
-            force_range=np.stack([forces, forces], axis=-1),
-            underdetermined=np.zeros(N, bool),
-        )
-        with np.errstate(over="ignore", invalid="ignore"):
-            sound = np.isfinite(np.sum(tau * tau, axis=1)) & np.isfinite(_linalg.norms(resid))
-        # exactly singular or overflowing samples (the pseudo-inverse, as NumPy), samples
-        # at a joint stop (the stop reactions as unknowns) and samples whose torques
-        # overflow are redone by the NumPy path, which handles them
-        on_stop = np.any(at != 0, axis=1)
-        far = on_stop & stops.beyond(q, est.finger.lower, est.finger.upper, est.limit_tol)
-        result["determined"][far] = False  # beyond a stop: out of limits, not re-solved
-        # postures beyond MAX_ANGLE [rad] (where the trigonometric features keep no
-        # precision; the NumPy path flags their overflow) go through the NumPy path too
-        huge = np.abs(q).max(axis=1, initial=0.0) > MAX_ANGLE
-        redo = np.flatnonzero(((flags & 8) != 0) | (on_stop & ~far) | ~sound | huge)
-        if len(redo):
-            g_sub = gs[redo] if gs is not None and gs.ndim == 2 else gs
-            sub = est.solve(est.build(q[redo], f[redo], g_sub))
-            for name, arr in result.items():
-                arr[redo] = getattr(sub, name)
-        return Estimate(method="paper", **result)
+        self.estimators = (est,)  # its current thresholds
+        return self.estimates(q, f, gs)[0]

@@ -7,10 +7,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._validation import as_batch, as_samples
 from ..exceptions import ParameterError, UnknownNameError
 from ..model.hand import Hand
 from ..terms.transmission import HandTransmission
-from .estimator import ContactEstimator, Estimate, EstimationProblem
+from .estimator import ContactEstimator, Estimate, EstimationProblem, _unbatch, gravity_input
 
 
 # ---------------------------------------------------------------------- estimator
@@ -111,6 +112,7 @@ class HandEstimator:
         extra = set(tr.arms) - set(hand.fingers)
         if extra:
             raise UnknownNameError("finger", sorted(extra)[0], hand.fingers)
+        self._group = None
 
     def build(self, q, f, g=None) -> dict[str, EstimationProblem]:
         """``{finger: EstimationProblem}``; ``q`` the hand vector or ``{finger: q}``."""
@@ -121,6 +123,57 @@ class HandEstimator:
         """Solve every finger's problem."""
         return HandEstimate({k: self.estimators[k].solve(p) for k, p in problems.items()})
 
+    @property
+    def compiled(self) -> tuple[str, ...]:
+        """The fingers :meth:`estimate` runs through one call of the compiled kernel
+        (:mod:`handmodel.estimation.fused`: those whose estimator has ``kernel ==
+        "numba"``); the others run their own estimator."""
+        return tuple(k for k, e in self.estimators.items() if e.kernel == "numba")
+
     def estimate(self, q, f, g=None) -> HandEstimate:
-        """Build and solve (see :meth:`build`)."""
-        return self.solve(self.build(q, f, g))
+        """Build and solve (see :meth:`build`); the :attr:`compiled` fingers in one call
+        of the compiled kernel, with the same results to round-off."""
+        fast = self.compiled
+        if not fast:
+            return self.solve(self.build(q, f, g))
+        qcat, qs, single = _joined(self.hand, q, fast)
+        N = len(qcat)
+        f_arr, gs = as_samples(f, N, "f"), gravity_input(g, N)
+        group = self.fused_group()
+        if not group.supports(gs):
+            return self.solve(self.build(q, f, g))
+        ests = dict(zip(fast, group.estimates(qcat, f_arr, gs)))
+        out = {}
+        for k, est in self.estimators.items():
+            if k in ests:
+                out[k] = _unbatch(ests[k]) if single else ests[k]
+            else:
+                out[k] = est.estimate(qs[k][0] if single else qs[k], f, g)
+        return HandEstimate(out)
+
+    def fused_group(self):
+        """The :class:`~handmodel.estimation.fused.FusedGroup` of the :attr:`compiled`
+        fingers, in hand order (built on first use, rebuilt if an estimator changed)."""
+        from .fused import FusedGroup
+
+        ests = [self.estimators[k] for k in self.compiled]
+        if self._group is None or not self._group.matches(ests):
+            self._group = FusedGroup(ests)
+        self._group.estimators = tuple(ests)  # their current thresholds
+        return self._group
+
+
+def _joined(hand: Hand, q, names) -> tuple[np.ndarray, dict[str, np.ndarray], bool]:
+    """The validated (N, sum n) coordinates of the fingers ``names``, in that order
+    [rad] (the hand vector itself when they are its consecutive columns), every
+    finger's (N, n_f) coordinates, and whether one posture was given."""
+    if isinstance(q, Mapping):
+        qs, single = hand._per_finger(q)
+        return np.concatenate([qs[k] for k in names], axis=1), qs, single
+    arr, single = as_batch(q, hand.n, "q")
+    qs = {k: arr[:, sl] for k, sl in hand.slices.items()}
+    spans = [hand.slices[k] for k in names]
+    stops = [0] + [sp.stop for sp in spans]
+    if all(sp.start == a for sp, a in zip(spans, stops)) and stops[-1] == hand.n:
+        return arr, qs, single
+    return np.concatenate([qs[k] for k in names], axis=1), qs, single

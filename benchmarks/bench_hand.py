@@ -1,0 +1,178 @@
+"""Whole-hand ``paper`` estimate: one compiled call over every finger, batch and stream.
+
+The bundled five-finger SoftHand (``handmodel.designs.softhand_hand``, its model file's
+ligaments and moment arms), random postures inside the joint limits, random tendon
+forces, gravity on.
+
+Batch rows (``--samples`` hand samples):
+
+* ``per finger, numpy``: each finger's ``ContactEstimator(kernel="numpy")`` on its
+  columns (the reference path);
+* ``per finger, compiled``: each finger's compiled estimate, a Python loop over fingers;
+* ``hand, one compiled call, k threads``: ``HandEstimator.estimate`` (every finger in one
+  call of the kernel, :class:`~handmodel.estimation.fused.FusedGroup`) on ``k`` numba
+  threads.
+
+Stream rows (``--steps`` one-sample steps after ``--warmup`` steps): the latency of one
+whole-hand step, p50 and p99, wall time (what a control loop sees, including the
+machine's scheduling) and CPU time of the thread (what the step costs):
+
+* ``StreamingEstimator x 5``: the Python-float streaming estimator of each finger;
+* ``CompiledStream.step``: :class:`~handmodel.estimation.compiled_stream.CompiledStream`
+  over the hand, one compiled call per step, preallocated buffers.
+
+Times of batch rows are the best of ``--repeat`` runs (CPU time for one-thread rows, wall
+time for all; BLAS held to one thread). Absolute rates move with the machine's load,
+printed in the header: compare rows within one run.
+
+Rerun: ``.venv/bin/python benchmarks/bench_hand.py [--samples 200000] [--steps 20000]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
+
+import handmodel as hm  # noqa: E402
+from handmodel import modelfile  # noqa: E402
+from handmodel.designs import softhand_hand  # noqa: E402
+from handmodel.estimation.compiled_stream import CompiledStream  # noqa: E402
+
+G = np.array([0.0, 0.0, -9.81])
+
+
+def best(fn, repeat: int) -> tuple[float, float]:
+    """Smallest CPU and wall times [s] of ``repeat`` calls (after one warm-up call)."""
+    fn()
+    cpu, wall = [], []
+    for _ in range(repeat):
+        t, w = time.process_time(), time.perf_counter()
+        fn()
+        cpu.append(time.process_time() - t)
+        wall.append(time.perf_counter() - w)
+    return min(cpu), min(wall)
+
+
+def latencies(step, q, f, warmup: int) -> tuple[np.ndarray, np.ndarray]:
+    """Wall and thread-CPU time [s] of each ``step(q[i], f[i], G)`` after ``warmup``."""
+    for i in range(min(warmup, len(q))):
+        step(q[i], f[i], G)
+    wall = np.empty(len(q))
+    cpu = np.empty(len(q))
+    pc, tt = time.perf_counter_ns, time.thread_time_ns
+    for i in range(len(q)):
+        c, w = tt(), pc()
+        step(q[i], f[i], G)
+        wall[i] = pc() - w
+        cpu[i] = tt() - c
+    return wall * 1e-9, cpu * 1e-9
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--samples", type=int, default=200_000, help="batch hand samples")
+    parser.add_argument("--steps", type=int, default=20_000, help="timed stream steps")
+    parser.add_argument("--warmup", type=int, default=1_000, help="stream steps not timed")
+    parser.add_argument("--repeat", type=int, default=3)
+    args = parser.parse_args(argv)
+    import numba
+
+    he = modelfile.load(softhand_hand.BUNDLED_MODEL).hand_estimator()
+    hand = he.hand
+    rng = np.random.default_rng(0)
+    lo = np.concatenate([fi.lower for fi in hand.fingers.values()])
+    hi = np.concatenate([fi.upper for fi in hand.fingers.values()])
+    N = args.samples
+    q = rng.uniform(lo, hi, (N, hand.n))
+    f = rng.uniform(1.0, 10.0, N)
+    slow = {
+        k: hm.ContactEstimator(e.finger, e.elastic, e.transmission, kernel="numpy")
+        for k, e in he.estimators.items()
+    }
+
+    def per_finger(ests):
+        return [ests[k].estimate(q[:, s], f, G) for k, s in hand.slices.items()]
+
+    check = he.estimate(q[:2000], f[:2000], G)
+    agree = max(
+        float(np.abs(check[k].forces - slow[k].estimate(q[:2000, s], f[:2000], G).forces).max())
+        for k, s in hand.slices.items()
+    )
+    rows = [
+        ("per finger, numpy", 1, *best(lambda: per_finger(slow), 1)),
+        ("per finger, compiled", 1, *best(lambda: per_finger(he.estimators), args.repeat)),
+    ]
+    threads = numba.config.NUMBA_NUM_THREADS
+    for k in sorted({1, 2, threads}):
+        if k > threads:
+            continue
+        numba.set_num_threads(k)
+        label = f"hand, one compiled call, {k} thread{'s' if k > 1 else ''}"
+        rows.append((label, k, *best(lambda: he.estimate(q, f, G), args.repeat)))
+    numba.set_num_threads(threads)
+
+    S = args.steps
+    qs, fs = q[:S], f[:S]
+    streams = [hm.StreamingEstimator(he.estimators[k]) for k in hand.fingers]
+    cols = [hand.slices[k] for k in hand.fingers]
+
+    def python_step(qi, fi, g):
+        for st, c in zip(streams, cols):
+            st.update(qi[c], fi, g)
+
+    compiled = CompiledStream(he)
+    stream_rows = [
+        ("StreamingEstimator x 5", *latencies(python_step, qs, fs, args.warmup)),
+        ("CompiledStream.step", *latencies(compiled.step, qs, fs, args.warmup)),
+    ]
+
+    load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
+    print(
+        f"whole-hand paper estimate, bundled SoftHand hand ({len(hand.fingers)} fingers, "
+        f"{hand.n} coordinates), N = {N}; numpy {np.__version__}, numba {numba.__version__}"
+    )
+    print(
+        f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores; "
+        f"best of {args.repeat}; hand call and numpy forces agree to {agree:.1e} N"
+    )
+    print()
+    ref_cpu = rows[0][2]
+    head = f"{'batch path':36s} {'CPU s':>7s} {'wall s':>7s}"
+    print(f"{head} {'hand-samples/s (CPU)':>21s} {'(wall)':>10s} {'CPU / numpy':>12s}")
+    for label, k, cpu, wall in rows:
+        rate_cpu = f"{N / cpu:21.4g}" if k == 1 else f"{'(threads)':>21s}"
+        ratio = f"{cpu / ref_cpu:12.3f}" if k == 1 else f"{'':>12s}"
+        print(f"{label:36s} {cpu:7.3f} {wall:7.3f} {rate_cpu} {N / wall:10.4g} {ratio}")
+    print()
+    cols_head = "".join(f"{c:>10s}" for c in ("p50 wall", "p99 wall", "p50 CPU", "p99 CPU"))
+    print(f"{'stream, one hand step':36s}{cols_head}")
+    for label, wall, cpu in stream_rows:
+        w50, w99 = np.percentile(wall, [50, 99]) * 1e6
+        c50, c99 = np.percentile(cpu, [50, 99]) * 1e6
+        print(f"{label:36s} {w50:7.1f} us {w99:7.1f} us {c50:7.1f} us {c99:7.1f} us")
+    one = next(r for r in rows if r[0].startswith("hand, one compiled call, 1"))
+    best_wall = min(r[3] for r in rows if r[0].startswith("hand, one"))
+    c_wall, c_cpu = stream_rows[1][1], stream_rows[1][2]
+    print()
+    print("goals:")
+    print(f"  hand batch >= 1e6 hand-samples/s, one core (CPU): {N / one[2]:.3g}")
+    print(f"  hand batch >= 1e6 hand-samples/s, best wall rate: {N / best_wall:.3g}")
+    print(f"  stream step <= 50 us at p99, wall: {np.percentile(c_wall, 99) * 1e6:.1f} us")
+    print(f"  stream step <= 50 us at p99, CPU: {np.percentile(c_cpu, 99) * 1e6:.1f} us")
+    print()
+    print(
+        f"rerun: .venv/bin/python benchmarks/bench_hand.py --samples {N} --steps {S} "
+        f"--repeat {args.repeat}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

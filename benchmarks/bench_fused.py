@@ -8,7 +8,12 @@ tendon forces, gravity on):
 * ``estimate, numpy``: ``ContactEstimator(..., kernel="numpy").estimate(q, f, g)``;
 * ``estimate, fused, k threads``: the same estimate with the compiled kernel
   (``kernel="numba"``, :mod:`handmodel.estimation.fused`) on ``k`` numba threads:
-  contact map, frames, gravity, ligament, condition numbers, limits, solve, flags.
+  contact map, gravity, ligament, condition numbers, limits, stops, solve, flags (the
+  contact frames and the fields that follow from the others are built when read).
+
+A profile of the one-thread fused estimate follows: input validation, the kernel call
+alone (outputs preallocated), the rest (allocation, the NumPy redo of the samples at a
+joint stop, packaging into the ``Estimate``).
 
 Times are the best of ``--repeat`` runs: CPU time of this process for the one-thread
 rows (what one core does, whatever the machine's load) and wall time for every row
@@ -83,6 +88,18 @@ def main(argv: list[str] | None = None) -> int:
         numba.set_num_threads(k)
         label = f"estimate, fused, {k} thread{'s' if k > 1 else ''}"
         rows.append((label, k, *best(lambda: fast.estimate(h, f, G), args.repeat)))
+    numba.set_num_threads(1)
+    from handmodel.estimation import fused as fused_mod
+
+    group = fast._fused
+    pk = group.packed(G)
+    out = fused_mod.allocate(N, pk)
+    qc, fc = np.ascontiguousarray(h), np.ascontiguousarray(f)
+    kernel_only = best(lambda: group.run(qc, fc, G, pk, out), args.repeat)[0]
+    profile = [
+        ("input validation", best(lambda: fast._inputs(h, f, G), args.repeat)[0]),
+        ("kernel call, outputs preallocated", kernel_only),
+    ]
     numba.set_num_threads(threads)
 
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
@@ -105,6 +122,11 @@ def main(argv: list[str] | None = None) -> int:
             f"{wall / ref_wall:19.3f}"
         )
     one = next(r for r in rows if r[0].startswith("estimate, fused, 1"))
+    print()
+    print(f"profile of the one-thread fused estimate ({one[2]:.3f} s CPU):")
+    rest = one[2] - sum(t for _, t in profile)
+    for label, t in [*profile, ("the rest: allocation, stop samples, packaging", rest)]:
+        print(f"  {label:48s} {t:7.3f} s  {100 * t / one[2]:5.1f} %")
     print()
     print("goals:")
     print(f"  fused estimate, one core: CPU time / closed form <= 1.0: {one[2] / ref_cpu:.2f}")

@@ -200,3 +200,20 @@ def test_lazy_fields_pickle_and_copy_as_a_plain_estimate(rng):
         _assert_same(other, slow.estimate(q, 5.0, (0, 0, -9.81)))
     np.testing.assert_array_equal(res.force_range[..., 0], res.forces)
     assert res.determined.all() and not res.reaction.any()
+
+
+def test_each_cached_kernel_is_its_own_function():
+    """numba's disk cache keys compiled code by function name, line and signature, not by
+    options such as ``parallel``: two dispatchers of one function would load each
+    other's code in a later process (a serial step running the parallel kernel)."""
+    import numba
+
+    from handmodel.estimation import _paper_kernel as k
+
+    seen = {}
+    for name, obj in vars(k).items():
+        if isinstance(obj, numba.core.registry.CPUDispatcher) and obj.py_func.__closure__ is None:
+            key = (obj.py_func.__qualname__, obj.py_func.__code__.co_firstlineno)
+            assert key not in seen, (name, seen.get(key))
+            seen[key] = name
+    assert {"paper_batch", "paper_step", "frames_batch"} <= set(seen.values())

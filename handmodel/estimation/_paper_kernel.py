@@ -35,7 +35,15 @@ REDO, FAR = 1, 2
 #: Samples per parallel block (scratch buffers are allocated once per block).
 BLOCK = 1024
 
-_JIT = {"cache": True, "error_model": "numpy", "nogil": True, "boundscheck": False}
+#: ``fastmath`` only where results move by an ulp (fused multiply-adds, reciprocals):
+#: no flag that assumes finite values or ignores the sign of zero, which the flags use.
+_JIT = {
+    "cache": True,
+    "error_model": "numpy",
+    "nogil": True,
+    "boundscheck": False,
+    "fastmath": {"contract", "arcp"},
+}
 
 
 @nb.njit(**_JIT)
@@ -406,35 +414,37 @@ def _finger(s0, s1, fi, H, HF, IP, FP, q, f, g, E_in, gmode, out, F, ci, si, b, 
     return _FINGER_ANY(s0, s1, fi, H, HF, IP, FP, q, f, g, E_in, gmode, out, F, ci, si, b, A, x, G)
 
 
-def _driver(q, f, g, E_in, H, HF, IP, FP, gmode, sizes, out):
-    """Every finger of every sample (``sizes``: the scratch lengths); returns the count
-    of flagged (sample, finger) pairs (:data:`REDO` or :data:`FAR`)."""
+@nb.njit(**_JIT)
+def _block(s0, s1, q, f, g, E_in, H, HF, IP, FP, gmode, sizes, out):
+    """Every finger at samples ``s0 <= s < s1``, with scratch buffers of the lengths
+    ``sizes``; returns the count of flagged (sample, finger) pairs."""
+    F = np.empty(sizes[0])
+    ci = np.empty(sizes[1])
+    si = np.empty(sizes[1])
+    b = np.empty(sizes[2])
+    A = np.empty(sizes[3])
+    x = np.empty(sizes[4])
+    G = np.empty(sizes[4])
+    count = 0
+    for fi in range(H.shape[0]):
+        count += _finger(
+            s0, s1, fi, H, HF, IP, FP, q, f, g, E_in, gmode, out, F, ci, si, b, A, x, G
+        )
+    return count
+
+
+# every kernel is its own Python function: numba's disk cache keys a function's
+# compiled versions by its name and signature, not by options such as ``parallel``
+@nb.njit(parallel=True, **_JIT)
+def paper_batch(q, f, g, E_in, H, HF, IP, FP, gmode, sizes, out):
+    """Every finger of every sample, blocks of samples on numba's threads; returns the
+    count of flagged (sample, finger) pairs (:data:`REDO` or :data:`FAR`)."""
     N = q.shape[0]
-    nf = H.shape[0]
-    nblk = (N + BLOCK - 1) // BLOCK
     flagged = 0
-    for blk in nb.prange(nblk):
-        F = np.empty(sizes[0])
-        ci = np.empty(sizes[1])
-        si = np.empty(sizes[1])
-        b = np.empty(sizes[2])
-        A = np.empty(sizes[3])
-        x = np.empty(sizes[4])
-        G = np.empty(sizes[4])
-        count = 0
+    for blk in nb.prange((N + BLOCK - 1) // BLOCK):
         s0, s1 = blk * BLOCK, min(N, (blk + 1) * BLOCK)
-        for fi in range(nf):
-            count += _finger(
-                s0, s1, fi, H, HF, IP, FP, q, f, g, E_in, gmode, out, F, ci, si, b, A, x, G
-            )
-        flagged += count
+        flagged += _block(s0, s1, q, f, g, E_in, H, HF, IP, FP, gmode, sizes, out)
     return flagged
-
-
-#: The batch kernel: blocks of samples on numba's threads.
-paper_batch = nb.njit(parallel=True, **_JIT)(_driver)
-#: The same kernel on the calling thread (one-sample streaming steps: no thread start).
-paper_serial = nb.njit(**_JIT)(_driver)
 
 
 def _frames(q, H, IP, FP, sizes, points, dirs):
@@ -460,15 +470,15 @@ def _frames(q, H, IP, FP, sizes, points, dirs):
                         dirs[s, mo + k, c] = b[col + 3 * m + 3 * k + c]
 
 
-#: The contact frames of a batch, on numba's threads.
-frames_batch = nb.njit(parallel=True, **_JIT)(_frames)
+frames_batch = nb.njit(parallel=True, **_JIT)(_frames)  # the frames of a batch
 
 
 @nb.njit(**_JIT)
 def paper_step(
     q, f, g, E_in, H, HF, IP, FP, gmode, sizes, o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, o11
 ):
-    """:data:`paper_serial` with the outputs as separate arguments (a call from Python
-    types arrays faster than a tuple of them)."""
+    """:func:`paper_batch` on the calling thread (a one-sample streaming step: no thread
+    start), with the outputs as separate arguments (a call from Python types arrays
+    faster than a tuple of them)."""
     out = (o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, o11)
-    return paper_serial(q, f, g, E_in, H, HF, IP, FP, gmode, sizes, out)
+    return _block(0, q.shape[0], q, f, g, E_in, H, HF, IP, FP, gmode, sizes, out)

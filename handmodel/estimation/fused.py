@@ -204,13 +204,15 @@ class FusedGroup:
             E[:, qo : qo + n] = self.estimators[i]._elastic(q[:, qo : qo + n])
         return E
 
-    def run(self, q, f, gs, packed: Packed, out: tuple, serial: bool = False) -> int:
+    def run(self, q, f, gs, packed: Packed, out: tuple) -> int:
         """Evaluate the kernel into ``out`` (:func:`allocate`); the number of flagged
         (sample, finger) pairs (to redo by NumPy, or beyond a stop)."""
         g2 = gs if packed.gmode == 3 else np.zeros((1, 3))
-        fn = self._k.paper_serial if serial else self._k.paper_batch
         pk = packed
-        return fn(q, f, g2, self.elastic_in(q), pk.H, pk.HF, pk.IP, pk.FP, pk.gmode, pk.sizes, out)
+        E_in = self.elastic_in(q)
+        return self._k.paper_batch(
+            q, f, g2, E_in, pk.H, pk.HF, pk.IP, pk.FP, pk.gmode, pk.sizes, out
+        )
 
     def estimates(self, q: np.ndarray, f: np.ndarray, gs: np.ndarray | None) -> list[Estimate]:
         """One batched :class:`Estimate` per estimator for validated samples.

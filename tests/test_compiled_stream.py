@@ -178,6 +178,10 @@ def test_stream_rejects_bad_input_and_unsupported_estimators():
         stream.step(q, float("inf"))
     with pytest.raises(hm.InputError, match=r"q must be 14 numbers"):
         stream.step(q[:3], 5.0)
+    with pytest.raises(hm.InputError, match="real numbers"):
+        stream.step(q.astype(complex), 5.0)
+    with pytest.raises(hm.InputError, match="non-finite"):
+        stream.step([None] * he.hand.n, 5.0)
     stream.step(q, 5.0, (0, 0, -9.81))  # usable after an error
     assert np.all(np.isfinite(stream.forces))
     finger = he.hand.fingers["index"]

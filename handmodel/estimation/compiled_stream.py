@@ -120,6 +120,11 @@ class CompiledStream:
             InputError: Wrong shapes, or non-finite values.
             FingerError: Gravity is given but not compiled for every finger.
         """
+        for name, v in (("q", q), ("g", g)):
+            if isinstance(v, np.ndarray) and v.dtype.kind not in "biuf":
+                raise InputError(
+                    f"{name} must hold real numbers, got an array of dtype {v.dtype}", name
+                )
         try:
             self._q[0] = q if self._columns is None else np.asarray(q)[self._columns]
             self._f[0] = f

@@ -19,9 +19,10 @@ MU = 0.5
 #: Options each method needs in these tests (required ones, or to exercise friction).
 OPTIONS = {"friction_cone": {"friction": MU}, "located": {"friction": MU}}
 #: Methods that recover forces satisfying H1*/H2* exactly; the others are baselines
-#: (``pinv``) or a coarser contact model (``resultant``: one force per finger).
+#: (``pinv``), a coarser contact model (``resultant``: one force per finger) or a
+#: posterior mean under a learned prior (``auto``: exact only where the prior allows).
 EXACT = {"paper", "nnls", "friction_cone", "located"}
-INEXACT = {"pinv", "resultant"}
+INEXACT = {"pinv", "resultant", "auto"}
 
 
 def _estimator(finger, method, **kw):

@@ -16,7 +16,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from ...exceptions import ParameterError
-from . import friction_cone, located, nnls, paper, pinv, resultant
+from . import auto, friction_cone, located, nnls, paper, pinv, resultant
 from .method import Method, Option, Solution
 
 __all__ = [
@@ -29,7 +29,7 @@ __all__ = [
     "resolve_options",
 ]
 
-_MODULES = (friction_cone, located, nnls, paper, pinv, resultant)
+_MODULES = (auto, friction_cone, located, nnls, paper, pinv, resultant)
 
 #: Every registered method by name.
 METHODS: dict[str, Method] = {

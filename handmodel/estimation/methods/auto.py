@@ -1,0 +1,198 @@
+"""``"auto"``: the posterior over contact explanations, with a prior learned from simulation.
+
+The solver is :func:`handmodel.estimation.posterior.contact_posterior` (see
+:mod:`handmodel.estimation.posterior` for the model, the noise and the marginal
+likelihood; :mod:`handmodel.estimation.prior` for the prior). ``forces`` are the
+posterior mean normal forces; ``details`` a :class:`PosteriorDetails` with the contact
+probabilities and credible intervals.
+
+The prior: ``prior=None`` takes the shipped prior whose finger has the same phalanx
+lengths (within 0.5 mm) as the estimator's (the bundled SoftHand finger, or its 20 mm
+variant), else :meth:`ContactPrior.uninformative` (ranges only, 1 N force scale); a
+design name of :data:`~handmodel.estimation.prior.BUNDLED_PRIORS`, a path to a prior
+file or a :class:`~handmodel.estimation.prior.ContactPrior` chooses one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ...exceptions import ParameterError
+from ..problem import RelaxedDetails
+from ._relaxed import columns
+from .method import Method, Option, Solution
+
+if TYPE_CHECKING:
+    from ...model.finger import Finger
+    from ..estimator import ContactEstimator
+    from ..posterior import TorqueNoise
+    from ..prior import ContactPrior
+    from ..problem import EstimationProblem
+
+__all__ = ["METHOD", "PosteriorDetails", "prior_for", "solve"]
+
+
+@dataclass(frozen=True)
+class PosteriorDetails(RelaxedDetails):
+    """What ``"auto"`` adds to the relaxed estimators' details (``levels`` is ``None``).
+
+    Attributes:
+        probability: (N, m) posterior probability that each phalanx touches.
+        interval: (N, m, 2) central credible interval of each normal force [N], of the
+            estimator's ``level`` (``ContactEstimator.options["level"]``).
+        log_evidence: (N,) log marginal likelihood of the torques under the prior: very
+            low values mean no explanation of the prior fits the sample.
+        subsets: (N, 2^m) posterior probability of each contact subset (bit ``j``:
+            phalanx ``j`` touches).
+    """
+
+    probability: np.ndarray | None = None
+    interval: np.ndarray | None = None
+    log_evidence: np.ndarray | None = None
+    subsets: np.ndarray | None = None
+
+
+def _check_prior(value):
+    from ..prior import BUNDLED_PRIORS, ContactPrior
+
+    if isinstance(value, ContactPrior):
+        return value
+    if isinstance(value, str) and value in BUNDLED_PRIORS:
+        return value
+    if isinstance(value, (str, Path)) and Path(value).suffix == ".json":
+        return ContactPrior.load(value)
+    raise ParameterError(
+        f"prior must be a ContactPrior, a prior file (.json) or one of "
+        f"{', '.join(sorted(BUNDLED_PRIORS))}; got {value!r}"
+    )
+
+
+def _check_noise(value):
+    from ..posterior import TorqueNoise
+
+    if isinstance(value, TorqueNoise):
+        return value
+    try:
+        return TorqueNoise(value)
+    except (TypeError, ValueError) as e:
+        raise ParameterError(
+            f"torque_noise must be a TorqueNoise or a standard deviation > 0 [N m], got {value!r}"
+        ) from e
+
+
+def _check_level(value) -> float:
+    if not (isinstance(value, (int, float)) and 0 < value < 1):
+        raise ParameterError(f"level must be a probability in (0, 1), got {value!r}")
+    return float(value)
+
+
+def _check_draws(value) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 10:
+        raise ParameterError(f"draws must be an integer >= 10, got {value!r}")
+    return int(value)
+
+
+def _check_seed(value) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ParameterError(f"seed must be an integer >= 0, got {value!r}")
+    return int(value)
+
+
+def prior_for(finger: Finger, prior=None) -> ContactPrior:
+    """The prior ``"auto"`` uses for ``finger`` (see the module docstring)."""
+    from ..prior import BUNDLED_PRIORS, ContactPrior, bundled_prior
+
+    if isinstance(prior, ContactPrior):
+        return prior
+    if isinstance(prior, str):
+        return bundled_prior(prior)
+    lengths = np.asarray(finger.phalanx_lengths)
+    for design in BUNDLED_PRIORS:
+        p = _shipped(design)
+        if p.lengths is not None and len(p.lengths) == len(lengths):
+            if np.all(np.abs(np.asarray(p.lengths) - lengths) <= 5e-4):
+                return p
+    return ContactPrior.uninformative(finger.m)
+
+
+def _shipped(design: str) -> ContactPrior:
+    from ..prior import bundled_prior
+
+    cached = _SHIPPED.get(design)
+    if cached is None:
+        cached = _SHIPPED[design] = bundled_prior(design)
+    return cached
+
+
+_SHIPPED: dict[str, ContactPrior] = {}
+
+
+def solve(problem: EstimationProblem, estimator: ContactEstimator) -> Solution:
+    """Posterior mean forces, contact probabilities and credible intervals."""
+    from ..posterior import TorqueNoise, contact_posterior
+
+    opts = estimator.options
+    prior = prior_for(estimator.finger, opts["prior"])
+    noise: TorqueNoise = opts["torque_noise"] or TorqueNoise(prior.noise_std)
+    cols = columns(problem, estimator)
+    post = contact_posterior(
+        cols,
+        problem.tau,
+        prior,
+        noise,
+        level=opts["level"],
+        draws=opts["draws"],
+        seed=opts["seed"],
+    )
+    mo = post.moments
+    residual = (
+        np.einsum("nik,nk->ni", cols.Na, mo[..., 0])
+        + np.einsum("nik,nk->ni", cols.Nb, mo[..., 1])
+        + np.einsum("nik,nk->ni", cols.T, mo[..., 2])
+        - problem.tau
+    )
+    where = np.where(np.isfinite(post.location), post.location, cols.anchor[None, :])
+    points = cols.a + where[..., None] * (cols.b - cols.a)
+    details = PosteriorDetails(
+        tangential=post.tangential,
+        tangents=cols.tangents,
+        location=post.location,
+        levels=None,
+        probability=post.probability,
+        interval=post.interval,
+        log_evidence=post.log_evidence,
+        subsets=post.subsets,
+    )
+    return Solution(
+        forces=post.forces, raw=post.forces, details=details, residual=residual, points=points
+    )
+
+
+METHOD = Method(
+    name="auto",
+    summary="posterior over contact explanations (which phalanges, where, how inclined) "
+    "with a prior learned from simulated grasps: mean forces, contact probabilities, "
+    "credible intervals",
+    solve=solve,
+    options=(
+        Option(
+            "prior",
+            "ContactPrior, prior file (.json) or shipped design name (None: by the finger)",
+            check=_check_prior,
+        ),
+        Option(
+            "torque_noise",
+            "TorqueNoise or torque noise std [N m] (None: the prior's calibrated value)",
+            check=_check_noise,
+        ),
+        Option("level", "probability of the credible intervals", 0.9, check=_check_level),
+        Option("draws", "posterior draws per sample", 200, check=_check_draws),
+        Option("seed", "seed of the posterior draws", 0, check=_check_seed),
+    ),
+    details=PosteriorDetails,
+    surfaces=True,
+)

@@ -12,7 +12,9 @@
    in ``auto``'s 90 % credible interval (all pairs, and the touching ones).
 2. **Fig. 4 setup** (:class:`handmodel.paper.fig4.Fig4Setup`), where H1*/H2* hold
    (``gamma = 0``, ``M = 0``): one midpoint normal force per case, the posture from the
-   quasi-static solver; the error of ``paper`` (exact) and of ``auto``.
+   quasi-static solver; the error of ``paper`` (exact), of ``auto`` with its shipped
+   prior (its torque noise calibrated on the MuJoCo grasps), and of ``auto`` told the
+   torques are exact to 1e-6 N m (the solver's are to 1e-12).
 3. **Speed**: samples per second of each estimator on the held-out samples
    (build + solve, wall clock of this process; compare within one run).
 
@@ -111,8 +113,12 @@ def fig4() -> list[tuple]:
     eq = QuasiStaticSolver(fg, lig, r).equilibrium(f, Loads.from_contact_forces(fg, normal))
     keep = eq.converged & eq.interior
     rows = []
-    for label in ("paper", "auto"):
-        res = hm.ContactEstimator(fg, lig, r, method=label).estimate(eq.q[keep], f[keep])
+    for label, kw in (
+        ("paper", {"method": "paper"}),
+        ("auto", {"method": "auto"}),
+        ("auto, noise 1e-6", {"method": "auto", "torque_noise": 1e-6}),
+    ):
+        res = hm.ContactEstimator(fg, lig, r, **kw).estimate(eq.q[keep], f[keep])
         vec = res.vectors.reshape(int(keep.sum()), -1)
         truth = (normal[keep, :, None] * res.directions).reshape(int(keep.sum()), -1)
         err = np.linalg.norm(vec - truth, axis=1) / np.linalg.norm(truth, axis=1)
@@ -137,9 +143,9 @@ def main(argv=None) -> int:
             f"{cov} {rate:10.0f}"
         )
     print("\nFig. 4 setup, H1*/H2* hold (gamma = 0, M = 0): relative error (21)")
-    print(f"{'estimator':10s} {'cases':>6s} {'median':>10s} {'max':>10s}")
+    print(f"{'estimator':18s} {'cases':>6s} {'median':>10s} {'max':>10s}")
     for label, N, med, worst in fig4():
-        print(f"{label:10s} {N:6d} {med:10.2e} {worst:10.2e}")
+        print(f"{label:18s} {N:6d} {med:10.2e} {worst:10.2e}")
     print(f"\nrerun: {sys.executable} benchmarks/bench_auto.py --data {args.data}")
     return 0
 

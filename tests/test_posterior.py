@@ -86,7 +86,7 @@ def test_orthant_probability_matches_scipy(k):
         if ref > 1e-2:
             means.append(m), covs.append(C), refs.append(ref)
     got = np.exp(log_orthant(np.array(means), np.array(covs)))
-    np.testing.assert_allclose(got, refs, rtol={1: 1e-6, 2: 1e-6, 3: 2e-3}[k])
+    np.testing.assert_allclose(got, refs, rtol={1: 1e-6, 2: 1e-6, 3: 5e-3}[k])
 
 
 # ---------------------------------------------------------------------- likelihood

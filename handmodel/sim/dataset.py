@@ -20,7 +20,7 @@ are not in the rig.
 or the soft contact; the ``"held_out"`` split draws radii inside that band, a contact
 stiffness between the two and other seeds: objects the prior never saw.
 
-Regenerate the shipped prior (about 5 minutes of CPU on one core)::
+Regenerate the shipped prior (about 4 minutes of CPU on one core)::
 
     python -m handmodel.sim.dataset --out out/dataset
 

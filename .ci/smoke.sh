@@ -24,7 +24,8 @@ assert "site-packages" in str(root), root
 from handmodel._data import data_dir
 names = sorted(p.name for p in data_dir().iterdir())
 print("bundled:", names)
-for want in ("softhand_finger.urdf", "softhand_finger.toml", "softhand_gripper.urdf"):
+for want in ("softhand_finger.urdf", "softhand_finger.toml", "softhand_gripper.urdf",
+             "auto_prior_softhand.json", "auto_prior_softhand_long.json"):
     assert want in names, want
 PY
 

@@ -257,6 +257,12 @@ def test_auto_is_registered_with_validated_options(softhand_finger):
             hm.ContactEstimator(softhand_finger, P.ligament(), P.r, method="auto", **bad)
 
 
+def test_auto_is_not_linearised_it_states_its_own_intervals(softhand_finger):
+    est = hm.ContactEstimator(softhand_finger, P.ligament(), P.r, method="auto", draws=20)
+    with pytest.raises(ParameterError, match="details.interval"):
+        est.estimate(np.array([0.3, 0.4, 0.5]), 8.0, noise=hm.Noise(q=0.01))
+
+
 def test_a_prior_for_another_finger_is_refused(softhand_finger):
     prior = ContactPrior.uninformative(2)
     est = hm.ContactEstimator(softhand_finger, P.ligament(), P.r, method="auto", prior=prior)

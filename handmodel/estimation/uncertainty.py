@@ -209,6 +209,12 @@ def estimate_with_covariance(estimator, q, f, g, noise: Noise):
     """
     if not isinstance(noise, Noise):
         raise ParameterError(f"noise must be a handmodel.Noise, got {noise!r}")
+    if not METHODS[estimator.method].linearisable:
+        raise ParameterError(
+            f"method {estimator.method!r} is not linearised (its estimate is a Monte Carlo "
+            "average): its own credible intervals are in Estimate.details.interval; give "
+            "the sensing noise as its torque_noise option instead of noise="
+        )
     result = estimator.solve(estimator.build(q, f, g))
     D, sigma = force_sensitivities(estimator, q, f, g, noise)
     cov = np.einsum("nip,p,njp->nij", D, sigma**2, D)

@@ -195,4 +195,5 @@ METHOD = Method(
     ),
     details=PosteriorDetails,
     surfaces=True,
+    linearisable=False,
 )

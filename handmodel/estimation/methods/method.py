@@ -115,6 +115,9 @@ class Method:
             that a sample with a coordinate at a joint stop is re-solved with the stop's
             reaction as an extra unknown (:mod:`handmodel.estimation.stops`); for the
             other methods such a sample is flagged and never marked valid.
+        linearisable: Its forces are smooth enough in the inputs to be linearised by
+            finite differences (``estimate(..., noise=...)``); a method whose output is a
+            Monte Carlo average is not, and states its uncertainty itself.
     """
 
     name: str
@@ -126,6 +129,7 @@ class Method:
     surfaces: bool = False
     conditional: Conditional | None = None
     stops: bool = False
+    linearisable: bool = True
 
     def __post_init__(self) -> None:
         if not self.name.isidentifier():

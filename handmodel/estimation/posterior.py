@@ -60,8 +60,11 @@ from .relaxed import SurfaceColumns
 __all__ = ["Posterior", "TorqueNoise", "contact_posterior", "log_evidence"]
 
 #: Hypotheses whose weight is below the best one's by more than this (in log) are not
-#: refined (their orthant probability is not computed): they carry less than e^-15.
-_PRUNE = 15.0
+#: refined (their orthant probability is not computed) and get weight 0: each carries
+#: less than e^-10 of the best (on the held-out grasps of benchmarks/bench_auto.py,
+#: dropping them moves contact probabilities by at most 0.005 and forces by 2 mN
+#: against a cut at e^-15).
+_PRUNE = 10.0
 
 
 @dataclass(frozen=True)
@@ -257,7 +260,7 @@ def _fit_chunk(cols: SurfaceColumns, sl: slice, tau, prior: ContactPrior, std) -
         ub, top, exact = b
         todo = ub > best[:, None] - _PRUNE
         todo[rows, top] = False
-        lw = np.full(ub.shape, -np.inf)  # pruned: less than e^-15 of the best each
+        lw = np.full(ub.shape, -np.inf)  # pruned: less than e^-10 of the best each
         s_i, h_i = np.nonzero(todo)
         if len(s_i):
             lw[s_i, h_i] = f.log_weight[s_i, h_i] + log_orthant(f.mean[s_i, h_i], f.cov[s_i, h_i])

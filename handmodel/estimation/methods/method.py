@@ -119,6 +119,9 @@ class Method:
             zero afterwards (not a constraint of the solve), so that the uncertainty
             propagates through the clipping in closed form (a rectified Gaussian,
             :mod:`handmodel.estimation.uncertainty`).
+        linearisable: Its forces are smooth enough in the inputs to be linearised by
+            finite differences (``estimate(..., noise=...)``); a method whose output is a
+            Monte Carlo average is not, and states its uncertainty itself.
     """
 
     name: str
@@ -131,6 +134,7 @@ class Method:
     conditional: Conditional | None = None
     stops: bool = False
     clips: bool = False
+    linearisable: bool = True
 
     def __post_init__(self) -> None:
         if not self.name.isidentifier():

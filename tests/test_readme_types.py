@@ -28,9 +28,10 @@ QUICK_KEY = ("README.md", "Quickstart")
 UNTYPED = {
     ("README.md", "Beyond the paper"): (
         "Estimate.details is the union of every method's details; res.details.tangential "
-        "needs isinstance(res.details, RelaxedDetails)",
+        "needs isinstance(res.details, RelaxedDetails) (PosteriorDetails for auto)",
         r'Item "\w+" of "PinvDetails \| RelaxedDetails \| ResultantDetails \| '
-        r'(SharedDetails \| )?None" has no attribute "(tangential|location|levels)"',
+        r'(SharedDetails \| )?None" has no attribute '
+        r'"(tangential|location|levels|probability|interval)"',
     ),
     ("README.md", "Bring your own hand"): (
         "Estimate.force_range is None unless the estimate is underdetermined; "

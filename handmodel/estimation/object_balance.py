@@ -459,7 +459,7 @@ class ObjectBalanceEstimator:
         from scipy.optimize import nnls
 
         Mw, bw = problem.weighted
-        N, R, m = problem.M.shape
+        N, _, m = problem.M.shape
         n_t = problem.n_torque
         forces = np.full((N, m), np.nan)
         ok = np.all(np.isfinite(Mw), axis=(1, 2)) & np.all(np.isfinite(bw), axis=1)

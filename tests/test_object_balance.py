@@ -206,3 +206,80 @@ def test_bad_inputs(estimators):
         ObjectBalanceEstimator({"left": object()}, HeldObject(0.1, (0, 0, 0)))
     with pytest.raises(ParameterError, match="HeldObject"):
         ObjectBalanceEstimator(estimators, 0.1)
+
+
+# ---------------------------------------------------------------------- friction cones
+def test_friction_columns_match_point_jacobians(estimators):
+    mu = 0.7
+    est = ObjectBalanceEstimator(estimators, HeldObject(0.1, (0, 0, 0.03)), friction=mu)
+    prob = est.build(Q, 5.0, G)
+    col = 0
+    for k, e in estimators.items():
+        _, rotations, _ = e.finger.kinematics(Q[k])
+        for j, s in enumerate(e.surfaces):
+            pos, J = e.finger.point_jacobian(Q[k], j, s.point(s.anchor))
+            n = rotations[0, j] @ s.normal
+            t = rotations[0, j] @ s.tangent
+            rows = slice(0, 3) if k == "left" else slice(3, 6)
+            for sign in (1, -1):
+                expected = J[0].T @ (n + sign * mu * t)  # generalised force per newton
+                np.testing.assert_allclose(prob.M[0, rows, col], expected, atol=1e-13)
+                other = slice(3, 6) if k == "left" else slice(0, 3)
+                np.testing.assert_array_equal(prob.M[0, other, col], 0.0)
+                # the object's in-plane force and moment about y from that edge
+                f_obj = n + sign * mu * t
+                m_y = np.cross(pos[0] - np.array([0, 0, 0.03]), f_obj)[1]
+                rows_obj = prob.M[0, 6:9, col]
+                assert np.isclose(np.hypot(*rows_obj[:2]), np.hypot(f_obj[0], f_obj[2]))
+                assert np.isclose(abs(rows_obj[2]), abs(m_y), atol=1e-15)
+                col += 1
+    assert prob.M.shape[1:] == (6 + 3 + 6, 12)  # torques, object, tangential prior
+    assert prob.rows[-1].startswith("prior:tangential right:")
+
+
+def test_friction_fits_forces_inside_the_cone(estimators):
+    mu = 0.8
+    # normal and tangential forces built here, inside the cone, balancing an object
+    lam = np.array([0.8, 0.0, 1.2, 0.5, 0.9, 0.0])
+    lt = np.array([0.3, 0.0, -0.5, -0.2, 0.4, 0.0])
+    probe = ObjectBalanceEstimator(estimators, HeldObject(0.0, (0, 0, 0)), friction=mu)
+    base = probe.build(Q, 5.0, G)
+    plus, minus = (lam + lt / mu) / 2, (lam - lt / mu) / 2
+    coef = np.stack([plus, minus], axis=1).reshape(-1)
+    assert np.all(coef >= 0)
+    vecs = base.M[0, 6:8]  # in-plane force rows per unit coefficient
+    total = vecs @ coef  # in-plane resultant on the object, plane axes [N]
+    moment = base.M[0, 8] @ coef  # about the origin [N m]
+    mass = np.linalg.norm(total) / 9.81
+    e1, e2 = _plane_axes()
+    g = -(total[0] * e1 + total[1] * e2) / mass
+    # centre on the resultant's line so that the moment about it vanishes
+    r_perp = np.cross([0.0, 1.0, 0.0], total[0] * e1 + total[1] * e2)
+    center = -moment * r_perp / np.dot(total, total)
+    tau = {k: base.M[:, sl, :] @ coef for k, sl in (("left", slice(0, 3)), ("right", slice(3, 6)))}
+    problems = {k: dataclasses.replace(p, tau=tau[k]) for k, p in base.fingers.items()}
+    est = ObjectBalanceEstimator(
+        estimators, HeldObject(mass, center), friction=mu, tangential_sigma=100.0
+    )
+    sol = est.solve(est.assemble(problems, g))
+    assert sol.consistent
+    np.testing.assert_allclose(sol.object_residual, 0.0, atol=1e-8)
+    assert np.all(np.abs(sol.tangential) <= mu * sol.forces + 1e-12)
+    assert not sol.determined  # 12 unknowns, 9 equations: the prior picks one
+    assert sol.rank == 9
+
+
+def _plane_axes():
+    """The plane axes ``object_rows`` uses for the normal +y: e1 = y x z, e2 = y x e1."""
+    n = np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(n, [0.0, 0.0, 1.0])
+    return e1, np.cross(n, e1)
+
+
+def test_friction_needs_a_plane(estimators):
+    with pytest.raises(ParameterError, match="planar"):
+        ObjectBalanceEstimator(
+            estimators, HeldObject(0.1, (0, 0, 0)), friction=0.5, plane_normal=None
+        )
+    with pytest.raises(ParameterError, match="friction"):
+        ObjectBalanceEstimator(estimators, HeldObject(0.1, (0, 0, 0)), friction=-1.0)

@@ -33,10 +33,24 @@ constraints, imposed by weighting (Lawson and Hanson, *Solving Least Squares Pro
 ch. 22): their deviation is floored at ``equality_ratio`` times the torque rows', so
 they hold to about that relative accuracy when the other rows cannot all be met.
 
-The model's contacts are those of the per-finger problems (by default the paper's H1*,
-H2*: one normal force per phalanx at its midpoint). Where the true contacts are
-elsewhere (off the midpoint, with friction), the object's equations cannot all hold:
-``ObjectBalanceEstimate.object_residual`` says by how much and ``consistent`` flags it.
+Two contact models:
+
+* ``friction=None`` (default): those of the per-finger problems (by default the paper's
+  H1*, H2*: one normal force per phalanx at its midpoint), one unknown per phalanx.
+  Where the true contacts are elsewhere or carry friction, the object's equations cannot
+  all hold with them: ``ObjectBalanceEstimate.object_residual`` says by how much and
+  ``consistent`` flags it.
+* ``friction=mu`` (planar grasps): each phalanx's force anywhere in its friction cone
+  at the paper's contact point on its palmar surface
+  (:attr:`ContactEstimator.surfaces <handmodel.ContactEstimator.surfaces>`, the
+  relaxed estimators' ``"friction"`` level): in the plane the cone is the conic hull of
+  its two edges ``n +- mu t``, so two non-negative unknowns per phalanx, normal force
+  ``c+ + c-``, tangential ``mu (c+ - c-)`` (along the surface tangent ``t``, toward
+  the phalanx's distal end). That doubles the unknowns: the tangential forces get a
+  zero-mean prior of deviation ``tangential_sigma`` [N] (rows ``tangential / sigma =
+  0``, labelled ``"prior:..."``) that picks, among the forces the torques and the
+  object allow, the ones with the least friction; ``determined`` is then judged on the
+  torque and object rows alone (usually not: the estimate leans on the prior).
 """
 
 from __future__ import annotations
@@ -50,6 +64,7 @@ from .. import _linalg
 from .._validation import as_real
 from ..exceptions import InputError, ParameterError, SolverError, UnknownNameError
 from .estimator import ContactEstimator, gravity_input
+from .held_object import HeldObject, object_rows
 from .problem import EstimationProblem
 
 __all__ = [
@@ -61,116 +76,6 @@ __all__ = [
 ]
 
 
-# ---------------------------------------------------------------------- the object
-@dataclass(frozen=True)
-class HeldObject:
-    """The free object the fingers hold.
-
-    Attributes:
-        mass: Its mass [kg], >= 0.
-        center: Its centre of mass in the hand's base frame [m], (3,) or (N, 3) (one per
-            sample: a known or estimated pose).
-        mass_sigma: Standard deviation of ``mass`` [kg]; 0: known exactly (equality).
-        center_sigma: Standard deviation of each coordinate of ``center`` [m]; 0: known
-            exactly (equality).
-
-    Raises:
-        ParameterError: ``mass`` or a sigma is not a finite number >= 0.
-        InputError: ``center`` is not real finite numbers of shape (3,) or (N, 3).
-    """
-
-    mass: float
-    center: np.ndarray
-    mass_sigma: float = 0.0
-    center_sigma: float = 0.0
-
-    def __post_init__(self) -> None:
-        for name in ("mass", "mass_sigma", "center_sigma"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.number)):
-                raise ParameterError(f"HeldObject.{name} must be a number, got {v!r}")
-            if not (np.isfinite(v) and v >= 0):
-                unit = "[kg]" if "mass" in name else "[m]"
-                raise ParameterError(
-                    f"HeldObject.{name} must be a finite number >= 0 {unit}, got {v!r}"
-                )
-            object.__setattr__(self, name, float(v))
-        c = as_real(self.center, "center")
-        if c.shape != (3,) and not (c.ndim == 2 and c.shape[1] == 3):
-            raise InputError(
-                f"center must be the object's centre of mass, shape (3,) or (N, 3) [m] in "
-                f"the hand's base frame, got shape {c.shape}",
-                "center",
-            )
-        if not np.all(np.isfinite(c)):
-            raise InputError("center holds NaN or inf; give finite coordinates [m]", "center")
-        c = c.copy()
-        c.flags.writeable = False
-        object.__setattr__(self, "center", c)
-
-    def centers(self, N: int) -> np.ndarray:
-        """(N, 3) centre of mass per sample [m].
-
-        Raises:
-            InputError: A per-sample centre whose count is not N.
-        """
-        if self.center.ndim == 1:
-            return np.broadcast_to(self.center, (N, 3))
-        if len(self.center) != N:
-            raise InputError(
-                f"center has {len(self.center)} rows but there are {N} samples; give one "
-                "centre (3,) or one per sample (N, 3)",
-                "center",
-            )
-        return self.center
-
-
-def object_rows(
-    points: np.ndarray,
-    directions: np.ndarray,
-    center: np.ndarray,
-    weight: np.ndarray,
-    plane_normal: np.ndarray | None,
-    moments: bool = True,
-) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
-    """The object's balance as rows over the contact forces: ``B lambda = b``.
-
-    Args:
-        points: (N, m, 3) contact points, base frame [m].
-        directions: (N, m, 3) unit directions of the forces on the object.
-        center: (N, 3) the object's centre of mass [m].
-        weight: (N, 3) the object's weight ``m g`` [N].
-        plane_normal: (3,) unit normal of the grasp plane, or ``None`` (3D).
-        moments: Include the moment rows.
-
-    Returns:
-        ``B`` (N, r, m) [-] and [m], ``b`` (N, r) [N] and [N m], row labels: the force
-        components (along the plane's axes ``e1 = normalize(n x z_or_x)``, ``e2 = n x
-        e1``, or x, y, z) then the moments (about ``n``, or x, y, z). ``B lambda - b`` is
-        ``sum_k lambda_k d_k + m g`` and ``sum_k (p_k - c) x lambda_k d_k`` on those axes.
-    """
-    if plane_normal is None:
-        f_axes = m_axes = np.eye(3)
-        f_names, m_names = ("force x", "force y", "force z"), ("moment x", "moment y", "moment z")
-    else:
-        n = plane_normal
-        ref = np.array([0.0, 0.0, 1.0]) if abs(n[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-        e1 = np.cross(n, ref)
-        e1 /= np.linalg.norm(e1)
-        e2 = np.cross(n, e1)
-        f_axes, m_axes = np.stack([e1, e2]), n[None, :]
-        f_names, m_names = ("force e1", "force e2"), ("moment n",)
-    B = [np.einsum("ac,nkc->nak", f_axes, directions)]
-    b = [-np.einsum("ac,nc->na", f_axes, weight)]
-    names = f_names
-    if moments:
-        arm = np.cross(points - center[:, None, :], directions)  # (N, m, 3) [m]
-        B.append(np.einsum("ac,nkc->nak", m_axes, arm))
-        b.append(np.zeros((len(points), len(m_axes))))
-        names = names + m_names
-    return np.concatenate(B, axis=1), np.concatenate(b, axis=1), names
-
-
 # ---------------------------------------------------------------------- problem
 @dataclass(frozen=True)
 class ObjectBalanceProblem:
@@ -179,12 +84,17 @@ class ObjectBalanceProblem:
     Attributes:
         fingers: ``{finger: EstimationProblem}`` the torque rows come from.
         columns: ``(finger, phalanx link)`` of each force, fingers in order.
-        M: (N, R, m) stacked matrix: every finger's contact map ``A_f`` [m] on its own
-            rows and columns, then the object's rows (:func:`object_rows`).
+        M: (N, R, p) stacked matrix over the ``p`` unknowns (``m`` normal forces, or
+            ``2 m`` cone edges with ``friction``): every finger's contact map ``A_f``
+            [m] on its own rows and columns, then the object's rows
+            (:func:`~handmodel.estimation.held_object.object_rows`), then the prior's.
         b: (N, R) right-hand side: the torques ``tau_f`` [N m], then the object's.
         sigma: (N, R) standard deviation of each row (its unit), floored for equalities.
         rows: Label of each row (``"finger:coordinate"``, ``"object:force e1"``, ...).
         n_torque: The number of torque rows (the object's follow).
+        n_object: The number of object rows (any prior rows follow).
+        normal_map: (m, p) normal force of each phalanx from the ``p`` unknowns.
+        tangential_map: (m, p) tangential force of each phalanx from the unknowns.
         center: (N, 3) the object's centre of mass [m].
         weight: (N, 3) its weight ``m g`` [N].
         plane_normal: The grasp plane's normal, or ``None``.
@@ -198,6 +108,9 @@ class ObjectBalanceProblem:
     sigma: np.ndarray
     rows: tuple[str, ...]
     n_torque: int
+    n_object: int
+    normal_map: np.ndarray
+    tangential_map: np.ndarray
     center: np.ndarray
     weight: np.ndarray
     plane_normal: np.ndarray | None
@@ -216,6 +129,8 @@ class ObjectBalanceEstimate:
     Attributes:
         columns: ``(finger, phalanx link)`` of each force.
         forces: (N, m) normal forces on the object, >= 0 [N], fingers in order.
+        tangential: (N, m) tangential forces along each surface tangent [N] (zeros
+            without ``friction``).
         torque_residual: (N, n_total) ``A_f lambda_f - tau_f`` of every finger [N m].
         object_residual: (N, r) ``B lambda - b``: what the forces leave of the object's
             balance, forces [N] then moments [N m] (:attr:`object_rows`).
@@ -227,16 +142,18 @@ class ObjectBalanceEstimate:
             within that scale times the largest contact distance from the centre plus
             three ``center_sigma m |g|``. A wrong mass or pose, or contacts the model
             misplaces, show here.
-        rank: (N,) rank of the stacked system (``m``: every force determined).
+        rank: (N,) rank of the torque and object rows (``p``: every unknown
+            determined).
         condition: (N,) condition number of the stacked system with each row scaled to
             unit norm.
-        ill_conditioned: (N,) rank below ``m`` or condition above ``max_condition``.
-        determined: (N,) rank equals ``m``.
+        ill_conditioned: (N,) rank below ``p`` or condition above ``max_condition``.
+        determined: (N,) rank equals ``p``.
         valid: (N,) determined, well conditioned, consistent, finite, in joint limits.
     """
 
     columns: tuple[tuple[str, str], ...]
     forces: np.ndarray
+    tangential: np.ndarray
     torque_residual: np.ndarray
     object_residual: np.ndarray
     object_rows: tuple[str, ...]
@@ -275,6 +192,10 @@ class ObjectBalanceEstimator:
             for the rows known exactly.
         fit_tol: Relative tolerance of ``consistent``.
         max_condition: Stacked systems above this condition number are flagged.
+        friction: ``None`` (normal forces only) or the friction coefficient ``mu`` > 0
+            of the cone model (planar grasps only; see the module's docstring).
+        tangential_sigma: Prior deviation of each tangential force [N] with
+            ``friction``.
 
     Raises:
         ParameterError: No fingers, a finger that is not a ContactEstimator, a bad
@@ -292,6 +213,8 @@ class ObjectBalanceEstimator:
         equality_ratio: float = 1e-6,
         fit_tol: float = 1e-6,
         max_condition: float = 1e8,
+        friction: float | None = None,
+        tangential_sigma: float = 1.0,
     ) -> None:
         from .hand import HandEstimator
 
@@ -317,6 +240,20 @@ class ObjectBalanceEstimator:
                 raise ParameterError(f"{name} must be a finite number > 0, got {v!r}")
         if not max_condition > 1:
             raise ParameterError(f"max_condition must be > 1, got {max_condition!r}")
+        if friction is not None:
+            if not (np.isfinite(friction) and friction > 0):
+                raise ParameterError(
+                    f"friction must be None or a finite coefficient > 0, got {friction!r}"
+                )
+            if plane_normal is None:
+                raise ParameterError(
+                    "friction needs a planar grasp (plane_normal): the cone is the conic "
+                    "hull of its two edges only in the plane"
+                )
+        if not (np.isfinite(tangential_sigma) and tangential_sigma > 0):
+            raise ParameterError(
+                f"tangential_sigma must be a finite number > 0 [N], got {tangential_sigma!r}"
+            )
         if plane_normal is not None:
             n = as_real(plane_normal, "plane_normal")
             if n.shape != (3,) or not np.all(np.isfinite(n)) or np.linalg.norm(n) == 0:
@@ -324,15 +261,21 @@ class ObjectBalanceEstimator:
                     f"plane_normal must be a nonzero 3-vector (the grasp plane's normal, "
                     f"base frame) or None, got {plane_normal!r}"
                 )
-            plane_normal = n / np.linalg.norm(n)
+        self.plane_normal: np.ndarray | None = (
+            None if plane_normal is None else n / np.linalg.norm(n)
+        )
         self.estimators: dict[str, ContactEstimator] = dict(ests)
         self.held = held
-        self.plane_normal = plane_normal
         self.moments = bool(moments)
         self.torque_sigma = float(torque_sigma)
         self.equality_ratio = float(equality_ratio)
         self.fit_tol = float(fit_tol)
         self.max_condition = float(max_condition)
+        self.friction = None if friction is None else float(friction)
+        self.tangential_sigma = float(tangential_sigma)
+        if self.friction is not None:
+            for e in self.estimators.values():
+                _ = e.surfaces  # bad geometry fails now
         self.columns = tuple(
             (k, p) for k, e in self.estimators.items() for p in e.finger.phalanges
         )
@@ -390,45 +333,78 @@ class ObjectBalanceEstimator:
                 f"{[p.size for p in ps]}; give every finger the same samples",
                 "problems",
             )
+        blocks = [self._unknowns(k, p) for k, p in zip(self.estimators, ps)]
         m = sum(p.A.shape[2] for p in ps)
+        n_p = sum(blk[0].shape[2] for blk in blocks)
         n_t = sum(p.A.shape[1] for p in ps)
         gs = gravity_input(g, N)
         g_arr = np.zeros((N, 3)) if gs is None else np.broadcast_to(gs, (N, 3))
         weight = self.held.mass * g_arr
         center = self.held.centers(N)
-        points = np.concatenate([p.points for p in ps], axis=1)
-        dirs = np.concatenate([p.directions for p in ps], axis=1)
+        points = np.concatenate([blk[2] for blk in blocks], axis=1)
+        vecs = np.concatenate([blk[1] for blk in blocks], axis=1)
         B, b_obj, obj_names = object_rows(
-            points, dirs, center, weight, self.plane_normal, self.moments
+            points, vecs, center, weight, self.plane_normal, self.moments
         )
-        M = np.zeros((N, n_t + B.shape[1], m))
-        b = np.zeros((N, n_t + B.shape[1]))
+        Wn, Wt = np.zeros((m, n_p)), np.zeros((m, n_p))
         labels: list[str] = []
-        r0 = c0 = 0
-        for k, p in zip(self.estimators, ps):
-            n_f, m_f = p.A.shape[1:]
-            M[:, r0 : r0 + n_f, c0 : c0 + m_f] = p.A
-            b[:, r0 : r0 + n_f] = p.tau
+        torque = np.zeros((N, n_t, n_p))
+        tau = np.zeros((N, n_t))
+        r0 = c0 = j0 = 0
+        for k, p, (cols, _, _, wn, wt) in zip(self.estimators, ps, blocks):
+            n_f, m_f, p_f = p.A.shape[1], p.A.shape[2], cols.shape[2]
+            torque[:, r0 : r0 + n_f, c0 : c0 + p_f] = cols
+            tau[:, r0 : r0 + n_f] = p.tau
+            Wn[j0 : j0 + m_f, c0 : c0 + p_f] = wn
+            Wt[j0 : j0 + m_f, c0 : c0 + p_f] = wt
             names = self.estimators[k].finger.coordinate_names
             labels += [f"{k}:{names[i] if i < len(names) else i}" for i in range(n_f)]
-            r0, c0 = r0 + n_f, c0 + m_f
-        M[:, n_t:] = B
-        b[:, n_t:] = b_obj
+            r0, c0, j0 = r0 + n_f, c0 + p_f, j0 + m_f
         labels += [f"object:{s}" for s in obj_names]
-        sigma = self._sigmas(M[:, :n_t], g_arr, N, len(obj_names))
+        parts_M, parts_b = [torque, B], [tau, b_obj]
+        sigma = self._sigmas(torque, g_arr, N, len(obj_names))
+        if self.friction is not None:  # the tangential prior
+            parts_M.append(np.broadcast_to(Wt, (N, m, n_p)))
+            parts_b.append(np.zeros((N, m)))
+            sigma = np.concatenate([sigma, np.full((N, m), self.tangential_sigma)], axis=1)
+            labels += [f"prior:tangential {k}:{lk}" for k, lk in self.columns]
         return ObjectBalanceProblem(
             fingers=dict(problems),
             columns=self.columns,
-            M=M,
-            b=b,
+            M=np.concatenate(parts_M, axis=1),
+            b=np.concatenate(parts_b, axis=1),
             sigma=sigma,
             rows=tuple(labels),
             n_torque=n_t,
+            n_object=len(obj_names),
+            normal_map=Wn,
+            tangential_map=Wt,
             center=np.array(center),
             weight=weight,
             plane_normal=self.plane_normal,
             single=all(p.single for p in ps),
         )
+
+    def _unknowns(self, k: str, p: EstimationProblem):
+        """One finger's unknowns: torque columns (N, n, p) [m], force vectors on the
+        object per unit unknown (N, p, 3), their points (N, p, 3) [m], and the (m, p)
+        maps to normal and tangential forces."""
+        m_f = p.A.shape[2]
+        if self.friction is None:
+            return p.A, p.directions, p.points, np.eye(m_f), np.zeros((m_f, m_f))
+        from .relaxed import surface_columns
+
+        mu = self.friction
+        sc = surface_columns(self.estimators[k].finger, p.q, self.estimators[k].surfaces, p.A)
+        us = sc.anchor[None, None, :]
+        Ns = (1 - us) * sc.Na + us * sc.Nb  # (N, n, m)
+        cols = np.stack([Ns + mu * sc.T, Ns - mu * sc.T], axis=-1).reshape(*Ns.shape[:2], -1)
+        vec = np.stack([sc.normals + mu * sc.tangents, sc.normals - mu * sc.tangents], axis=2)
+        pts = sc.a + sc.anchor[None, :, None] * (sc.b - sc.a)
+        pts = np.repeat(pts, 2, axis=1)
+        wn = np.kron(np.eye(m_f), [[1.0, 1.0]])
+        wt = np.kron(np.eye(m_f), [[mu, -mu]])
+        return cols, vec.reshape(len(p.q), -1, 3), pts, wn, wt
 
     def _sigmas(self, A: np.ndarray, g: np.ndarray, N: int, r: int) -> np.ndarray:
         """(N, R) row deviations: torques, then object forces [N] and moments [N m]."""
@@ -459,35 +435,40 @@ class ObjectBalanceEstimator:
         from scipy.optimize import nnls
 
         Mw, bw = problem.weighted
-        N, _, m = problem.M.shape
+        N, _, n_p = problem.M.shape
         n_t = problem.n_torque
-        forces = np.full((N, m), np.nan)
+        n_d = n_t + problem.n_object  # data rows (the prior's follow)
+        coef = np.full((N, n_p), np.nan)
         ok = np.all(np.isfinite(Mw), axis=(1, 2)) & np.all(np.isfinite(bw), axis=1)
         for i in np.flatnonzero(ok):
             try:
-                forces[i] = nnls(Mw[i], bw[i], maxiter=50 * m)[0]
+                coef[i] = nnls(Mw[i], bw[i], maxiter=50 * n_p)[0]
             except RuntimeError as e:
                 raise SolverError(f"sample {i}: non-negative least squares failed: {e}") from e
         with np.errstate(invalid="ignore"):
-            res = np.einsum("nrm,nm->nr", problem.M, forces) - problem.b
+            res = np.einsum("nrm,nm->nr", problem.M[:, :n_d], coef) - problem.b[:, :n_d]
+        forces = coef @ problem.normal_map.T
+        tangential = coef @ problem.tangential_map.T
         obj_res = res[:, n_t:]
-        unit = problem.M / np.maximum(np.linalg.norm(problem.M, axis=2, keepdims=True), 1e-300)
+        data = problem.M[:, :n_d]
+        unit = data / np.maximum(np.linalg.norm(data, axis=2, keepdims=True), 1e-300)
         rank = np.zeros(N, int)
         cond = np.full(N, np.inf)
         if ok.any():
             rank[ok] = np.linalg.matrix_rank(unit[ok])
             cond[ok] = _linalg.condition(unit[ok])
         consistent = ok & self._consistent(problem, forces, res)
-        determined = rank == m
+        determined = rank == n_p
         ill = ~determined | (cond > self.max_condition)
         inside = np.logical_and.reduce([p.within_limits for p in problem.fingers.values()])
         valid = ok & ~ill & consistent & inside & np.all(np.isfinite(forces), axis=1)
         result = ObjectBalanceEstimate(
             columns=problem.columns,
             forces=forces,
+            tangential=tangential,
             torque_residual=res[:, :n_t],
             object_residual=obj_res,
-            object_rows=problem.rows[n_t:],
+            object_rows=problem.rows[n_t:n_d],
             consistent=consistent,
             rank=rank,
             condition=cond,

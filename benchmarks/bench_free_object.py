@@ -1,0 +1,170 @@
+"""A free object in the two SoftHand fingers: how much the object's balance helps.
+
+Each case is a MuJoCo grasp (:mod:`handmodel.sim.mujoco.free_object`): a cylinder on a
+free joint, held by a weld during the tendon ramp, then released with the gripper palm
+down (gravity ``+z`` in the palm frame) and held until at rest; at rest only the
+phalanges hold it (the true contact forces balance its weight to about 1e-7 N; the cases
+that do not come to rest are listed and left out). Estimators, on the last sample:
+
+* each finger alone: ``paper``, ``located`` (default options, and with
+  ``criterion="contacts"``, ``friction=1``, the best relaxed setting of
+  ``benchmarks/bench_auto.py``), ``friction_cone`` with ``friction=1`` (the simulated
+  coefficient);
+* ``paper + object``: the paper's contact model (one midpoint normal force per phalanx)
+  with the object's balance (known mass, its simulated centre of mass) as equalities,
+  :class:`handmodel.estimation.object_balance.ObjectBalanceEstimator`;
+* ``paper + object forces``: the same without the moment equation;
+* ``paper + object (loose)``: the object's rows weighted by a 20 % mass and 5 mm centre
+  uncertainty against 1 mN m of torque noise;
+* ``friction + object``: each phalanx's force in a friction cone (``mu`` = 1, the
+  simulated coefficient, and 0.5, a wrong one) at the paper's point on its palmar
+  surface, with the object's balance (known mass and centre) and a 1 N prior on the
+  tangential forces.
+
+Metrics: median over the cases of eq. (21), ``|est - true| / |true|`` over the six
+normal forces of the grasp (true: MuJoCo's contact force on each phalanx projected on its
+palmar normal); detection: the fraction of (case, phalanx) pairs whose contact state
+(normal force above 0.05 N) is right; consistent: the fraction of cases the estimator
+calls valid (per finger) or consistent (with the object). Rerun:
+
+    .venv/bin/python benchmarks/bench_free_object.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+
+import numpy as np
+
+import handmodel as hm
+from handmodel.estimation.object_balance import HeldObject, ObjectBalanceEstimator
+from handmodel.paper.grasps import compare
+from handmodel.sim.mujoco.free_object import PALM_DOWN, run_free_grasp
+from handmodel.sim.mujoco.objects import GRASP_SPACING, OBJECTS, SIDES, GraspObject, SimSettings
+
+THRESHOLD = 0.05
+#: Palm down; a grasp not at rest 2 s after the minimum hold is left out.
+SETTINGS = SimSettings(gravity=PALM_DOWN, rest_timeout=2.0)
+
+
+def cases(quick: bool) -> list[tuple[GraspObject, float]]:
+    """(object, mass [kg]) pairs: the paper's 60 mm cylinders and other radii and
+    heights on the same gripper."""
+    objs = [OBJECTS["rigid60"], OBJECTS["soft60"]]
+    for r, z in ((0.025, 0.02), (0.027, 0.025), (0.022, 0.03), (0.029, 0.02)):
+        objs.append(
+            GraspObject(
+                f"rigid{round(2e3 * r)}@{round(1e3 * z)}", r, (0.0, z), spacing=GRASP_SPACING
+            )
+        )
+    masses = (0.05, 0.1, 0.2)
+    if quick:
+        objs, masses = objs[:1], (0.1,)
+    return [(o, m) for o in objs for m in masses]
+
+
+PER_FINGER = {
+    "paper": {"method": "paper"},
+    "located": {"method": "located"},
+    "located (contacts, mu=1)": {
+        "method": "located",
+        "friction": 1.0,
+        "criterion": "contacts",
+        "fit_tolerance": 1e-2,
+    },
+    "friction_cone (mu=1)": {"method": "friction_cone", "friction": 1.0},
+}
+
+
+def last_sample(rec):
+    """The record cut to its last sample (the grasp at rest)."""
+    per_sample = [
+        f.name for f in dataclasses.fields(rec) if isinstance(getattr(rec, f.name), np.ndarray)
+    ]
+    return dataclasses.replace(rec, **{k: getattr(rec, k)[-1:] for k in per_sample})
+
+
+def estimates(fr) -> tuple[dict[str, tuple[np.ndarray, bool]], np.ndarray]:
+    """``{estimator: (six normal forces [N], valid or consistent)}`` on the last sample,
+    and the six true normal forces [N]."""
+    rec = fr.record
+    true = compare(last_sample(rec), method="paper").true_normal[-1].reshape(-1)
+    fingers = rec.fingers()
+    p = rec.params
+    q = {k: rec.q[-1, i] for i, k in enumerate(SIDES)}
+    f, g = rec.f[-1], rec.settings.gravity
+    out = {}
+    for name, spec in PER_FINGER.items():
+        ests = {k: hm.ContactEstimator(fingers[k], p.ligament(), p.r, **spec) for k in SIDES}
+        res = [ests[k].estimate(q[k], f, g) for k in SIDES]
+        out[name] = (np.concatenate([r.forces for r in res]), all(bool(r.valid) for r in res))
+    ests = {k: hm.ContactEstimator(fingers[k], p.ligament(), p.r) for k in SIDES}
+    known = HeldObject(fr.mass, fr.center)
+    loose = HeldObject(fr.mass, fr.center, mass_sigma=0.2 * fr.mass, center_sigma=5e-3)
+    variants = {
+        "paper + object": (known, {}),
+        "paper + object forces": (known, {"moments": False}),
+        "paper + object (loose)": (loose, {}),
+        "friction + object (mu=1)": (known, {"friction": 1.0}),
+        "friction + object (mu=0.5)": (known, {"friction": 0.5}),
+    }
+    for name, (held, kw) in variants.items():
+        sol = ObjectBalanceEstimator(ests, held, **kw).estimate(q, f, g)
+        out[name] = (sol.forces, bool(sol.consistent))
+    return out, true
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="1 case instead of 18")
+    args = ap.parse_args(argv)
+    rel: dict[str, list[float]] = {}
+    det: dict[str, list[bool]] = {}
+    cons: dict[str, list[bool]] = {}
+    skipped, balance = [], []
+    t0 = time.perf_counter()
+    todo = cases(args.quick)
+    for obj, mass in todo:
+        fr = run_free_grasp(obj, mass, SETTINGS)
+        rec = fr.record
+        if not rec.at_rest:
+            skipped.append(
+                f"{obj.name} {mass:g} kg (not at rest: joint speed {rec.speed[-1]:.1e} "
+                f"rad/s after the hold, centre moved "
+                f"{1e3 * np.linalg.norm(fr.center - fr.start):.1f} mm)"
+            )
+            continue
+        balance.append(float(np.linalg.norm(fr.object_balance())))
+        out, true = estimates(fr)
+        for name, (est, ok) in out.items():
+            rel.setdefault(name, []).append(np.linalg.norm(est - true) / np.linalg.norm(true))
+            det.setdefault(name, []).extend((est > THRESHOLD) == (true > THRESHOLD))
+            cons.setdefault(name, []).append(ok)
+    took = time.perf_counter() - t0
+    n = len(balance)
+    print(
+        f"free object in the SoftHand gripper, palm down: {n} of {len(todo)} cases at rest "
+        f"({took:.0f} s)"
+    )
+    for s in skipped:
+        print(f"  left out: {s}")
+    if n:
+        print(f"true contact forces + weight at rest: at most {max(balance):.1e} N")
+        print(f"{'estimator':<26}{'median rel. err':>16}{'detection':>11}{'valid/consistent':>18}")
+        for name in rel:
+            print(
+                f"{name:<26}{np.median(rel[name]):>16.3f}{np.mean(det[name]):>11.3f}"
+                f"{np.mean(cons[name]):>18.2f}"
+            )
+    print(
+        "rerun: .venv/bin/python benchmarks/bench_free_object.py"
+        + (" --quick" if args.quick else "")
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -43,7 +43,7 @@ import handmodel as hm
 from handmodel.estimation.object_balance import HeldObject, ObjectBalanceEstimator
 from handmodel.paper.grasps import compare
 from handmodel.sim.mujoco.free_object import PALM_DOWN, run_free_grasp
-from handmodel.sim.mujoco.objects import GRASP_SPACING, OBJECTS, SIDES, GraspObject, SimSettings
+from handmodel.sim.mujoco.objects import SIDES, GraspObject, SimSettings
 
 THRESHOLD = 0.05
 #: Palm down; a grasp not at rest 2 s after the minimum hold is left out.
@@ -51,18 +51,18 @@ SETTINGS = SimSettings(gravity=PALM_DOWN, rest_timeout=2.0)
 
 
 def cases(quick: bool) -> list[tuple[GraspObject, float]]:
-    """(object, mass [kg]) pairs: the paper's 60 mm cylinders and other radii and
-    heights on the same gripper."""
-    objs = [OBJECTS["rigid60"], OBJECTS["soft60"]]
-    for r, z in ((0.025, 0.02), (0.027, 0.025), (0.022, 0.03), (0.029, 0.02)):
-        objs.append(
-            GraspObject(
-                f"rigid{round(2e3 * r)}@{round(1e3 * z)}", r, (0.0, z), spacing=GRASP_SPACING
-            )
-        )
+    """(object, mass [kg]) pairs: rigid cylinders of radius 20-35 mm, each on a gripper
+    whose extended fingers clear it by 1.1 mm on each side (as the paper's 60 mm
+    cylinders on :data:`~handmodel.sim.mujoco.objects.GRASP_SPACING`), its axis at 0.3,
+    0.5 or 0.8 radius above the finger bases."""
+    objs = [
+        GraspObject(f"r{round(1e3 * r)}mm z{zf:g}r", r, (0.0, zf * r), spacing=2 * r + 0.0162)
+        for r in (0.020, 0.025, 0.030, 0.035)
+        for zf in (0.3, 0.5, 0.8)
+    ]
     masses = (0.05, 0.1, 0.2)
     if quick:
-        objs, masses = objs[:1], (0.1,)
+        objs, masses = objs[7:8], (0.1,)
     return [(o, m) for o in objs for m in masses]
 
 
@@ -109,6 +109,7 @@ def estimates(fr) -> tuple[dict[str, tuple[np.ndarray, bool]], np.ndarray]:
         "paper + object forces": (known, {"moments": False}),
         "paper + object (loose)": (loose, {}),
         "friction + object (mu=1)": (known, {"friction": 1.0}),
+        "friction + object forces (mu=1)": (known, {"friction": 1.0, "moments": False}),
         "friction + object (mu=0.5)": (known, {"friction": 0.5}),
     }
     for name, (held, kw) in variants.items():
@@ -119,7 +120,7 @@ def estimates(fr) -> tuple[dict[str, tuple[np.ndarray, bool]], np.ndarray]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="1 case instead of 18")
+    ap.add_argument("--quick", action="store_true", help="1 case instead of 36")
     args = ap.parse_args(argv)
     rel: dict[str, list[float]] = {}
     det: dict[str, list[bool]] = {}
@@ -153,10 +154,10 @@ def main(argv=None) -> int:
         print(f"  left out: {s}")
     if n:
         print(f"true contact forces + weight at rest: at most {max(balance):.1e} N")
-        print(f"{'estimator':<26}{'median rel. err':>16}{'detection':>11}{'valid/consistent':>18}")
+        print(f"{'estimator':<34}{'median rel. err':>16}{'detection':>11}{'valid/consistent':>18}")
         for name in rel:
             print(
-                f"{name:<26}{np.median(rel[name]):>16.3f}{np.mean(det[name]):>11.3f}"
+                f"{name:<34}{np.median(rel[name]):>16.3f}{np.mean(det[name]):>11.3f}"
                 f"{np.mean(cons[name]):>18.2f}"
             )
     print(

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from .._validation import as_real
 from ..exceptions import InputError, ParameterError
@@ -25,7 +26,7 @@ class HeldObject:
     Attributes:
         mass: Its mass [kg], >= 0.
         center: Its centre of mass in the hand's base frame [m], (3,) or (N, 3) (one per
-            sample: a known or estimated pose).
+            sample: a known or estimated pose); stored as a read-only array.
         mass_sigma: Standard deviation of ``mass`` [kg]; 0: known exactly (equality).
         center_sigma: Standard deviation of each coordinate of ``center`` [m]; 0: known
             exactly (equality).
@@ -36,7 +37,7 @@ class HeldObject:
     """
 
     mass: float
-    center: np.ndarray
+    center: npt.ArrayLike
     mass_sigma: float = 0.0
     center_sigma: float = 0.0
 
@@ -70,15 +71,16 @@ class HeldObject:
         Raises:
             InputError: A per-sample centre whose count is not N.
         """
-        if self.center.ndim == 1:
-            return np.broadcast_to(self.center, (N, 3))
-        if len(self.center) != N:
+        c = np.asarray(self.center)
+        if c.ndim == 1:
+            return np.broadcast_to(c, (N, 3))
+        if len(c) != N:
             raise InputError(
-                f"center has {len(self.center)} rows but there are {N} samples; give one "
+                f"center has {len(c)} rows but there are {N} samples; give one "
                 "centre (3,) or one per sample (N, 3)",
                 "center",
             )
-        return self.center
+        return c
 
 
 def object_rows(

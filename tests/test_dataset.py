@@ -76,3 +76,38 @@ def test_fitted_prior_matches_the_sample_frequencies(samples):
             np.testing.assert_allclose(prior.force_scale[j], want)
     assert prior.noise_std in (1e-3, 3e-3)
     assert prior.lengths == tuple(samples.finger().phalanx_lengths)
+
+
+def test_validation_split_holds_out_whole_runs(samples):
+    from handmodel.sim.fit_prior import validation_split
+
+    fit, val = validation_split(samples, 0.2)
+    assert fit.size + val.size == samples.size and fit.size and val.size
+    assert set(np.unique(fit.run)).isdisjoint(np.unique(val.run))
+    assert val.split == "train/validation"
+    with pytest.raises(hm.ParameterError, match="fraction"):
+        validation_split(samples, 1.5)
+    one = validation_split(samples)[1]
+    with pytest.raises(hm.ParameterError, match="at least 2 runs"):
+        validation_split(one)
+
+
+def test_candidates_sit_on_the_clusters_of_the_contacts():
+    """Ratios clustered at the cone edges +/- mu and at 0: the k-means centres are the
+    clusters' means and the weights their shares (plus the pseudo count)."""
+    from handmodel.sim.fit_prior import _centres
+
+    rng = np.random.default_rng(0)
+    v = np.concatenate(
+        [
+            -0.8 + 0.01 * rng.standard_normal(60),
+            0.01 * rng.standard_normal(20),
+            0.6 + 0.01 * rng.standard_normal(20),
+        ]
+    )
+    points, w = _centres(v, 0.0, 3, 0.0)
+    np.testing.assert_allclose(points, [v[:60].mean(), 0.0, v[80:].mean()])
+    np.testing.assert_allclose(w, [0.6, 0.2, 0.2])
+    points, w = _centres(v, 0.0, 1, 0.5)
+    np.testing.assert_allclose(points, [0.0])
+    np.testing.assert_allclose(w, [1.0])

@@ -1,9 +1,19 @@
 """Fit the ``"auto"`` estimator's prior (:class:`~handmodel.estimation.prior.ContactPrior`)
-to simulated grasps (:class:`~handmodel.sim.dataset.GraspSamples`)."""
+to simulated grasps (:class:`~handmodel.sim.dataset.GraspSamples`).
+
+**Validation protocol.** Every choice of the model is made on a *validation* split
+carved out of the training samples by run (:func:`validation_split`: about 20 % of the
+training runs, whole runs, so no grasp has samples on both sides); the held-out split
+(:mod:`handmodel.sim.dataset`) is never used to choose anything and is evaluated once,
+at the end (``benchmarks/bench_auto.py``). The choices: the number of candidate
+positions and ratios (``benchmarks/validate_auto.py`` compares them on the validation
+split) and the torque noise (calibrated by :func:`fit_prior` on the validation split).
+"""
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -12,38 +22,72 @@ from ..estimation.estimator import ContactEstimator
 from ..estimation.posterior import TorqueNoise, contact_posterior
 from ..estimation.prior import CONTACT_THRESHOLD, ContactPrior
 from ..estimation.relaxed import phalanx_surfaces, surface_columns
+from ..exceptions import ParameterError
 
-__all__ = ["fit_prior"]
+__all__ = ["LOCATIONS", "RATIOS", "fit_prior", "fit_structure", "validation_split"]
+
+#: Candidate positions per phalanx of the shipped priors (chosen on the validation split).
+LOCATIONS = 3
+#: Candidate tangential-to-normal ratios per phalanx of the shipped priors (the same).
+RATIOS = 3
 
 
-def fit_prior(
+def validation_split(samples, fraction: float = 0.2, seed: int = 0):
+    """``(fit, validation)``: the samples of a random ``fraction`` of the runs
+    (:attr:`GraspSamples.run`, at least one run each side) held out for validation.
+
+    Raises:
+        ParameterError: ``fraction`` outside (0, 1), or fewer than 2 runs.
+    """
+    if not (0 < fraction < 1):
+        raise ParameterError(f"validation fraction must be in (0, 1), got {fraction}")
+    runs = np.unique(samples.run)
+    if len(runs) < 2:
+        raise ParameterError(
+            f"a validation split needs at least 2 runs; the samples have {len(runs)}: "
+            "generate more runs (handmodel.sim.dataset.generate)"
+        )
+    count = min(len(runs) - 1, max(1, round(fraction * len(runs))))
+    held = np.random.default_rng(seed).permutation(runs)[:count]
+    val = np.isin(samples.run, held)
+    return _take(samples, ~val, "fit"), _take(samples, val, "validation")
+
+
+def _take(samples, keep: np.ndarray, split: str):
+    from .dataset import _ARRAYS
+
+    return replace(
+        samples,
+        split=f"{samples.split}/{split}",
+        **{k: getattr(samples, k)[keep] for k in _ARRAYS},
+    )
+
+
+def fit_structure(
     samples,
     *,
+    locations: int = LOCATIONS,
+    ratios: int = RATIOS,
     pseudo_count: float = 0.5,
-    noise_grid=None,
-    calibration_size: int = 300,
-    level: float = 0.9,
-    seed: int = 0,
+    noise_std: float = 1e-3,
 ) -> ContactPrior:
-    """Fit a prior to simulated grasps (:class:`handmodel.sim.dataset.GraspSamples`).
+    """Every part of the prior but the noise, from the samples' frequencies.
 
     * subsets: their frequencies (a phalanx touches above :data:`CONTACT_THRESHOLD`),
       plus ``pseudo_count`` for every subset of at most 3 phalanges;
-    * positions: per phalanx, three candidates: the paper's point ``u*`` (H1*), and the
-      mean position of the contacts before it and of those after it; each weighed by
-      the fraction of the contacts nearest to it (plus ``pseudo_count``);
-    * ratios: the same with the contacts' ``t / n`` around 0 (H2*): the mean negative
-      ratio, 0, the mean positive ratio;
+    * positions: per phalanx, ``locations`` candidates: the paper's point ``u*``
+      (H1*) and ``locations - 1`` centres of the contacts' positions (one-dimensional
+      k-means with ``u*`` a fixed centre), each weighed by the share of the contacts
+      nearest to it (plus ``pseudo_count``);
+    * ratios: the same with the contacts' ``t / n`` and 0 (H2*) the fixed centre; the
+      free centres settle where the contacts sit, e.g. at the edges ``+/- mu`` of the
+      friction cones of the objects;
     * force scales: the half-normal maximum-likelihood scale ``sqrt(mean(n^2))`` over
       each phalanx's contacts;
-    * friction range: that of the simulated objects;
-    * torque noise: the value on ``noise_grid`` [N m] (default: 10 values from 3e-4 to
-      1e-2, logarithmic) whose ``level`` credible intervals cover the true normal
-      forces of ``calibration_size`` training samples (every phalanx) closest to
-      ``level`` (the noise stands for what the candidates do not explain, so it is
-      calibrated on what it is for; the marginal likelihood of the same samples, which
-      ``log_evidence`` gives, prefers a smaller noise and overconfident intervals).
+    * friction range: that of the simulated objects.
     """
+    if int(locations) < 1 or int(ratios) < 1:
+        raise ParameterError(f"locations and ratios must be >= 1, got {locations}, {ratios}")
     on = samples.normal > CONTACT_THRESHOLD
     m = on.shape[1]
     masks = (on * (1 << np.arange(m))).sum(axis=1)
@@ -54,10 +98,14 @@ def fit_prior(
     finger = samples.finger()
     anchors = [srf.anchor for srf in phalanx_surfaces(finger)]
     ratio = np.where(on, samples.tangential / np.where(on, samples.normal, 1.0), np.nan)
-    loc, lw, grid, rw = (np.zeros((m, 3)) for _ in range(4))
+    loc, lw = np.zeros((m, int(locations))), np.zeros((m, int(locations)))
+    grid, rw = np.zeros((m, int(ratios))), np.zeros((m, int(ratios)))
     for j in range(m):
-        loc[j], lw[j] = _around(samples.location[on[:, j], j], anchors[j], pseudo_count)
-        grid[j], rw[j] = _around(ratio[on[:, j], j], 0.0, pseudo_count)
+        loc[j], lw[j] = _centres(
+            samples.location[on[:, j], j], anchors[j], locations, pseudo_count
+        )
+        grid[j], rw[j] = _centres(ratio[on[:, j], j], 0.0, ratios, pseudo_count)
+    loc = np.clip(loc, 0.0, 1.0)
     scale = np.array(
         [
             math.sqrt(float(np.mean(samples.normal[on[:, j], j] ** 2))) if on[:, j].any() else 1.0
@@ -69,49 +117,104 @@ def fit_prior(
         f"fitted on {samples.size} simulated {samples.design} samples ({samples.split}): "
         f"MuJoCo gripper grasps, friction {fr[0]:.2f}-{fr[1]:.2f}"
     )
-    base = ContactPrior(
-        subsets,
-        loc,
-        lw,
-        grid,
-        rw,
-        scale,
-        1e-3,
-        fr,
-        source,
-    )
-    # the noise: the marginal likelihood's maximiser on a grid
+    lengths = tuple(float(p.length) for p in finger.phalanx_info)
+    return ContactPrior(subsets, loc, lw, grid, rw, scale, noise_std, fr, source, lengths)
+
+
+def calibrate_noise(
+    prior: ContactPrior,
+    samples,
+    *,
+    noise_grid=None,
+    size: int = 600,
+    level: float = 0.9,
+    seed: int = 0,
+) -> float:
+    """The torque noise [N m] on ``noise_grid`` (default: 12 values from 3e-4 to 1e-2,
+    logarithmic) whose ``level`` credible intervals cover the true normal forces of
+    ``size`` of ``samples`` (every phalanx) closest to ``level``.
+
+    The noise stands for what the candidates do not explain, so it is calibrated on
+    what it is for (the marginal likelihood of the same samples prefers a smaller
+    noise and overconfident intervals).
+    """
     rng = np.random.default_rng(seed)
-    pick = rng.permutation(samples.size)[: min(calibration_size, samples.size)]
+    pick = np.sort(rng.permutation(samples.size)[: min(int(size), samples.size)])
     params = softhand.DEFAULTS
+    finger = samples.finger()
     est = ContactEstimator(finger, params.ligament(), params.r, method="located")
     problem = est.build(samples.q[pick], samples.f[pick], samples.g[pick])
     cols = surface_columns(finger, problem.q, est.surfaces, problem.A)
-    noise_grid = np.geomspace(3e-4, 1e-2, 10) if noise_grid is None else np.asarray(noise_grid)
+    grid = np.geomspace(3e-4, 1e-2, 12) if noise_grid is None else np.asarray(noise_grid)
     truth = samples.normal[pick]
     gaps = []
-    for std in noise_grid:
-        post = contact_posterior(cols, problem.tau, base, TorqueNoise(float(std)), level=level)
+    for std in grid:
+        post = contact_posterior(cols, problem.tau, prior, TorqueNoise(float(std)), level=level)
         lo, hi = post.interval[..., 0], post.interval[..., 1]
         covered = (truth >= lo - 1e-9) & (truth <= hi + 1e-9)
         gaps.append(abs(float(covered.mean()) - level))
-    best = float(noise_grid[int(np.argmin(gaps))])
-    lengths = tuple(float(p.length) for p in finger.phalanx_info)
-    return ContactPrior(subsets, loc, lw, grid, rw, scale, best, fr, source, lengths)
+    return float(grid[int(np.argmin(gaps))])
 
 
-def _around(values: np.ndarray, centre: float, pseudo_count: float):
-    """Three candidates (the mean of the values below ``centre``, ``centre``, the mean
-    of those above) and their weights (the share of values nearest to each)."""
-    v = values[np.isfinite(values)]
-    below, above = v[v < centre], v[v > centre]
-    points = np.array(
-        [
-            below.mean() if len(below) else centre,
-            centre,
-            above.mean() if len(above) else centre,
-        ]
+def fit_prior(
+    samples,
+    *,
+    locations: int = LOCATIONS,
+    ratios: int = RATIOS,
+    pseudo_count: float = 0.5,
+    noise_grid=None,
+    calibration_size: int = 600,
+    validation: float = 0.2,
+    level: float = 0.9,
+    seed: int = 0,
+) -> ContactPrior:
+    """Fit a prior to simulated grasps (:class:`handmodel.sim.dataset.GraspSamples`).
+
+    The validation protocol (module docstring): the runs are split
+    (:func:`validation_split`, ``validation`` of them held out); the structure
+    (:func:`fit_structure`: subsets, ``locations`` positions and ``ratios`` ratios per
+    phalanx, force scales) is fitted on the rest, and the torque noise calibrated on
+    ``calibration_size`` validation samples (:func:`calibrate_noise`: the coverage of
+    the ``level`` credible intervals closest to ``level``). The returned prior has the
+    structure refitted on every sample with that noise.
+    """
+    fit, val = validation_split(samples, validation, seed)
+    opts = {"locations": locations, "ratios": ratios, "pseudo_count": pseudo_count}
+    noise = calibrate_noise(
+        fit_structure(fit, **opts),
+        val,
+        noise_grid=noise_grid,
+        size=calibration_size,
+        level=level,
+        seed=seed,
     )
-    nearest = np.abs(v[:, None] - points[None, :]).argmin(axis=1) if len(v) else []
-    w = np.bincount(np.asarray(nearest, int), minlength=3) + pseudo_count
-    return points, w / w.sum()
+    return fit_structure(samples, noise_std=noise, **opts)
+
+
+def _centres(values: np.ndarray, centre: float, count: int, pseudo_count: float):
+    """``count`` candidates: ``centre`` and ``count - 1`` k-means centres of the values
+    (started at their quantiles), sorted; their weights the share of values nearest to
+    each (plus ``pseudo_count``)."""
+    v = np.sort(values[np.isfinite(values)])
+    count = int(count)
+    free = np.quantile(v, (np.arange(count - 1) + 0.5) / max(count - 1, 1)) if len(v) else []
+    free = np.asarray(free, float)
+    if len(v) == 0:
+        free = np.full(count - 1, centre)
+    for _ in range(50):
+        points = np.concatenate([[centre], free])
+        near = np.abs(v[:, None] - points[None, :]).argmin(axis=1)
+        new = np.array(
+            [
+                v[near == i + 1].mean() if np.any(near == i + 1) else free[i]
+                for i in range(len(free))
+            ]
+        )
+        if np.allclose(new, free):
+            break
+        free = new
+    points = np.concatenate([[centre], free])
+    near = np.abs(v[:, None] - points[None, :]).argmin(axis=1) if len(v) else np.zeros(0, int)
+    w = np.bincount(near, minlength=count) + pseudo_count
+    order = np.argsort(points, kind="stable")
+    return points[order], (w / w.sum())[order]

@@ -1,0 +1,63 @@
+"""The ``"auto"`` prior's model choices, compared on the validation split only.
+
+The validation protocol of :mod:`handmodel.sim.fit_prior`: about 20 % of the training
+runs are held out (:func:`~handmodel.sim.fit_prior.validation_split`); each candidate
+setting (positions ``L`` and ratios ``R`` per phalanx) is fitted on the other runs
+(:func:`~handmodel.sim.fit_prior.fit_structure`), its torque noise calibrated on the
+validation runs (:func:`~handmodel.sim.fit_prior.calibrate_noise`), and scored there
+with the metrics of ``benchmarks/bench_auto.py``. The held-out split is not read.
+
+    .venv/bin/python benchmarks/validate_auto.py [--data out/dataset] [--every 2] [--grid 3x3 3x5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from bench_auto import P, score
+
+import handmodel as hm
+from handmodel.sim import dataset
+from handmodel.sim.fit_prior import calibrate_noise, fit_structure, validation_split
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--data", type=Path, default=Path("out/dataset"))
+    ap.add_argument("--every", type=int, default=2, help="score every k-th validation sample")
+    ap.add_argument("--grid", nargs="*", default=["3x3", "3x5", "5x3", "4x4"], help="LxR")
+    ap.add_argument("--designs", nargs="*", default=list(dataset.DESIGNS))
+    args = ap.parse_args(argv)
+    print(f"{'design':14s} {'LxR':>5s} {'noise':>8s} {'N':>5s} {'median rel':>10s} ", end="")
+    print(f"{'detect':>7s} {'cover90':>8s} {'(touching)':>10s} {'samples/s':>10s}")
+    for design in args.designs:
+        train = dataset.load_samples(args.data / f"{design}_train.npz")
+        fit, val = validation_split(train)
+        idx = np.arange(0, val.size, args.every)
+        for spec in args.grid:
+            L, R = (int(v) for v in spec.split("x"))
+            prior = fit_structure(fit, locations=L, ratios=R)
+            noise = calibrate_noise(prior, val)
+            est = hm.ContactEstimator(
+                val.finger(), P.ligament(), P.r, method="auto", prior=prior, torque_noise=noise
+            )
+            t0 = time.perf_counter()
+            res = est.estimate(val.q[idx], val.f[idx], val.g[idx])
+            rate = len(idx) / (time.perf_counter() - t0)
+            m = score(res, val.normal[idx], val.vectors[idx])
+            print(
+                f"{design:14s} {spec:>5s} {noise:8.2e} {len(idx):5d} {m['median']:10.3f} "
+                f"{m['detection']:7.3f} {m['coverage']:8.3f} {m['coverage_touching']:10.3f} "
+                f"{rate:10.0f}",
+                flush=True,
+            )
+    print(f"\nrerun: {sys.executable} benchmarks/validate_auto.py --data {args.data}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -16,7 +16,8 @@
    prior (its torque noise calibrated on the MuJoCo grasps), and of ``auto`` told the
    torques are exact to 1e-6 N m (the solver's are to 1e-12).
 3. **Speed**: samples per second of each estimator on the held-out samples
-   (build + solve, wall clock of this process; compare within one run).
+   (build + solve after a 5-sample warm-up call, wall clock of this process; compare
+   within one run).
 
 The samples are read from ``--data`` (``python -m handmodel.sim.dataset --out DIR``
 writes them); missing files are generated there first (MuJoCo, a few minutes).
@@ -88,6 +89,7 @@ def grasps(folder: Path, every: int) -> list[tuple]:
         fg = s.finger()
         for label, kw in SPECS.items():
             est = hm.ContactEstimator(fg, P.ligament(), P.r, **kw)
+            est.estimate(s.q[:5], s.f[:5], s.g[:5])  # compiled kernels built, priors read
             t0 = time.perf_counter()
             res = est.estimate(s.q[idx], s.f[idx], s.g[idx])
             rate = len(idx) / (time.perf_counter() - t0)

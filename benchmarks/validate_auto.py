@@ -2,7 +2,10 @@
 
 The validation protocol of :mod:`handmodel.sim.fit_prior`: about 20 % of the training
 runs are held out (:func:`~handmodel.sim.fit_prior.validation_split`); each candidate
-setting (positions ``L`` and ratios ``R`` per phalanx) is fitted on the other runs
+setting (positions ``L`` and ratios ``R`` per phalanx, ``LxRs``: force scales per
+touching subset; ``.../s/w``: the torque noise a mixture with a second component of
+``s`` times the scale and weight ``w``) is fitted
+on the other runs
 (:func:`~handmodel.sim.fit_prior.fit_structure`), its torque noise calibrated on the
 validation runs (:func:`~handmodel.sim.fit_prior.calibrate_noise`), and scored there
 with the metrics of ``benchmarks/bench_auto.py``. The held-out split is not read.
@@ -21,6 +24,7 @@ import numpy as np
 from bench_auto import P, score
 
 import handmodel as hm
+from handmodel.estimation.posterior import TorqueNoise
 from handmodel.sim import dataset
 from handmodel.sim.fit_prior import calibrate_noise, fit_structure, validation_split
 
@@ -32,25 +36,37 @@ def main(argv=None) -> int:
     ap.add_argument("--grid", nargs="*", default=["3x3", "3x5", "5x3", "4x4"], help="LxR")
     ap.add_argument("--designs", nargs="*", default=list(dataset.DESIGNS))
     args = ap.parse_args(argv)
-    print(f"{'design':14s} {'LxR':>5s} {'noise':>8s} {'N':>5s} {'median rel':>10s} ", end="")
+    print(f"{'design':14s} {'LxR':>11s} {'noise':>8s} {'N':>5s} {'median rel':>10s} ", end="")
     print(f"{'detect':>7s} {'cover90':>8s} {'(touching)':>10s} {'samples/s':>10s}")
     for design in args.designs:
         train = dataset.load_samples(args.data / f"{design}_train.npz")
         fit, val = validation_split(train)
         idx = np.arange(0, val.size, args.every)
         for spec in args.grid:
-            L, R = (int(v) for v in spec.split("x"))
-            prior = fit_structure(fit, locations=L, ratios=R)
-            noise = calibrate_noise(prior, val)
+            shape, *tail = spec.split("/")
+            by_subset = shape.endswith("s")
+            shape = shape.rstrip("s")
+            L, R = (int(v) for v in shape.split("x"))
+            mix = {"scales": (1.0,), "weights": (1.0,)}
+            if tail:  # LxR/s/w: a second noise component of scale s and weight w
+                s2, w2 = float(tail[0]), float(tail[1])
+                mix = {"scales": (1.0, s2), "weights": (1.0 - w2, w2)}
+            prior = fit_structure(fit, locations=L, ratios=R, by_subset=by_subset)
+            noise = calibrate_noise(prior, val, **mix)
             est = hm.ContactEstimator(
-                val.finger(), P.ligament(), P.r, method="auto", prior=prior, torque_noise=noise
+                val.finger(),
+                P.ligament(),
+                P.r,
+                method="auto",
+                prior=prior,
+                torque_noise=TorqueNoise(noise, mix["scales"], mix["weights"]),
             )
             t0 = time.perf_counter()
             res = est.estimate(val.q[idx], val.f[idx], val.g[idx])
             rate = len(idx) / (time.perf_counter() - t0)
             m = score(res, val.normal[idx], val.vectors[idx])
             print(
-                f"{design:14s} {spec:>5s} {noise:8.2e} {len(idx):5d} {m['median']:10.3f} "
+                f"{design:14s} {spec:>11s} {noise:8.2e} {len(idx):5d} {m['median']:10.3f} "
                 f"{m['detection']:7.3f} {m['coverage']:8.3f} {m['coverage_touching']:10.3f} "
                 f"{rate:10.0f}",
                 flush=True,

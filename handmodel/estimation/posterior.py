@@ -7,8 +7,8 @@ position ``u_j`` on its palmar segment and a tangential-to-normal ratio ``gamma_
 Given ``h`` the torques are linear in the normal forces ``n_S``::
 
     tau = A_h n_S + e,    A_h[:, j] = (1 - u_j) Na_j + u_j Nb_j + gamma_j T_j,
-    e ~ N(0, diag(std^2))                                      (noise: TorqueNoise)
-    n_j ~ half-normal(force_scale_j), independent              (prior: ContactPrior)
+    e ~ sum_c w_c N(0, s_c^2 diag(std^2))                      (noise: TorqueNoise)
+    n_j ~ half-normal(force_scale_j | S), independent          (prior: ContactPrior)
 
 ``Na, Nb`` the generalised force per newton of a normal force at the segment's ends
 and ``T`` of a tangential one (:func:`handmodel.estimation.relaxed.surface_columns`):
@@ -22,7 +22,10 @@ object; the tangential force is along the segment, toward the tip.
 
     p(tau | h) = 2^k N(tau; 0, Sigma + A D A^T) P(z >= 0),   z ~ N(m, P),
 
-the Gaussian integral over the non-negative orthant (:mod:`handmodel.estimation._orthant`:
+for each noise component ``c`` (``Sigma = s_c^2 diag(std^2)``, weighted by ``w_c``; one
+component ``s = 1`` by default: Gaussian noise; several: a scale mixture, heavier
+tails than a Gaussian for the modelling error), the Gaussian integral over the
+non-negative orthant (:mod:`handmodel.estimation._orthant`:
 exact for one or two touching phalanges, Gauss-Legendre quadrature for three). The
 posterior weight of ``h`` is that times its prior probability, normalised over every
 hypothesis (``log_evidence`` is the normaliser's log: how well the prior explains the
@@ -54,6 +57,7 @@ from scipy.special import logsumexp, ndtr, ndtri
 
 from ..exceptions import ParameterError
 from ._orthant import log_orthant, upper_bound
+from ._small_spd import spd_inverse
 from .prior import ContactPrior
 from .relaxed import SurfaceColumns
 
@@ -69,19 +73,41 @@ _PRUNE = 10.0
 
 @dataclass(frozen=True)
 class TorqueNoise:
-    """Gaussian noise on the torques the contacts explain, independent per coordinate.
+    """Noise on the torques the contacts explain: independent per coordinate, Gaussian
+    or a scale mixture of Gaussians (``e ~ sum_c w_c N(0, (s_c std)^2)``: heavier tails,
+    for the modelling error the candidates leave).
 
     Attributes:
         std: Standard deviation [N m], one value or one per coordinate (> 0).
+        scales: Factors ``s_c`` of the mixture's components (> 0); ``(1.0,)``: Gaussian.
+        weights: Their probabilities ``w_c`` (>= 0, summing to 1).
     """
 
     std: float | tuple[float, ...]
+    scales: tuple[float, ...] = (1.0,)
+    weights: tuple[float, ...] = (1.0,)
 
     def __post_init__(self) -> None:
         s = np.atleast_1d(np.asarray(self.std, dtype=float))
         if s.ndim != 1 or not np.all(np.isfinite(s)) or not np.all(s > 0):
             raise ParameterError(f"TorqueNoise.std must be > 0 [N m], got {self.std}")
         object.__setattr__(self, "std", float(s[0]) if len(s) == 1 else tuple(s.tolist()))
+        sc = np.atleast_1d(np.asarray(self.scales, dtype=float))
+        w = np.atleast_1d(np.asarray(self.weights, dtype=float))
+        if sc.ndim != 1 or not np.all(np.isfinite(sc)) or not np.all(sc > 0):
+            raise ParameterError(f"TorqueNoise.scales must be > 0, got {self.scales}")
+        if w.shape != sc.shape or not np.all(w >= 0) or abs(w.sum() - 1) > 1e-6:
+            raise ParameterError(
+                f"TorqueNoise.weights must be {len(sc)} probabilities summing to 1 (one per "
+                f"scale), got {self.weights}"
+            )
+        object.__setattr__(self, "scales", tuple(sc.tolist()))
+        object.__setattr__(self, "weights", tuple(w.tolist()))
+
+    def components(self, n: int) -> list[tuple[np.ndarray, float]]:
+        """The mixture's components with weight > 0: ``(std_vector [N m], log w)``."""
+        v = self.vector(n)
+        return [(v * s, math.log(w)) for s, w in zip(self.scales, self.weights) if w > 0]
 
     def vector(self, n: int) -> np.ndarray:
         """(n,) standard deviations [N m]."""
@@ -222,16 +248,13 @@ def _fit_chunk(cols: SurfaceColumns, sl: slice, tau, prior: ContactPrior, std) -
         gam = prior.ratios[g.members, g.ratio]
         A = Na[:, :, g.members] + u * dN[:, :, g.members] + gam * T[:, :, g.members]
         A = np.moveaxis(A, 1, 2)  # (Nc, H, n, k)
-        d = prior.force_scale[g.members] ** 2  # (H, k)
+        d = prior.scales(g.mask, g.members) ** 2  # (H, k)
         Lam = np.einsum("shik,shil->shkl", A, A)
         Lam = Lam + d[None, :, :, None] ** -1 * np.eye(k)
         b = np.einsum("shik,si->shk", A, tw)
-        L = np.linalg.cholesky(Lam)
-        Linv = np.linalg.inv(L)
-        cov = np.einsum("shji,shjk->shik", Linv, Linv)  # Lam^-1 = L^-T L^-1
+        cov, logdet = spd_inverse(Lam)
         mean = np.einsum("shij,shj->shi", cov, b)
         mean = mean + np.einsum("shij,shj->shi", cov, b - np.einsum("shij,shj->shi", Lam, mean))
-        logdet = 2 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
         # |tw|^2 - b.mean, written without its cancellation: the ridge residual
         r = tw[:, None, :] - np.einsum("shik,shk->shi", A, mean)
         quad = np.einsum("shi,shi->sh", r, r) + np.einsum("shk,hk->sh", mean * mean, 1 / d)
@@ -273,10 +296,10 @@ def log_evidence(
     cols: SurfaceColumns, tau: np.ndarray, prior: ContactPrior, noise: TorqueNoise
 ) -> np.ndarray:
     """(N,) log marginal likelihood of the torques ``tau`` under ``prior`` and ``noise``."""
-    std = _check(cols, tau, prior, noise)
+    _check(cols, tau, prior, noise)
     out = np.empty(len(tau))
-    for sl in _chunks(len(tau), prior):
-        fits = _fit_chunk(cols, sl, tau[sl], prior, std)
+    for sl in _chunks(len(tau), prior, noise):
+        fits = _fit_mixture(cols, sl, tau[sl], prior, noise)
         out[sl] = logsumexp(np.concatenate([f.log_weight for f in fits], axis=1), axis=1)
     return out
 
@@ -292,8 +315,21 @@ def _check(cols: SurfaceColumns, tau, prior: ContactPrior, noise: TorqueNoise) -
     return noise.vector(tau.shape[1])
 
 
-def _chunks(N: int, prior: ContactPrior):
+def _fit_mixture(
+    cols: SurfaceColumns, sl: slice, tau, prior: ContactPrior, noise
+) -> list[_Fitted]:
+    """:func:`_fit_chunk` for every component of the noise, weighted by its probability."""
+    out = []
+    for std, log_w in noise.components(tau.shape[1]):
+        for f in _fit_chunk(cols, sl, tau, prior, std):
+            f.log_weight[...] += log_w
+            out.append(f)
+    return out
+
+
+def _chunks(N: int, prior: ContactPrior, noise: TorqueNoise):
     per = sum(len(g.log_prior) * max(g.k, 1) ** 2 for g in _groups(prior))
+    per *= sum(1 for w in noise.weights if w > 0)
     size = max(1, int(4e6 // max(per, 1)))
     return [slice(i, min(i + size, N)) for i in range(0, N, size)]
 
@@ -329,7 +365,7 @@ def contact_posterior(
         raise ParameterError(f"level must be in (0, 1), got {level}")
     if int(draws) < 10:
         raise ParameterError(f"draws must be >= 10, got {draws}")
-    std = _check(cols, tau, prior, noise)
+    _check(cols, tau, prior, noise)
     N, m = len(tau), prior.phalanges
     S = int(draws)
     out = {
@@ -340,8 +376,8 @@ def contact_posterior(
         "logz": np.zeros(N),
         "mass": np.zeros(N),
     }
-    for sl in _chunks(N, prior):
-        _chunk_posterior(cols, sl, tau[sl], prior, std, S, top, seed, out)
+    for sl in _chunks(N, prior, noise):
+        _chunk_posterior(cols, sl, tau[sl], prior, noise, S, top, seed, out)
     n, u, gam = out["n"], out["u"], out["g"]
     masks = np.arange(2**m)
     probability = np.stack(
@@ -392,16 +428,14 @@ def _random(tau: np.ndarray, seed: int, S: int):
     return uc, z, ug
 
 
-def _chunk_posterior(cols, sl, tau, prior, std, S, top, seed, out) -> None:
-    fits = _fit_chunk(cols, sl, tau, prior, std)
+def _chunk_posterior(cols, sl, tau, prior, noise, S, top, seed, out) -> None:
+    fits = _fit_mixture(cols, sl, tau, prior, noise)
     lw = np.concatenate([f.log_weight for f in fits], axis=1)  # (Nc, H)
     Nc, H = lw.shape
     logz = logsumexp(lw, axis=1)
     w = np.exp(lw - logz[:, None])
     mask_all = np.concatenate([f.group.mask for f in fits])
-    sub = np.zeros((Nc, out["subsets"].shape[1]))
-    for s in range(Nc):
-        sub[s] = np.bincount(mask_all, weights=w[s], minlength=sub.shape[1])
+    sub = w @ (mask_all[:, None] == np.arange(out["subsets"].shape[1])[None, :])
     K = min(top, H)
     idx = np.argpartition(-w, K - 1, axis=1)[:, :K] if K < H else np.tile(np.arange(H), (Nc, 1))
     wk = np.take_along_axis(w, idx, axis=1)

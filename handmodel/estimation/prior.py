@@ -13,11 +13,15 @@ finger, each a small linear model of the torques (:mod:`handmodel.estimation.pos
   ``[-mu, mu]`` (:meth:`ContactPrior.uninformative` weighs them as
   ``mu ~ U[friction_range]`` implies);
 * **how hard**: the normal force of a touching phalanx ``j`` is half-normal with scale
-  ``force_scale[j]`` [N] (``E[n^2] = force_scale^2``), independent of the rest;
+  ``force_scale[j]`` [N] (``E[n^2] = force_scale^2``), independent of the rest, or,
+  given ``subset_force_scale``, with the scale of ``j`` in the touching subset
+  (``subset_force_scale[mask, j]``: a phalanx alone on the object presses harder
+  than one of three);
 * **torque noise** ``noise_std`` [N m]: the standard deviation of what no explanation
   accounts for (sensing noise, and the model's own error: positions and ratios between
-  the candidates), used unless the estimator is given a
-  :class:`~handmodel.estimation.posterior.TorqueNoise`.
+  the candidates), Gaussian or a scale mixture (``noise_scales``, ``noise_weights``:
+  :class:`~handmodel.estimation.posterior.TorqueNoise`), used unless the estimator is
+  given a :class:`~handmodel.estimation.posterior.TorqueNoise`.
 
 :func:`handmodel.sim.fit_prior.fit_prior` learns every part from simulated grasps
 (:mod:`handmodel.sim.dataset`); the package ships the priors it fitted on the MuJoCo
@@ -91,6 +95,12 @@ class ContactPrior:
         source: Where it comes from (a sentence, for reports).
         lengths: (m,) phalanx lengths of the finger it was fitted for [m], or ``None``:
             how the ``"auto"`` estimator recognises the finger a shipped prior is for.
+        noise_scales: Factors of ``noise_std`` of the noise's mixture components (> 0);
+            ``(1.0,)``: Gaussian noise.
+        noise_weights: Their probabilities (summing to 1).
+        subset_force_scale: (2^m, m) half-normal scale [N] of each phalanx's normal
+            force in each touching subset (bit mask), or ``None``: ``force_scale``
+            whatever the subset.
     """
 
     subsets: np.ndarray
@@ -103,6 +113,9 @@ class ContactPrior:
     friction_range: tuple[float, float] = (0.0, 1.0)
     source: str = ""
     lengths: tuple[float, ...] | None = None
+    noise_scales: tuple[float, ...] = (1.0,)
+    noise_weights: tuple[float, ...] = (1.0,)
+    subset_force_scale: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         loc = _vector("locations", self.locations)
@@ -147,6 +160,13 @@ class ContactPrior:
             self, "force_scale", _vector("force_scale", self.force_scale, (m,), positive=True)
         )
         object.__setattr__(self, "noise_std", float(self.noise_std))
+        sc = _vector("noise_scales", np.atleast_1d(self.noise_scales), positive=True)
+        nw = _probabilities("noise_weights", np.atleast_1d(self.noise_weights), sc.shape)
+        object.__setattr__(self, "noise_scales", tuple(sc.tolist()))
+        object.__setattr__(self, "noise_weights", tuple(nw.tolist()))
+        if self.subset_force_scale is not None:
+            sfs = _vector("subset_force_scale", self.subset_force_scale, (2**m, m), positive=True)
+            object.__setattr__(self, "subset_force_scale", sfs)
         object.__setattr__(self, "friction_range", (lo, hi))
         if self.lengths is not None:
             ln = _vector("lengths", self.lengths, (m,), positive=True)
@@ -156,6 +176,13 @@ class ContactPrior:
     def phalanges(self) -> int:
         """Number of phalanges m."""
         return self.locations.shape[0]
+
+    def scales(self, masks: np.ndarray, members: np.ndarray) -> np.ndarray:
+        """(H, k) force scales [N] of the phalanges ``members`` (H, k) touching in the
+        subsets ``masks`` (H,)."""
+        if self.subset_force_scale is None:
+            return self.force_scale[members]
+        return self.subset_force_scale[np.asarray(masks)[:, None], members]
 
     def contact_probability(self) -> np.ndarray:
         """(m,) prior probability that each phalanx touches."""
@@ -215,6 +242,11 @@ class ContactPrior:
             "noise_std_Nm": self.noise_std,
             "friction_range": list(self.friction_range),
             "lengths_m": None if self.lengths is None else list(self.lengths),
+            "noise_scales": list(self.noise_scales),
+            "noise_weights": list(self.noise_weights),
+            "subset_force_scale_N": None
+            if self.subset_force_scale is None
+            else self.subset_force_scale.tolist(),
         }
 
     @classmethod
@@ -240,6 +272,9 @@ class ContactPrior:
                 tuple(data["friction_range"]),
                 str(data.get("source", "")),
                 data.get("lengths_m"),
+                tuple(data.get("noise_scales", (1.0,))),
+                tuple(data.get("noise_weights", (1.0,))),
+                data.get("subset_force_scale_N"),
             )
         except KeyError as e:
             raise ParameterError(f"{where}: missing key {e.args[0]!r}") from None

@@ -25,8 +25,10 @@ Regenerate the shipped prior (about 4 minutes of CPU on one core)::
     python -m handmodel.sim.dataset --out out/dataset
 
 which writes the samples (``<design>_<split>.npz``) and the fitted priors
-(:func:`handmodel.sim.fit_prior.fit_prior`) as ``auto_prior_<design>.json``; copy
-those into ``urdf/`` to ship them.
+(:func:`handmodel.sim.fit_prior.fit_prior`, on the training split only: its settings
+chosen on a validation split of the training runs, never on the held-out one) as
+``auto_prior_<design>.json``; copy those into ``urdf/`` to ship them (``--reuse``
+refits on samples already written).
 """
 
 from __future__ import annotations

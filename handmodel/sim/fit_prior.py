@@ -24,12 +24,26 @@ from ..estimation.prior import CONTACT_THRESHOLD, ContactPrior
 from ..estimation.relaxed import phalanx_surfaces, surface_columns
 from ..exceptions import ParameterError
 
-__all__ = ["LOCATIONS", "RATIOS", "fit_prior", "fit_structure", "validation_split"]
+__all__ = [
+    "LOCATIONS",
+    "NOISE_SCALES",
+    "NOISE_WEIGHTS",
+    "RATIOS",
+    "calibrate_noise",
+    "fit_prior",
+    "fit_structure",
+    "validation_split",
+]
 
 #: Candidate positions per phalanx of the shipped priors (chosen on the validation split).
-LOCATIONS = 3
+LOCATIONS = 2
 #: Candidate tangential-to-normal ratios per phalanx of the shipped priors (the same).
-RATIOS = 3
+RATIOS = 2
+#: The torque noise's scale mixture of the shipped priors (the same).
+NOISE_SCALES = (1.0,)
+NOISE_WEIGHTS = (1.0,)
+#: Force scales per touching subset in the shipped priors (the same).
+BY_SUBSET = False
 
 
 def validation_split(samples, fraction: float = 0.2, seed: int = 0):
@@ -70,6 +84,7 @@ def fit_structure(
     ratios: int = RATIOS,
     pseudo_count: float = 0.5,
     noise_std: float = 1e-3,
+    by_subset: bool = BY_SUBSET,
 ) -> ContactPrior:
     """Every part of the prior but the noise, from the samples' frequencies.
 
@@ -83,7 +98,8 @@ def fit_structure(
       free centres settle where the contacts sit, e.g. at the edges ``+/- mu`` of the
       friction cones of the objects;
     * force scales: the half-normal maximum-likelihood scale ``sqrt(mean(n^2))`` over
-      each phalanx's contacts;
+      each phalanx's contacts; with ``by_subset``, also per touching subset, shrunk
+      toward the phalanx's scale as ``pseudo_count * 10`` contacts at that scale would;
     * friction range: that of the simulated objects.
     """
     if int(locations) < 1 or int(ratios) < 1:
@@ -118,7 +134,19 @@ def fit_structure(
         f"MuJoCo gripper grasps, friction {fr[0]:.2f}-{fr[1]:.2f}"
     )
     lengths = tuple(float(p.length) for p in finger.phalanx_info)
-    return ContactPrior(subsets, loc, lw, grid, rw, scale, noise_std, fr, source, lengths)
+    sfs = None
+    if by_subset:
+        sfs = np.tile(scale, (2**m, 1))
+        c = 10.0 * pseudo_count
+        for mask in range(2**m):
+            rows = masks == mask
+            for j in range(m):
+                if mask >> j & 1:
+                    n2 = samples.normal[rows, j] ** 2
+                    sfs[mask, j] = math.sqrt((n2.sum() + c * scale[j] ** 2) / (len(n2) + c))
+    return ContactPrior(
+        subsets, loc, lw, grid, rw, scale, noise_std, fr, source, lengths, (1.0,), (1.0,), sfs
+    )
 
 
 def calibrate_noise(
@@ -129,10 +157,13 @@ def calibrate_noise(
     size: int = 600,
     level: float = 0.9,
     seed: int = 0,
+    scales: tuple[float, ...] = (1.0,),
+    weights: tuple[float, ...] = (1.0,),
 ) -> float:
-    """The torque noise [N m] on ``noise_grid`` (default: 12 values from 3e-4 to 1e-2,
+    """The torque noise [N m] on ``noise_grid`` (default: 15 values from 1e-4 to 1e-2,
     logarithmic) whose ``level`` credible intervals cover the true normal forces of
-    ``size`` of ``samples`` (every phalanx) closest to ``level``.
+    ``size`` of ``samples`` (every phalanx) closest to ``level``; the noise a scale
+    mixture of ``scales`` and ``weights`` (:class:`TorqueNoise`) around it.
 
     The noise stands for what the candidates do not explain, so it is calibrated on
     what it is for (the marginal likelihood of the same samples prefers a smaller
@@ -145,11 +176,12 @@ def calibrate_noise(
     est = ContactEstimator(finger, params.ligament(), params.r, method="located")
     problem = est.build(samples.q[pick], samples.f[pick], samples.g[pick])
     cols = surface_columns(finger, problem.q, est.surfaces, problem.A)
-    grid = np.geomspace(3e-4, 1e-2, 12) if noise_grid is None else np.asarray(noise_grid)
+    grid = np.geomspace(1e-4, 1e-2, 15) if noise_grid is None else np.asarray(noise_grid)
     truth = samples.normal[pick]
     gaps = []
     for std in grid:
-        post = contact_posterior(cols, problem.tau, prior, TorqueNoise(float(std)), level=level)
+        noise = TorqueNoise(float(std), scales, weights)
+        post = contact_posterior(cols, problem.tau, prior, noise, level=level)
         lo, hi = post.interval[..., 0], post.interval[..., 1]
         covered = (truth >= lo - 1e-9) & (truth <= hi + 1e-9)
         gaps.append(abs(float(covered.mean()) - level))
@@ -167,19 +199,28 @@ def fit_prior(
     validation: float = 0.2,
     level: float = 0.9,
     seed: int = 0,
+    noise_scales: tuple[float, ...] = NOISE_SCALES,
+    noise_weights: tuple[float, ...] = NOISE_WEIGHTS,
+    by_subset: bool = BY_SUBSET,
 ) -> ContactPrior:
     """Fit a prior to simulated grasps (:class:`handmodel.sim.dataset.GraspSamples`).
 
     The validation protocol (module docstring): the runs are split
     (:func:`validation_split`, ``validation`` of them held out); the structure
     (:func:`fit_structure`: subsets, ``locations`` positions and ``ratios`` ratios per
-    phalanx, force scales) is fitted on the rest, and the torque noise calibrated on
-    ``calibration_size`` validation samples (:func:`calibrate_noise`: the coverage of
-    the ``level`` credible intervals closest to ``level``). The returned prior has the
-    structure refitted on every sample with that noise.
+    phalanx, force scales, ``by_subset`` or not) is fitted on the rest, and the torque
+    noise calibrated on ``calibration_size`` validation samples (:func:`calibrate_noise`:
+    the coverage of the ``level`` credible intervals closest to ``level``; the noise a
+    scale mixture of ``noise_scales`` and ``noise_weights``). The returned prior has the structure
+    refitted on every sample with that noise.
     """
     fit, val = validation_split(samples, validation, seed)
-    opts = {"locations": locations, "ratios": ratios, "pseudo_count": pseudo_count}
+    opts = {
+        "locations": locations,
+        "ratios": ratios,
+        "pseudo_count": pseudo_count,
+        "by_subset": by_subset,
+    }
     noise = calibrate_noise(
         fit_structure(fit, **opts),
         val,
@@ -187,8 +228,11 @@ def fit_prior(
         size=calibration_size,
         level=level,
         seed=seed,
+        scales=noise_scales,
+        weights=noise_weights,
     )
-    return fit_structure(samples, noise_std=noise, **opts)
+    prior = fit_structure(samples, noise_std=noise, **opts)
+    return replace(prior, noise_scales=tuple(noise_scales), noise_weights=tuple(noise_weights))
 
 
 def _centres(values: np.ndarray, centre: float, count: int, pseudo_count: float):

@@ -137,7 +137,9 @@ def solve(problem: EstimationProblem, estimator: ContactEstimator) -> Solution:
 
     opts = estimator.options
     prior = prior_for(estimator.finger, opts["prior"])
-    noise: TorqueNoise = opts["torque_noise"] or TorqueNoise(prior.noise_std)
+    noise: TorqueNoise = opts["torque_noise"] or TorqueNoise(
+        prior.noise_std, prior.noise_scales, prior.noise_weights
+    )
     cols = columns(problem, estimator)
     post = contact_posterior(
         cols,

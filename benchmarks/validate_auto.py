@@ -4,13 +4,12 @@ The validation protocol of :mod:`handmodel.sim.fit_prior`: about 20 % of the tra
 runs are held out (:func:`~handmodel.sim.fit_prior.validation_split`); each candidate
 setting (positions ``L`` and ratios ``R`` per phalanx, ``LxRs``: force scales per
 touching subset; ``.../s/w``: the torque noise a mixture with a second component of
-``s`` times the scale and weight ``w``) is fitted
-on the other runs
+``s`` times the scale and weight ``w``) is fitted on the other runs
 (:func:`~handmodel.sim.fit_prior.fit_structure`), its torque noise calibrated on the
 validation runs (:func:`~handmodel.sim.fit_prior.calibrate_noise`), and scored there
 with the metrics of ``benchmarks/bench_auto.py``. The held-out split is not read.
 
-    .venv/bin/python benchmarks/validate_auto.py [--data out/dataset] [--every 2] [--grid 3x3 3x5]
+    .venv/bin/python benchmarks/validate_auto.py [--data out/dataset] [--grid 3x3 2x2s]
 """
 
 from __future__ import annotations
@@ -33,7 +32,12 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--data", type=Path, default=Path("out/dataset"))
     ap.add_argument("--every", type=int, default=2, help="score every k-th validation sample")
-    ap.add_argument("--grid", nargs="*", default=["3x3", "3x5", "5x3", "4x4"], help="LxR")
+    ap.add_argument(
+        "--grid",
+        nargs="*",
+        default=["3x3", "3x2", "2x3", "2x2", "2x2s", "2x2/3/0.2"],
+        help="LxR[s][/s/w]",
+    )
     ap.add_argument("--designs", nargs="*", default=list(dataset.DESIGNS))
     args = ap.parse_args(argv)
     print(f"{'design':14s} {'LxR':>11s} {'noise':>8s} {'N':>5s} {'median rel':>10s} ", end="")

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
@@ -215,7 +216,7 @@ def fit_prior(
     refitted on every sample with that noise.
     """
     fit, val = validation_split(samples, validation, seed)
-    opts = {
+    opts: dict[str, Any] = {
         "locations": locations,
         "ratios": ratios,
         "pseudo_count": pseudo_count,

@@ -11,6 +11,13 @@ tendon forces, gravity on):
   contact map, gravity, ligament, condition numbers, limits, stops, solve, flags (the
   contact frames and the fields that follow from the others are built when read).
 
+Rows at the stops: the finger open on its lower limits (every coordinate on its lower
+limit, tendon force uniform in [0, 2] N), where the balance gains the stop reactions as
+unknowns: the fused estimate solving them in the kernel, against the NumPy path (its
+least squares and linear programmes, what the fused estimate redid before) on
+``--stop-samples`` samples; and one-sample :class:`CompiledStream` steps, compiled
+against the same step followed by the NumPy redo (p50 and p99 wall time).
+
 A profile of the one-thread fused estimate follows: input validation, the kernel call
 alone (outputs preallocated), the rest (allocation, the NumPy redo of the samples at a
 joint stop, packaging into the ``Estimate``).
@@ -57,6 +64,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--samples", type=int, default=1_000_000, help="batch size N")
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument(
+        "--stop-samples", type=int, default=200, help="samples and steps of numpy-redo rows"
+    )
     args = parser.parse_args(argv)
     import numba
 
@@ -100,6 +110,42 @@ def main(argv: list[str] | None = None) -> int:
         ("input validation", best(lambda: fast._inputs(h, f, G), args.repeat)[0]),
         ("kernel call, outputs preallocated", kernel_only),
     ]
+    # the open finger on its lower stops
+    from handmodel.estimation.compiled_stream import CompiledStream
+
+    Ns, Nb = min(N, 100_000), min(args.stop_samples, N)
+    hs = np.tile(finger.lower, (Ns, 1))
+    fs = rng.uniform(0.0, 2.0, Ns)
+    stop_rows = [
+        ("at stops, fused", Ns, best(lambda: fast.estimate(hs, fs, G), args.repeat)[0]),
+        ("at stops, numpy path", Nb, best(lambda: slow.estimate(hs[:Nb], fs[:Nb], G), 1)[0]),
+    ]
+    ref = slow.estimate(hs[:Nb], fs[:Nb], G)
+    got = fast.estimate(hs[:Nb], fs[:Nb], G)
+    stop_agree = max(
+        float(np.abs(getattr(got, k) - getattr(ref, k)).max()) for k in ("forces", "reaction")
+    )
+    stream = CompiledStream(fast)
+
+    def redo_step(qi, fi):
+        stream.step(qi, fi, G)
+        stream._flag[:] = 1  # at a stop: redone by the NumPy path, as before
+        stream._redo(G)
+
+    def wall_steps(step, count):
+        for i in range(min(100, count)):
+            step(hs[i], fs[i])
+        t = np.empty(count)
+        for i in range(count):
+            w = time.perf_counter_ns()
+            step(hs[i], fs[i])
+            t[i] = time.perf_counter_ns() - w
+        return np.percentile(t, [50, 99]) * 1e-3
+
+    step_rows = [
+        ("at stops, CompiledStream.step", wall_steps(lambda a, b: stream.step(a, b, G), 20_000)),
+        ("at stops, step + numpy redo", wall_steps(redo_step, Nb)),
+    ]
     numba.set_num_threads(threads)
 
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
@@ -121,6 +167,15 @@ def main(argv: list[str] | None = None) -> int:
             f"{label:32s} {cpu:7.3f} {wall:7.3f} {N / wall:17.4g} {cpu_ratio} "
             f"{wall / ref_wall:19.3f}"
         )
+    print()
+    head = f"{'at the joint stops, 1 thread':32s} {'samples':>7s} {'CPU s':>7s}"
+    print(f"{head} {'samples/s (CPU)':>16s}")
+    for label, n_s, cpu in stop_rows:
+        print(f"{label:32s} {n_s:7d} {cpu:7.3f} {n_s / cpu:16.4g}")
+    ratio = (stop_rows[1][2] / stop_rows[1][1]) / (stop_rows[0][2] / stop_rows[0][1])
+    print(f"  fused {ratio:.3g}x the numpy path's rate at the stops; agree to {stop_agree:.1e}")
+    for label, (p50, p99) in step_rows:
+        print(f"  {label:40s} p50 {p50:9.1f} us  p99 {p99:9.1f} us (wall)")
     one = next(r for r in rows if r[0].startswith("estimate, fused, 1"))
     print()
     print(f"profile of the one-thread fused estimate ({one[2]:.3f} s CPU):")
@@ -135,7 +190,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {label}: {one[3] / wall:.2f}x the one-thread wall rate")
     print()
     print(
-        f"rerun: .venv/bin/python benchmarks/bench_fused.py --samples {N} --repeat {args.repeat}"
+        f"rerun: .venv/bin/python benchmarks/bench_fused.py --samples {N} --repeat {args.repeat} "
+        f"--stop-samples {Nb}"
     )
     return 0
 

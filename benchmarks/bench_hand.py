@@ -23,6 +23,13 @@ machine's scheduling) and CPU time of the thread (what the step costs):
   garbage collector frozen and disabled while timing (``gc.freeze()``, as a control
   loop would after its set-up: a collection otherwise lands in a step now and then).
 
+Rows at the stops: the open hand, every coordinate on its lower limit and a small tendon
+force (uniform in [0, 2] N), where each finger's balance gains its stop reactions as
+unknowns (:mod:`handmodel.estimation.stops`). ``compiled`` rows solve them in the
+kernel; ``numpy redo`` rows time what the kernel did before it solved stops: the same
+compiled call, then each finger at a stop redone by its NumPy path (least squares and
+linear programmes), on ``--stop-samples`` samples and steps.
+
 Times of batch rows are the best of ``--repeat`` runs (CPU time for one-thread rows, wall
 time for all; BLAS held to one thread). Absolute rates move with the machine's load,
 printed in the header: compare rows within one run.
@@ -92,6 +99,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=20_000, help="timed stream steps")
     parser.add_argument("--warmup", type=int, default=1_000, help="stream steps not timed")
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument(
+        "--stop-samples", type=int, default=200, help="samples and steps of numpy-redo rows"
+    )
     args = parser.parse_args(argv)
     import numba
 
@@ -145,6 +155,42 @@ def main(argv: list[str] | None = None) -> int:
         ("CompiledStream.step, gc frozen", *latencies(compiled.step, qs, fs, 0, True)),
     ]
 
+    # the open hand on its lower stops: compiled stop solves against the NumPy redo
+    qa = np.tile(lo, (N, 1))
+    fa = rng.uniform(0.0, 2.0, N)
+    Nb = min(args.stop_samples, N)
+
+    def redo_batch():
+        he.estimate(qa[:Nb], fa[:Nb], G)
+        for k, s in hand.slices.items():
+            e = he.estimators[k]
+            e.solve(e.build(qa[:Nb, s], fa[:Nb], G))
+
+    numba.set_num_threads(1)
+    stop_rows = [
+        ("open hand at stops, compiled", N, *best(lambda: he.estimate(qa, fa, G), args.repeat)),
+        ("open hand at stops, numpy redo", Nb, *best(redo_batch, 1)),
+    ]
+    numba.set_num_threads(threads)
+    check = he.estimate(qa[:Nb], fa[:Nb], G)
+    stop_agree = max(
+        float(np.nanmax(np.abs(np.asarray(getattr(check[k], fld)) - getattr(ref, fld))))
+        for k, s in hand.slices.items()
+        for ref in [slow[k].estimate(qa[:Nb, s], fa[:Nb], G)]
+        for fld in ("forces", "reaction")
+    )
+    at_stop = compiled_at = CompiledStream(he)
+
+    def redo_step(qi, fi, g):
+        at_stop.step(qi, fi, g)
+        at_stop._flag[:] = 1  # every finger of the open hand is at a stop: redo it
+        at_stop._redo(g)
+
+    stream_rows += [
+        ("at stops, CompiledStream.step", *latencies(compiled_at.step, qa[:S], fa[:S], 0, True)),
+        ("at stops, step + numpy redo", *latencies(redo_step, qa[:Nb], fa[:Nb], 0, True)),
+    ]
+
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     print(
         f"whole-hand paper estimate, bundled SoftHand hand ({len(hand.fingers)} fingers, "
@@ -162,6 +208,13 @@ def main(argv: list[str] | None = None) -> int:
         rate_cpu = f"{N / cpu:21.4g}" if k == 1 else f"{'(threads)':>21s}"
         ratio = f"{cpu / ref_cpu:12.3f}" if k == 1 else f"{'':>12s}"
         print(f"{label:36s} {cpu:7.3f} {wall:7.3f} {rate_cpu} {N / wall:10.4g} {ratio}")
+    print()
+    head = f"{'batch at the stops, 1 thread':36s} {'samples':>7s} {'CPU s':>7s}"
+    print(f"{head} {'hand-samples/s (CPU)':>21s}")
+    for label, n_s, cpu, _wall in stop_rows:
+        print(f"{label:36s} {n_s:7d} {cpu:7.3f} {n_s / cpu:21.4g}")
+    speedup = (stop_rows[1][2] / stop_rows[1][1]) / (stop_rows[0][2] / stop_rows[0][1])
+    print(f"  compiled stops {speedup:.3g}x the numpy redo's rate; agree to {stop_agree:.1e}")
     print()
     cols_head = "".join(f"{c:>10s}" for c in ("p50 wall", "p99 wall", "p50 CPU", "p99 CPU"))
     print(f"{'stream, one hand step':36s}{cols_head}")
@@ -181,7 +234,7 @@ def main(argv: list[str] | None = None) -> int:
     print()
     print(
         f"rerun: .venv/bin/python benchmarks/bench_hand.py --samples {N} --steps {S} "
-        f"--repeat {args.repeat}"
+        f"--repeat {args.repeat} --stop-samples {Nb}"
     )
     return 0
 

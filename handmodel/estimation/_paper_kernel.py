@@ -14,10 +14,12 @@ units: see :mod:`handmodel.estimation.fused`.
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numba as nb
 import numpy as np
+
+from ._stop_kernel import JIT as _JIT
+from ._stop_kernel import SOLVED, stop_sample
 
 #: Elastic field kinds understood by the kernel.
 ELASTIC_NONE, ELASTIC_LIGAMENT, ELASTIC_LINEAR, ELASTIC_GIVEN = 0, 1, 2, 3
@@ -30,21 +32,16 @@ ELASTIC_NONE, ELASTIC_LIGAMENT, ELASTIC_LINEAR, ELASTIC_GIVEN = 0, 1, 2, 3
 #: ``clip_tol`` [N], ``MAX_ANGLE`` [rad].
 HF_KS, HF_MAXCOND, HF_CLIP, HF_MAXANG, HF_WIDTH = range(5)
 
-#: Bits of the per-finger ``flag`` output: redo by the NumPy path; beyond a stop.
-REDO, FAR = 1, 2
+#: Bits of the per-finger ``flag`` output: redo by the NumPy path; beyond a stop; at a
+#: stop, solved here (:func:`._stop_kernel.stop_sample`: ``reaction``, ``lower``,
+#: ``upper`` and ``determined`` written).
+REDO, FAR, STOP = 1, 2, 4
+#: Largest condition number of a map whose stops are solved here (the NumPy path's
+#: rank decisions stay clear of it).
+STOP_MAXCOND = 1e8
 
 #: Samples per parallel block (scratch buffers are allocated once per block).
 BLOCK = 1024
-
-#: ``fastmath`` only where results move by an ulp (fused multiply-adds, reciprocals):
-#: no flag that assumes finite values or ignores the sign of zero, which the flags use.
-_JIT: dict[str, Any] = {
-    "cache": True,
-    "error_model": "numpy",
-    "nogil": True,
-    "boundscheck": False,
-    "fastmath": {"contract", "arcp"},
-}
 
 
 @nb.njit(**_JIT)
@@ -242,7 +239,7 @@ def _make_finger(NC: int):
         """Finger ``fi`` (its header row ``H[fi]``) at samples ``s0 <= s < s1``; returns the
         number of flagged samples."""
         (forces, raw, clipped, tau, resid, at, cond_o, ill_o, ool_o, valid_o,
-         flag_o, A_out) = out  # fmt: skip
+         flag_o, A_out, react_o, range_o, det_o) = out  # fmt: skip
         n = NC if NC else H[fi, H_N]
         m = n  # square maps only (:func:`.fused.unsupported_reason`)
         nI, L = H[fi, H_NI], H[fi, H_L]
@@ -380,7 +377,22 @@ def _make_finger(NC: int):
             valid_o[s, fi] = not ill and ok and finite
             sound = math.isfinite(tt) and rfinite
             fl = 0
-            if bad or (on_stop and not far) or not sound or huge:
+            if on_stop and not far and not bad and sound and not huge:
+                fl = REDO
+                if n <= 3 and cond <= STOP_MAXCOND:
+                    so = stop_sample(A, n, tau[s, qo : qo + n], at[s, qo : qo + n],
+                                     x, react_o[s, qo : qo + n], resid[s, qo : qo + n],
+                                     range_o[s, mo : mo + m, 0], range_o[s, mo : mo + m, 1],
+                                     det_o[s, mo : mo + m])  # fmt: skip
+                    if so == SOLVED:
+                        fl = STOP
+                        alldet = True
+                        for k in range(m):
+                            raw[s, mo + k] = forces[s, mo + k] = x[k]
+                            clipped[s, mo + k] = x[k] < -clip_tol
+                            alldet = alldet and det_o[s, mo + k] and math.isfinite(x[k])
+                        valid_o[s, fi] = not ill and ok and alldet
+            elif bad or on_stop or not sound or huge:
                 fl |= REDO
             if far:
                 fl |= FAR
@@ -476,10 +488,22 @@ frames_batch = nb.njit(parallel=True, **_JIT)(_frames)  # the frames of a batch
 
 @nb.njit(**_JIT)
 def paper_step(
-    q, f, g, E_in, H, HF, IP, FP, gmode, sizes, o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, o11
-):
+    q, f, g, E_in, H, HF, IP, FP, gmode, sizes,
+    o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, o11, o12, o13, o14,
+):  # fmt: skip
     """:func:`paper_batch` on the calling thread (a one-sample streaming step: no thread
     start), with the outputs as separate arguments (a call from Python types arrays
     faster than a tuple of them)."""
-    out = (o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, o11)
-    return _block(0, q.shape[0], q, f, g, E_in, H, HF, IP, FP, gmode, sizes, out)
+    out = (o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, o11, o12, o13, o14)
+    count = _block(0, q.shape[0], q, f, g, E_in, H, HF, IP, FP, gmode, sizes, out)
+    for s in range(q.shape[0]):  # off the stops: no reaction, determined, range the forces
+        for fi in range(H.shape[0]):
+            if o10[s, fi] & STOP:
+                continue
+            qo, mo = H[fi, H_QOFF], H[fi, H_MOFF]
+            for i in range(H[fi, H_N]):
+                o12[s, qo + i] = 0.0
+            for k in range(H[fi, H_M]):
+                o13[s, mo + k, 0] = o13[s, mo + k, 1] = o0[s, mo + k]
+                o14[s, mo + k] = not (o10[s, fi] & FAR)
+    return count

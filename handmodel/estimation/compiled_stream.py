@@ -8,7 +8,7 @@ construction (the packed parameters, the output buffers), so a step copies the
 posture into a buffer, calls the kernel and returns the forces buffer: no NumPy array
 is allocated and nothing is validated twice. Bad input is not missed: a non-finite
 posture, force or gravity makes the kernel flag the sample, and a flagged sample (also
-an exactly singular map, a posture at a joint stop, overflowing torques) is redone by
+an exactly singular map, a close call at a joint stop, overflowing torques) is redone by
 the finger's NumPy path, which raises :class:`~handmodel.InputError` for bad input and
 solves the others as the batch path does. The results equal the batch estimate's to
 round-off (``tests/test_compiled_stream.py``).
@@ -28,7 +28,7 @@ import numpy as np
 from .. import _linalg
 from ..exceptions import FingerError, InputError, ParameterError
 from .estimator import ContactEstimator
-from .fused import FusedGroup, allocate, unsupported_reason
+from .fused import _REDO, FusedGroup, allocate, unsupported_reason
 
 __all__ = ["CompiledStream"]
 
@@ -50,6 +50,15 @@ class CompiledStream:
         condition: (fingers,) last condition numbers of the contact maps.
         valid: (fingers,) last per-finger validity (as :attr:`Estimate.valid`).
         out_of_limits: (fingers,) a joint of the finger is outside its URDF limits.
+        at_limit: (n_total,) int8 joint-stop codes (as :attr:`Estimate.at_limit`).
+        reaction: (n_total,) last stop reactions [N m] (0 off the stops).
+        force_range: (m_total, 2) last least and greatest force of each phalanx [N].
+        determined: (m_total,) whether the last torques fix each phalanx's force.
+
+    A finger at a joint stop (``n <= 3``) is solved in the compiled code as
+    :mod:`handmodel.estimation.stops` solves it (the stop reactions as unknowns), so the
+    step stays fast on an open hand resting on its stops; the few close calls are
+    redone by the NumPy path.
 
     Every attribute is a buffer overwritten by the next :meth:`step`.
 
@@ -97,6 +106,8 @@ class CompiledStream:
         self.tau, self.residual = o[3][0], o[4][0]
         self.condition, self.out_of_limits, self.valid = o[6][0], o[8][0], o[9][0]
         self._ill, self._flag = o[7][0], o[10][0]
+        self.at_limit, self.reaction = o[5][0], o[12][0]
+        self.force_range, self.determined = o[13][0], o[14][0]
         self._step = group._k.paper_step
         self._columns = None
         if self._hand is not None:
@@ -149,6 +160,7 @@ class CompiledStream:
         flagged = self._step(
             self._q, self._f, self._g, E_in, pk.H, pk.HF, pk.IP, pk.FP, pk.gmode, pk.sizes,
             o[0], o[1], o[2], o[3], o[4], o[5], o[6], o[7], o[8], o[9], o[10], o[11],
+            o[12], o[13], o[14],
         )  # fmt: skip
         if self._large:
             self._large_maps()
@@ -174,7 +186,7 @@ class CompiledStream:
     def _redo(self, g) -> None:
         """The flagged fingers of the last sample by their NumPy path (validates)."""
         for i, e in enumerate(self._ests):
-            if not self._flag[i]:
+            if not self._flag[i] & _REDO:  # not STOP (solved compiled) nor FAR
                 continue
             qo, mo = self._group.offsets[i]
             n, m = e.finger.n, e.finger.m
@@ -187,6 +199,9 @@ class CompiledStream:
             self._ill[i] = sub.ill_conditioned[0]
             self.out_of_limits[i] = sub.out_of_limits[0]
             self.valid[i] = sub.valid[0]
+            self.reaction[qo : qo + n] = sub.reaction[0]
+            self.force_range[mo : mo + m] = sub.force_range[0]
+            self.determined[mo : mo + m] = sub.determined[0]
 
 
 def _given(e: ContactEstimator) -> bool:

@@ -12,7 +12,9 @@ and :class:`~handmodel.LinearSpring` written out; any other field is evaluated b
 first and passed in), ``tau = r f - E - G`` [N m], the joint limits, the closed-form
 2-norm condition number of :mod:`handmodel._linalg` (``n <= 3``; NumPy's SVD on the
 stored maps for larger fingers), the triangular substitution ``raw = A^-1 tau`` [N],
-the clipping, the joint stops and every flag of
+the clipping, the joint stops (a sample at a stop of a finger with ``n <= 3`` is solved
+with the stop reactions as unknowns by :mod:`._stop_kernel`, as
+:mod:`handmodel.estimation.stops` solves it) and every flag of
 :class:`~handmodel.estimation.problem.Estimate`, written into arrays allocated once per
 call; the fields that follow from these without new information (``determined``,
 ``reaction``, ``force_range``, ``underdetermined``) are built when first read. Blocks of
@@ -31,7 +33,10 @@ round-off (tests: ``tests/test_fused.py``). It is used only where it is exact:
 
 Elsewhere, and for samples whose map is exactly singular or whose substitution
 overflows (the NumPy path gives those the pseudo-inverse solution), the NumPy path
-runs. ``ContactEstimator(..., kernel="numpy")`` forces NumPy, ``kernel="numba"``
+runs; so it does for a sample at a joint stop of a finger with more than three
+coordinates or a condition number above 1e8, and for the close calls of the stop
+solver (a decision within 1e-11 of its threshold, such as exactly zero torques).
+``ContactEstimator(..., kernel="numpy")`` forces NumPy, ``kernel="numba"``
 requires the compiled kernel (an error says why it cannot be used);
 :attr:`ContactEstimator.kernel` and :attr:`ContactEstimator.kernel_reason` tell which
 runs and why not the compiled one.
@@ -67,7 +72,7 @@ __all__ = [
 KERNELS = ("auto", "numba", "numpy")
 
 #: Bits of the kernel's per-finger flag (as :mod:`._paper_kernel`).
-_REDO, _FAR = 1, 2
+_REDO, _FAR, _STOP = 1, 2, 4
 
 
 def unsupported_reason(estimator: ContactEstimator) -> str:
@@ -138,6 +143,9 @@ def allocate(N: int, packed: Packed) -> tuple:
         np.empty((N, F), np.bool_),  # valid
         np.empty((N, F), np.int8),  # flag: redo, beyond a stop
         np.empty((N if NA else 1, NA)),  # maps of fingers with n > 3 [m]
+        np.empty((N, Q)),  # stop reactions [N m] (written at stops solved compiled)
+        np.empty((N, M, 2)),  # force range [N] (idem)
+        np.empty((N, M), np.bool_),  # determined (idem)
     )
 
 
@@ -229,7 +237,8 @@ class FusedGroup:
         N = len(q)
         out = allocate(N, pk)
         flagged = self.run(q, f, gs, pk, out)
-        forces, raw, clipped, tau, resid, at, cond, ill, ool, valid, flag, A_out = out
+        forces, raw, clipped, tau, resid, at, cond, ill, ool, valid, flag, A_out = out[:12]
+        stop_out = out[12:]
         frames = _Frames(self._k, q, pk, N, self.offsets)
         results: list[Estimate] = []
         aoff = 0
@@ -255,10 +264,12 @@ class FusedGroup:
                 cond[:, i] = c
                 ill[:, i] = c > est.max_condition
                 valid[:, i] = ~ill[:, i] & ~ool[:, i] & np.all(np.isfinite(forces[:, sm]), axis=1)
-            far = redo = sub = None
+            far = redo = sub = stopped = None
             if flagged:
                 fl = flag[:, i]
                 far = (fl & _FAR) != 0
+                rows = np.flatnonzero(fl & _STOP)
+                stopped = (rows, sq, sm, stop_out) if len(rows) else None
                 # exactly singular or overflowing samples (the pseudo-inverse, as NumPy),
                 # samples at a joint stop (the stop reactions as unknowns), samples whose
                 # torques overflow and postures beyond MAX_ANGLE go through NumPy
@@ -268,7 +279,7 @@ class FusedGroup:
                     sub = est.solve(est.build(q[redo, sq], f[redo], g_sub))
                     for name, arr in fields.items():
                         arr[redo] = getattr(sub, name)
-            lazy = _derived(N, n, m, fields["forces"], far, redo, sub)
+            lazy = _derived(N, n, m, fields["forces"], far, redo, sub, stopped)
             lazy["points"] = frames.maker(i, 0, redo, sub)
             lazy["directions"] = frames.maker(i, 1, redo, sub)
             results.append(LazyEstimate.of(dict(method="paper", **fields), lazy))
@@ -308,11 +319,20 @@ class _Frames:
         return make
 
 
-def _derived(N, n, m, forces, far, redo, sub) -> dict:
+def _derived(N, n, m, forces, far, redo, sub, stopped) -> dict:
     """Makers of the fields that follow from the others (off the stops: every force
-    determined, no reaction, ``force_range`` the forces twice)."""
+    determined, no reaction, ``force_range`` the forces twice); rows at a stop solved by
+    the kernel (``stopped``: rows, column slices, its stop outputs) and rows redone by
+    NumPy patched."""
 
     def patch(arr, name):
+        if stopped is not None:
+            rows, sq, sm, (react, rng, det) = stopped
+            arr[rows] = {
+                "reaction": lambda: react[rows, sq],
+                "force_range": lambda: rng[rows, sm],
+                "determined": lambda: det[rows, sm],
+            }[name]()
         if sub is not None:
             arr[redo] = getattr(sub, name)
         return arr

@@ -1,0 +1,404 @@
+"""Private: one sample at a joint stop solved in compiled code (numba), as :mod:`.stops`.
+
+:func:`stop_sample` repeats :func:`handmodel.estimation.stops.solve_at_stops` for one
+sample of a finger with ``n <= 3`` coordinates and a square contact map ``A`` [m]:
+
+* the augmented map ``M = [A, C]`` (``C`` the column ``code_i e_i`` of each coordinate
+  ``i`` at a stop, ``code`` the :func:`~handmodel.estimation.stops.at_limit` code) and
+  the non-negative least squares ``min |M x - tau|, x >= 0`` by the active-set steps of
+  scipy's NNLS (Lawson and Hanson) in the same order, with the same index bookkeeping,
+  so that where the solution is not unique the same one is picked; the least squares on
+  each passive set by a QR factorisation (modified Gram-Schmidt, twice);
+* the least and greatest force of each phalanx over ``{x >= 0 : M x = M x*}`` (the two
+  linear programmes of the NumPy path) exactly, by enumerating the basic solutions
+  (every set of ``n`` independent columns, at most 20) and the extreme rays of the
+  recession cone (a basis and one more column): the optimum of a bounded linear
+  programme is at a vertex, and it is unbounded exactly when a ray raises the force.
+
+Every decision (a dual sign, an argmax, a step length, the independence of a column,
+the feasibility of a basic solution, the gap ``upper - lower`` against its tolerance)
+is taken only with a margin of :data:`AMB` relative to its scale (round-off is about
+1e-16 of it): closer calls return :data:`FALLBACK`, and the caller redoes the sample by
+the NumPy path, so that both paths always agree. Units: torques [N m], forces [N].
+
+numba's disk cache of :mod:`._paper_kernel` holds these functions compiled into its
+own and is keyed by that file alone: after editing this one, delete the ``*.nbi`` and
+``*.nbc`` files of ``_paper_kernel`` in ``__pycache__`` (an installed release has both
+files new).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+#: Compilation options of the compiled kernels: ``fastmath`` only where results move
+#: by an ulp (fused multiply-adds, reciprocals): no flag that assumes finite values or
+#: ignores the sign of zero, which the flags use.
+JIT: dict = {
+    "cache": True,
+    "error_model": "numpy",
+    "nogil": True,
+    "boundscheck": False,
+    "fastmath": {"contract", "arcp"},
+}
+_JIT = JIT
+
+#: Relative margin of every decision (see the module docstring).
+AMB = 1e-11
+#: Returned by :func:`stop_sample`: solved; left to the NumPy path.
+SOLVED, FALLBACK = 0, 1
+#: Feasibility of a basic solution: accepted above ``-FEAS``, ambiguous down to ``-FEAS_AMB``
+#: (relative to its largest entry; HiGHS accepts a violation of 1e-7).
+FEAS, FEAS_AMB = 1e-12, 1e-6
+#: ``upper - lower <= RTOL max(1, upper)``: determined (``solve_at_stops``'s ``rtol``).
+RTOL = 1e-9
+
+
+@nb.njit(**_JIT)
+def _ls(M, n, idx, k, b, z, Q, R):
+    """Least squares of ``b`` on columns ``idx[:k]`` of ``M`` into ``z[:k]`` (False:
+    rank deficient); ``Q``, ``R`` (3, 3) scratch."""
+    R[:, :] = 0.0
+    for c in range(k):
+        j = idx[c]
+        for i in range(n):
+            Q[i, c] = M[i, j]
+        for _ in range(2):
+            for p in range(c):
+                d = 0.0
+                for i in range(n):
+                    d += Q[i, p] * Q[i, c]
+                R[p, c] += d
+                for i in range(n):
+                    Q[i, c] -= d * Q[i, p]
+        nrm = 0.0
+        for i in range(n):
+            nrm += Q[i, c] * Q[i, c]
+        nrm = math.sqrt(nrm)
+        if not nrm > 0:
+            return False
+        R[c, c] = nrm
+        for i in range(n):
+            Q[i, c] /= nrm
+    for c in range(k - 1, -1, -1):
+        acc = 0.0
+        for i in range(n):
+            acc += Q[i, c] * b[i]
+        for p in range(c + 1, k):
+            acc -= R[c, p] * z[p]
+        z[c] = acc / R[c, c]
+    return True
+
+
+@nb.njit(**_JIT)
+def _orth(M, n, j, Q, k, v):
+    """Norms of the projection of column ``j`` on ``Q[:, :k]`` and of its remainder
+    (``v`` (3,) scratch)."""
+    for i in range(n):
+        v[i] = M[i, j]
+    u2 = 0.0
+    for _ in range(2):
+        for p in range(k):
+            d = 0.0
+            for i in range(n):
+                d += Q[i, p] * v[i]
+            for i in range(n):
+                v[i] -= d * Q[i, p]
+    o2 = 0.0
+    tot = 0.0
+    for i in range(n):
+        o2 += v[i] * v[i]
+        tot += M[i, j] * M[i, j]
+    u2 = tot - o2
+    return math.sqrt(max(u2, 0.0)), math.sqrt(o2)
+
+
+@nb.njit(**_JIT)
+def _nnls(M, n, nv, b, x):
+    """scipy's NNLS steps on ``M`` (n, nv), ``b`` (n,) into ``x`` (nv,); FALLBACK on a
+    close call or on running out of iterations (scipy raises there)."""
+    idx = np.empty(6, np.int64)
+    for j in range(nv):
+        idx[j] = j
+    w = np.zeros(6)
+    z = np.zeros(3)
+    Q = np.zeros((3, 3))
+    R = np.zeros((3, 3))
+    r = np.zeros(3)
+    vs = np.zeros(3)
+    x[:nv] = 0.0
+    cmax = 0.0
+    for j in range(nv):
+        c = 0.0
+        for i in range(n):
+            c += M[i, j] * M[i, j]
+        cmax = max(cmax, math.sqrt(c))
+    indz = 0
+    it = 0
+    maxit = 3 * nv
+    while indz < n:
+        rn = 0.0
+        xs = 0.0
+        for i in range(n):
+            acc = b[i]
+            for j in range(nv):
+                acc -= M[i, j] * x[j]
+            r[i] = acc
+            rn += b[i] * b[i]
+        for j in range(nv):
+            xs += abs(x[j])
+        wscale = cmax * (math.sqrt(rn) + cmax * xs)
+        _ls(M, n, idx, indz, b, z, Q, R)  # Q of the passive set (its z is x)
+        # the duals of the columns that are independent of the passive set (scipy tries
+        # dependent ones and rejects them: they never enter, whatever their dual's sign)
+        wmax = 0.0
+        izmax = -1
+        for kk in range(indz, nv):
+            j = idx[kk]
+            acc = 0.0
+            for i in range(n):
+                acc += M[i, j] * r[i]
+            u, o = _orth(M, n, j, Q, indz, vs)
+            rel = o / max(u, o)
+            if rel <= 1e-13:
+                acc = 0.0
+            elif abs(acc) <= AMB * wscale or (rel < 1e-9 and acc > -AMB * wscale):
+                return FALLBACK
+            w[j] = acc
+            if acc > wmax:
+                wmax = acc
+                izmax = kk
+        if izmax < 0:
+            return SOLVED
+        for kk in range(indz, nv):  # a near tie for the largest
+            if kk != izmax and w[idx[kk]] > 0 and wmax - w[idx[kk]] <= AMB * wscale:
+                return FALLBACK
+        j = idx[izmax]
+        idx[izmax] = idx[indz]
+        idx[indz] = j
+        indz += 1
+        w[j] = 0.0
+        if not _ls(M, n, idx, indz, b, z, Q, R):
+            return FALLBACK
+        while True:
+            it += 1
+            if it >= maxit:
+                return FALLBACK
+            zs = 0.0
+            for ip in range(indz):
+                zs = max(zs, abs(z[ip]))
+            alpha = 2.0
+            jj = -1
+            for ip in range(indz):
+                if abs(z[ip]) <= AMB * zs:
+                    return FALLBACK
+                k = idx[ip]
+                if z[ip] <= 0.0:
+                    T = -x[k] / (z[ip] - x[k])
+                    if alpha != 2.0 and abs(alpha - T) <= AMB * max(alpha, T):
+                        return FALLBACK
+                    if alpha > T:
+                        alpha = T
+                        jj = ip
+            if alpha == 2.0:
+                break
+            xmax = 0.0
+            for ip in range(indz):
+                k = idx[ip]
+                x[k] = x[k] + alpha * (z[ip] - x[k])
+                xmax = max(xmax, abs(x[k]))
+            i = idx[jj]
+            while True:
+                x[i] = 0.0
+                for q in range(jj + 1, indz):
+                    idx[q - 1] = idx[q]
+                indz -= 1
+                idx[indz] = i
+                if indz == 0:
+                    return FALLBACK
+                found = -1
+                for q in range(indz):
+                    v = x[idx[q]]
+                    if v <= 0.0:
+                        found = q
+                        break
+                    if v <= AMB * xmax:
+                        return FALLBACK
+                if found < 0:
+                    break
+                jj = found
+                i = idx[jj]
+            if not _ls(M, n, idx, indz, b, z, Q, R):
+                return FALLBACK
+        for ip in range(indz):
+            x[idx[ip]] = z[ip]
+    return SOLVED
+
+
+@nb.njit(**_JIT)
+def _solve_basis(M, n, cols, rhs, y, B):
+    """``y`` solving ``M[:, cols] y = rhs`` by Gaussian elimination with partial
+    pivoting (``B`` (3, 4) scratch); returns ``|det|`` over the product of the column
+    norms (0: singular)."""
+    vol = 1.0
+    for c in range(n):
+        nrm = 0.0
+        for i in range(n):
+            B[i, c] = M[i, cols[c]]
+            nrm += B[i, c] * B[i, c]
+        if not nrm > 0:
+            return 0.0
+        vol /= math.sqrt(nrm)
+    for i in range(n):
+        B[i, n] = rhs[i]
+    for c in range(n):
+        p = c
+        for i in range(c + 1, n):
+            if abs(B[i, c]) > abs(B[p, c]):
+                p = i
+        if p != c:
+            for t in range(n + 1):
+                B[c, t], B[p, t] = B[p, t], B[c, t]
+        piv = B[c, c]
+        vol *= abs(piv)
+        if piv == 0.0:
+            return 0.0
+        for i in range(c + 1, n):
+            fct = B[i, c] / piv
+            for t in range(c, n + 1):
+                B[i, t] -= fct * B[c, t]
+    for c in range(n - 1, -1, -1):
+        acc = B[c, n]
+        for t in range(c + 1, n):
+            acc -= B[c, t] * y[t]
+        y[c] = acc / B[c, c]
+    return vol
+
+
+@nb.njit(**_JIT)
+def _bounds(M, n, nv, b, lo, hi, unb):
+    """Least ``lo`` and greatest ``hi`` of ``x_j`` (j < n) over ``{x >= 0 : M x = b}``
+    and whether it is unbounded above (``unb``); FALLBACK on a close call."""
+    for j in range(n):
+        lo[j], hi[j], unb[j] = np.inf, -np.inf, False
+    cols = np.zeros(3, np.int64)
+    y = np.zeros(3)
+    d = np.zeros(3)
+    neg = np.zeros(3)
+    B = np.empty((3, 4))
+    nb_ = 0
+    for a0 in range(nv):
+        for a1 in range(a0 + 1 if n > 1 else nv, nv if n > 1 else nv + 1):
+            for a2 in range(a1 + 1 if n > 2 else nv, nv if n > 2 else nv + 1):
+                cols[0], cols[1], cols[2] = a0, a1, a2
+                vol = _solve_basis(M, n, cols, b, y, B)
+                if vol <= 1e-13:
+                    continue
+                if vol <= 1e-9:
+                    return FALLBACK
+                ys = 0.0
+                ymin = np.inf
+                for c in range(n):
+                    ys = max(ys, abs(y[c]))
+                    ymin = min(ymin, y[c])
+                if ymin >= -FEAS * ys:
+                    nb_ += 1
+                    for j in range(n):
+                        v = 0.0
+                        for c in range(n):
+                            if cols[c] == j:
+                                v = y[c]
+                        lo[j] = min(lo[j], v)
+                        hi[j] = max(hi[j], v)
+                elif ymin >= -FEAS_AMB * ys:
+                    return FALLBACK
+                for e in range(nv):  # rays: the basis and column e
+                    inb = False
+                    for c in range(n):
+                        if cols[c] == e:
+                            inb = True
+                    if inb:
+                        continue
+                    for i in range(n):
+                        neg[i] = -M[i, e]
+                    _solve_basis(M, n, cols, neg, d, B)
+                    ds = 1.0
+                    dmin = np.inf
+                    for c in range(n):
+                        ds = max(ds, abs(d[c]))
+                        dmin = min(dmin, d[c])
+                    if dmin < -FEAS_AMB * ds:
+                        continue
+                    if dmin < -FEAS * ds:
+                        return FALLBACK
+                    for j in range(n):
+                        dj = 1.0 if j == e else 0.0
+                        for c in range(n):
+                            if cols[c] == j:
+                                dj = d[c]
+                        if dj > 1e-9 * ds:
+                            unb[j] = True
+                        elif dj > 1e-12 * ds:
+                            return FALLBACK
+    return SOLVED if nb_ > 0 else FALLBACK
+
+
+@nb.njit(**_JIT)
+def stop_sample(A, n, tau, at, x_out, reaction, resid, lower, upper, det):
+    """The sample at a stop (``at`` its (n,) codes, ``tau`` (n,) [N m], ``A`` its n x n
+    map row-major [m]) into ``x_out`` (forces [N]), ``reaction`` [N m], ``resid``
+    [N m], ``lower``, ``upper`` [N] and ``det`` (each (n,)); SOLVED or FALLBACK."""
+    M = np.zeros((3, 6))
+    for i in range(n):
+        for j in range(n):
+            M[i, j] = A[i * n + j]
+    nv = n
+    for i in range(n):
+        if at[i] != 0:
+            M[i, nv] = at[i]  # the column of rho = -code x >= 0 (lower), <= 0 (upper)
+            nv += 1
+    x = np.zeros(6)
+    if _nnls(M, n, nv, tau, x) != SOLVED:
+        return FALLBACK
+    c = n
+    for i in range(n):
+        x_out[i] = x[i]
+        reaction[i] = 0.0
+        if at[i] != 0:
+            reaction[i] = -at[i] * x[c]
+            c += 1
+    fit = np.zeros(3)
+    k = 0.0
+    for i in range(n):
+        acc = 0.0
+        racc = 0.0
+        for j in range(nv):
+            acc += M[i, j] * x[j]
+        for j in range(n):
+            racc += A[i * n + j] * x[j]
+        resid[i] = racc - reaction[i] - tau[i]
+        fit[i] = acc
+        k = max(k, abs(acc))
+    if k == 0.0:
+        k = 1.0
+    for i in range(n):
+        fit[i] /= k
+    lo = np.zeros(3)
+    hi = np.zeros(3)
+    unb = np.zeros(3, np.bool_)
+    if _bounds(M, n, nv, fit, lo, hi, unb) != SOLVED:
+        return FALLBACK
+    for j in range(n):
+        if unb[j]:
+            lower[j], upper[j], det[j] = lo[j] * k, np.inf, False
+            continue
+        lower[j] = min(lo[j] * k, x[j])
+        upper[j] = max(hi[j] * k, x[j])
+        gap = (upper[j] - lower[j]) / max(1.0, upper[j])
+        if 1e-11 < gap <= 1e-7:
+            return FALLBACK
+        det[j] = gap <= RTOL
+    return SOLVED

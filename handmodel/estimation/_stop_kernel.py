@@ -239,10 +239,10 @@ def _nnls(M, n, nv, b, x):
 
 
 @nb.njit(**_JIT)
-def _solve_basis(M, n, cols, rhs, y, B):
-    """``y`` solving ``M[:, cols] y = rhs`` by Gaussian elimination with partial
-    pivoting (``B`` (3, 4) scratch); returns ``|det|`` over the product of the column
-    norms (0: singular)."""
+def _solve_basis(M, n, cols, K, B, Y):
+    """``Y[:, :K]`` solving ``M[:, cols] Y = B[:, n : n + K]`` (the right-hand sides
+    placed there by the caller) by Gaussian elimination with partial pivoting on ``B``
+    (3, 3 + K); returns ``|det|`` over the product of the column norms (0: singular)."""
     vol = 1.0
     for c in range(n):
         nrm = 0.0
@@ -252,15 +252,14 @@ def _solve_basis(M, n, cols, rhs, y, B):
         if not nrm > 0:
             return 0.0
         vol /= math.sqrt(nrm)
-    for i in range(n):
-        B[i, n] = rhs[i]
+    W = n + K
     for c in range(n):
         p = c
         for i in range(c + 1, n):
             if abs(B[i, c]) > abs(B[p, c]):
                 p = i
         if p != c:
-            for t in range(n + 1):
+            for t in range(W):
                 B[c, t], B[p, t] = B[p, t], B[c, t]
         piv = B[c, c]
         vol *= abs(piv)
@@ -268,13 +267,14 @@ def _solve_basis(M, n, cols, rhs, y, B):
             return 0.0
         for i in range(c + 1, n):
             fct = B[i, c] / piv
-            for t in range(c, n + 1):
+            for t in range(c, W):
                 B[i, t] -= fct * B[c, t]
-    for c in range(n - 1, -1, -1):
-        acc = B[c, n]
-        for t in range(c + 1, n):
-            acc -= B[c, t] * y[t]
-        y[c] = acc / B[c, c]
+    for r in range(K):
+        for c in range(n - 1, -1, -1):
+            acc = B[c, n + r]
+            for t in range(c + 1, n):
+                acc -= B[c, t] * Y[t, r]
+            Y[c, r] = acc / B[c, c]
     return vol
 
 
@@ -285,16 +285,29 @@ def _bounds(M, n, nv, b, lo, hi, unb):
     for j in range(n):
         lo[j], hi[j], unb[j] = np.inf, -np.inf, False
     cols = np.zeros(3, np.int64)
-    y = np.zeros(3)
-    d = np.zeros(3)
-    neg = np.zeros(3)
-    B = np.empty((3, 4))
+    ents = np.zeros(6, np.int64)
+    Y = np.zeros((3, 7))
+    B = np.empty((3, 10))
     nb_ = 0
     for a0 in range(nv):
         for a1 in range(a0 + 1 if n > 1 else nv, nv if n > 1 else nv + 1):
             for a2 in range(a1 + 1 if n > 2 else nv, nv if n > 2 else nv + 1):
                 cols[0], cols[1], cols[2] = a0, a1, a2
-                vol = _solve_basis(M, n, cols, b, y, B)
+                # right-hand sides: b, then -M_e of each column e off the basis (rays)
+                K = 1
+                for i in range(n):
+                    B[i, n] = b[i]
+                for e in range(nv):
+                    inb = False
+                    for c in range(n):
+                        if cols[c] == e:
+                            inb = True
+                    if not inb:
+                        ents[K] = e
+                        for i in range(n):
+                            B[i, n + K] = -M[i, e]
+                        K += 1
+                vol = _solve_basis(M, n, cols, K, B, Y)
                 if vol <= 1e-13:
                     continue
                 if vol <= 1e-9:
@@ -302,34 +315,26 @@ def _bounds(M, n, nv, b, lo, hi, unb):
                 ys = 0.0
                 ymin = np.inf
                 for c in range(n):
-                    ys = max(ys, abs(y[c]))
-                    ymin = min(ymin, y[c])
+                    ys = max(ys, abs(Y[c, 0]))
+                    ymin = min(ymin, Y[c, 0])
                 if ymin >= -FEAS * ys:
                     nb_ += 1
                     for j in range(n):
                         v = 0.0
                         for c in range(n):
                             if cols[c] == j:
-                                v = y[c]
+                                v = Y[c, 0]
                         lo[j] = min(lo[j], v)
                         hi[j] = max(hi[j], v)
                 elif ymin >= -FEAS_AMB * ys:
                     return FALLBACK
-                for e in range(nv):  # rays: the basis and column e
-                    inb = False
-                    for c in range(n):
-                        if cols[c] == e:
-                            inb = True
-                    if inb:
-                        continue
-                    for i in range(n):
-                        neg[i] = -M[i, e]
-                    _solve_basis(M, n, cols, neg, d, B)
+                for r in range(1, K):  # rays: the basis and column e
+                    e = ents[r]
                     ds = 1.0
                     dmin = np.inf
                     for c in range(n):
-                        ds = max(ds, abs(d[c]))
-                        dmin = min(dmin, d[c])
+                        ds = max(ds, abs(Y[c, r]))
+                        dmin = min(dmin, Y[c, r])
                     if dmin < -FEAS_AMB * ds:
                         continue
                     if dmin < -FEAS * ds:
@@ -338,7 +343,7 @@ def _bounds(M, n, nv, b, lo, hi, unb):
                         dj = 1.0 if j == e else 0.0
                         for c in range(n):
                             if cols[c] == j:
-                                dj = d[c]
+                                dj = Y[c, r]
                         if dj > 1e-9 * ds:
                             unb[j] = True
                         elif dj > 1e-12 * ds:

@@ -199,6 +199,10 @@ class CompiledStream:
             self._ill[i] = sub.ill_conditioned[0]
             self.out_of_limits[i] = sub.out_of_limits[0]
             self.valid[i] = sub.valid[0]
+            if sub.reaction is None or sub.force_range is None or sub.determined is None:
+                raise FingerError(
+                    f"finger {e.finger.name!r}: the reference path returned no stop fields"
+                )
             self.reaction[qo : qo + n] = sub.reaction[0]
             self.force_range[mo : mo + m] = sub.force_range[0]
             self.determined[mo : mo + m] = sub.determined[0]

@@ -49,6 +49,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import numpy as np  # noqa: E402
+from _timing import best  # noqa: E402
 
 import handmodel as hm  # noqa: E402
 from handmodel import modelfile  # noqa: E402
@@ -56,18 +57,6 @@ from handmodel.designs import softhand_hand  # noqa: E402
 from handmodel.estimation.compiled_stream import CompiledStream  # noqa: E402
 
 G = np.array([0.0, 0.0, -9.81])
-
-
-def best(fn, repeat: int) -> tuple[float, float]:
-    """Smallest CPU and wall times [s] of ``repeat`` calls (after one warm-up call)."""
-    fn()
-    cpu, wall = [], []
-    for _ in range(repeat):
-        t, w = time.process_time(), time.perf_counter()
-        fn()
-        cpu.append(time.process_time() - t)
-        wall.append(time.perf_counter() - w)
-    return min(cpu), min(wall)
 
 
 def latencies(step, q, f, warmup: int, frozen: bool = False) -> tuple[np.ndarray, np.ndarray]:

@@ -30,7 +30,7 @@ from .._validation import as_batch, as_real, as_samples, as_vectors, unbatch
 from ..exceptions import FingerError, InputError, ParameterError
 from ..model.finger import Finger
 from ..terms.elastic import ElasticField, field_size
-from ..terms.transmission import Transmission
+from ..terms.transmission import Transmission, checked_transmission
 from . import stops
 from ._finite import finite_rows, solve_finite
 from .methods import get_method, method_names, resolve_options
@@ -325,13 +325,7 @@ def _transmission(finger: Finger, transmission) -> Transmission:
             "give the tendon moment arms: transmission=r with r of shape "
             f"({finger.n},) [m], one per coordinate {list(finger.coordinate_names)}"
         )
-    tr = transmission if isinstance(transmission, Transmission) else Transmission(transmission)
-    if tr.n != finger.n:
-        raise ParameterError(
-            f"transmission has {tr.n} moment arms but the finger has {finger.n} "
-            f"coordinates {list(finger.coordinate_names)}"
-        )
-    return tr
+    return checked_transmission(transmission, finger.n, "finger", finger.coordinate_names)
 
 
 def _check_elastic(finger: Finger, elastic: ElasticField | None) -> None:

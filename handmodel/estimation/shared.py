@@ -50,7 +50,7 @@ from ..exceptions import FingerError, InputError, ParameterError, UnknownNameErr
 from ..model.hand import Hand
 from ..model.shared import stack
 from ..terms.elastic import field_size
-from ..terms.transmission import HandTransmission, Transmission
+from ..terms.transmission import HandTransmission, Transmission, checked_transmission
 from . import stops
 from .problem import Estimate, EstimationProblem
 
@@ -473,10 +473,4 @@ def _hand_arms(hand: Hand, transmission) -> Transmission:
                     )
                 r[i], owner[i] = a, owner.get(i, k)
         return Transmission(r)
-    given = transmission if isinstance(transmission, Transmission) else Transmission(transmission)
-    if given.n != hand.n:
-        raise ParameterError(
-            f"transmission has {given.n} moment arms but the hand has {hand.n} coordinates "
-            f"{list(hand.coordinate_names)}"
-        )
-    return given
+    return checked_transmission(transmission, hand.n, "hand", hand.coordinate_names)

@@ -60,6 +60,22 @@ class Transmission:
         return f_arr[:, None] * self.r
 
 
+def checked_transmission(value, n: int, owner: str, names) -> Transmission:
+    """``value`` (a :class:`Transmission` or its moment arms [m]) as a transmission with
+    one arm per coordinate of ``owner`` ("finger", "hand"), whose coordinates are ``names``.
+
+    Raises:
+        ParameterError: The number of moment arms is not ``n``.
+    """
+    tr = value if isinstance(value, Transmission) else Transmission(value)
+    if tr.n != n:
+        raise ParameterError(
+            f"transmission has {tr.n} moment arms but the {owner} has {n} "
+            f"coordinates {list(names)}"
+        )
+    return tr
+
+
 @dataclass(frozen=True)
 class Motor:
     """Static motor model ``f = alpha_M i``.

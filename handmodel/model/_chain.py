@@ -2,7 +2,8 @@
 
 Computed once when a :class:`~handmodel.Finger` is built, from its description,
 coupling and phalanges: the URDF limits of the chain joints, the coordinate limits they
-imply, and the relative phalanx angles.
+imply, the relative phalanx angles, and the joints above the phalanges that no
+coordinate moves (:func:`held_above`).
 
 Contradictory limits: a follower joint (a joint one coordinate moves through a
 multiplier ``a`` and offset ``b``) whose URDF range, mapped to the coordinate, leaves
@@ -167,3 +168,23 @@ def _relative_matrix(
             rows[k, index[j]] = axis_sign[col[j]]
         prev = stop
     return rows @ coupling.S, rows @ coupling.c
+
+
+def held_above(robot, coupling: Coupling, phalanges: Sequence[Phalanx]) -> dict[str, float]:
+    """``{joint: value}`` [rad] of the movable joints above the phalanges that no
+    coordinate moves, base to tip."""
+    model = robot.model
+    names = coupling.joint_names
+    out: list[str] = []
+    for p in phalanges:
+        j = model.getJointId(p.joint)
+        path = []
+        while j > 0:
+            path.append(model.names[j])
+            j = model.parents[j]
+        out += [n for n in reversed(path) if n not in out]
+    return {
+        n: float(coupling.c[names.index(n)])
+        for n in out
+        if n in names and not np.any(coupling.S[names.index(n)] != 0)
+    }

@@ -33,7 +33,9 @@ one-degree-of-freedom revolute joint about its frame origin) is not compiled; th
 :class:`~handmodel.Finger` then uses the
 :class:`~handmodel.model.backends.pinocchio.PinocchioBackend`. :func:`compile_planar`
 builds a chain from that reference backend and checks it against it at a few postures
-before it is used. Conventions (frames, units, shapes): :mod:`.base`.
+before it is used. The features are built by :mod:`._features` (angle addition), the
+gravity term accumulated by :mod:`._gravity`. Conventions (frames, units, shapes):
+:mod:`.base`.
 """
 
 from __future__ import annotations
@@ -46,6 +48,8 @@ import numpy as np
 from ...description.precision import AXIS_TOL_CEILING
 from ...exceptions import FingerError
 from ._compile import AXIS_TOL, ChainTerms, NotCompilable, chain_terms, rotation_term
+from ._features import Features
+from ._gravity import Gravity
 from .base import ContactProblem
 
 if TYPE_CHECKING:
@@ -72,12 +76,6 @@ CHUNK = 4096
 #: of scale: a joint turned about ``z`` instead of its axis ``delta`` away moves a point
 #: by at most ``delta |angle| r`` (see :func:`admitted_error`).
 CHECK_TOL = 1e-9
-
-
-#: Up to this many samples the features are one cosine and sine per level; above, the
-#: cosines and sines of the increments composed by angle addition (fewer trigonometric
-#: evaluations per sample, more calls).
-_DIRECT = 16
 
 
 class PlanarChain:
@@ -120,25 +118,13 @@ class PlanarChain:
 
     def __init__(self, terms: ChainTerms) -> None:
         self.terms = terms
-        self.levels = np.ascontiguousarray(terms.levels, dtype=float)
-        self.n = self.levels.shape[1]
-        self.L = self.levels.shape[0]
-        self.K = 1 + 2 * self.L
         # Each level is its parent level turned by an increment Phi_l - Phi_parent: the
-        # features are built by angle addition from the cosines and sines of the
-        # distinct increments (for a SoftHand finger, of the three coordinates).
-        self.parents = [int(p) for p in terms.parents]
-        incs: list[tuple] = []
-        self._steps = []
-        for lvl in range(1, self.L + 1):
-            p = self.parents[lvl - 1]
-            row = self.levels[lvl - 1] - (self.levels[p - 1] if p else 0.0)
-            key = tuple(row)
-            if key not in incs:
-                incs.append(key)
-            self._steps.append((lvl, p, incs.index(key)))
-        self.increments = np.array(incs, float).reshape(len(incs), self.n)
-        self._inc = np.ascontiguousarray(self.increments)
+        # features are built by angle addition (see _features).
+        self._features = Features(terms.levels, terms.parents)
+        self.levels, self.parents = self._features.levels, self._features.parents
+        self.n, self.L, self.K = self._features.n, self._features.L, self._features.K
+        self.increments = self._inc = self._features.increments
+        self._steps = self._features.steps
         self.axis = terms.axis
         self.plane = terms.plane  # (3, 2)
         self.gravity_ok = terms.gravity is not None
@@ -183,34 +169,7 @@ class PlanarChain:
     def features(self, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """(K, C) features ``[1, cos(Phi q), sin(Phi q)]`` of a (C, n) chunk, feature-major
         (use its transpose as the (C, K) left factor of the coefficient matrices)."""
-        C, L = len(q), self.L
-        if out is None or out.shape[1] != C:
-            out = np.empty((self.K, C))
-        out[0] = 1.0
-        if not L:
-            return out
-        if C <= _DIRECT:  # few samples: fewer calls with one cosine per level
-            phi = self.levels @ q.T  # (L, C)
-            np.cos(phi, out=out[1 : 1 + L])
-            np.sin(phi, out=out[1 + L :])
-            return out
-        inc = self._inc @ q.T  # (I, C)
-        ci, si = np.cos(inc), np.sin(inc)
-        tmp = np.empty(C)
-        for lvl, p, k in self._steps:
-            c, s = out[lvl], out[L + lvl]
-            if p == 0:
-                c[:] = ci[k]
-                s[:] = si[k]
-                continue
-            cp, sp = out[p], out[L + p]
-            np.multiply(cp, ci[k], out=c)
-            np.multiply(sp, si[k], out=tmp)
-            c -= tmp
-            np.multiply(sp, ci[k], out=s)
-            np.multiply(cp, si[k], out=tmp)
-            s += tmp
-        return out
+        return self._features(q, out)
 
     def _chunks(self, N: int):
         for s in range(0, N, CHUNK):
@@ -313,7 +272,7 @@ class PlanarChain:
         mats = self.contact_matrices(points, directions)
         N, m, n = len(q), self.m, self.n
         nm = n * m
-        grav = _Gravity(self, g, N) if g is not None else None
+        grav = Gravity(self, g, N, CHUNK) if g is not None else None
         M = self._combined_matrix(mats, frames, grav)
         A = np.empty((N, n, m))
         A2 = A.reshape(N, nm)
@@ -339,7 +298,7 @@ class PlanarChain:
                 grav.take(b[:, col:], s, e)
         return ContactProblem(A, pts, dirs, grav.out if grav is not None else None)
 
-    def _combined_matrix(self, mats: dict, frames: bool, grav: _Gravity | None) -> np.ndarray:
+    def _combined_matrix(self, mats: dict, frames: bool, grav: Gravity | None) -> np.ndarray:
         """The contact map blocks, then the frames and gravity asked for, side by side
         (cached per contact matrices, ``frames`` and gravity vector)."""
         key = (id(mats), frames, None if grav is None else (grav.g.ndim, grav.key))
@@ -364,7 +323,7 @@ class PlanarChain:
             FingerError: Gravity is not compiled (``gravity_ok`` is false).
         """
         N = len(q)
-        grav = _Gravity(self, g, N)
+        grav = Gravity(self, g, N, CHUNK)
         F = None
         for s, e in self._chunks(N):
             F = self.features(q[s:e], F)
@@ -384,46 +343,6 @@ class PlanarChain:
                 "evaluate it with the Pinocchio backend"
             )
         return self._G
-
-
-class _Gravity:
-    """Accumulates ``S^T g_full`` chunk by chunk (g one vector, or one per sample)."""
-
-    def __init__(self, chain: PlanarChain, g: np.ndarray, N: int) -> None:
-        G = chain.gravity_matrix  # raises if gravity is not compiled
-        K, n = chain.K, chain.n
-        self.g = np.asarray(g, float)
-        self.out = np.empty((N, n))
-        self.key = self.g.tobytes() if self.g.ndim == 1 else b""
-        if self.g.ndim == 1:
-            M = chain._gravity_maps.get(self.key)
-            if M is None:  # one gravity vector: folded into the map, kept for reuse
-                M = np.ascontiguousarray(np.einsum("kcn,c->kn", G, self.g))
-                if len(chain._gravity_maps) > 16:
-                    chain._gravity_maps.clear()
-                chain._gravity_maps[self.key] = M
-            self.M = M
-        else:
-            self.M = np.ascontiguousarray(G.reshape(K, 3 * n))
-            self.H = np.empty((min(N, CHUNK), 3, n))
-
-    def chunk(self, f: np.ndarray, s: int, e: int) -> None:
-        """Evaluate samples ``s:e`` from their (C, K) features."""
-        if self.g.ndim == 1:
-            np.dot(f, self.M, out=self.out[s:e])
-            return
-        c = e - s
-        H = self.H[:c]
-        np.dot(f, self.M, out=H.reshape(c, -1))
-        np.einsum("nc,nci->ni", self.g[s:e], H, out=self.out[s:e])
-
-    def take(self, cols: np.ndarray, s: int, e: int) -> None:
-        """Samples ``s:e`` from their product with :attr:`M`, (C, n) or (C, 3 n)."""
-        if self.g.ndim == 1:
-            self.out[s:e] = cols
-        else:
-            c = e - s
-            np.einsum("nc,nci->ni", self.g[s:e], cols.reshape(c, 3, -1), out=self.out[s:e])
 
 
 # ---------------------------------------------------------------------- compile

@@ -4,8 +4,10 @@ The format is described in :mod:`handmodel.modelfile`. :func:`loads` / :func:`lo
 and validate a file into a :class:`ModelFile`; :meth:`ModelFile.save` writes it back
 (:mod:`handmodel.modelfile.toml`); :meth:`ModelFile.finger`, :meth:`ModelFile.hand` and
 :meth:`ModelFile.estimator` delegate to the composition root
-(:mod:`handmodel.modelfile.build`). Parameters files (``handmodel calibrate``) are read
-and written by :func:`load_params` / :func:`save_params`.
+(:mod:`handmodel.modelfile.build`). The ``[hand]`` table is a :class:`HandTable`
+(:mod:`handmodel.modelfile.hand_table`); parameters files (``handmodel calibrate``) are
+read and written by :func:`load_params` / :func:`save_params`
+(:mod:`handmodel.modelfile.params`); all three stay importable from here.
 """
 
 from __future__ import annotations
@@ -26,9 +28,6 @@ from ._checks import (
     contacts_table,
     coupling_table,
     floats,
-    hand_inputs,
-    hand_phalanges,
-    hand_tips,
     known_keys,
     link_values,
     model_table,
@@ -36,6 +35,8 @@ from ._checks import (
     table,
 )
 from .elastic import ELASTIC_TYPES, elastic_field, elastic_params, elastic_table
+from .hand_table import HandTable, as_hand_table
+from .params import load_params, save_params
 from .toml import read_toml, toml_loads, write_toml
 
 __all__ = [
@@ -51,62 +52,7 @@ __all__ = [
     "save_params",
 ]
 
-_HAND_KEYS = ("palm", "inputs", "tips", "phalanges")
 _MODEL_HEADER = "handmodel model file (SI)"
-_PARAMS_HEADER = "handmodel elastic parameters (SI: k [N/m], R [m], beta [rad])"
-
-
-# ---------------------------------------------------------------------- whole hands
-@dataclass(frozen=True)
-class HandTable:
-    """The ``[hand]`` table: what :meth:`Hand.from_urdf` needs beyond the URDF.
-
-    Attributes:
-        palm: Keep only the fingers leaving this link (a file with two hands), or ``None``.
-        inputs: ``{joint: angle}`` [rad] of the joints driven per posture.
-        tips: One tip for every finger (a link name or (3,) point [m] in the distal link
-            frame), ``{finger: tip}``, or ``None``.
-        phalanges: ``{finger: (links, ...)}`` to choose a finger's phalanges.
-        where: The model file, for messages.
-
-    Raises:
-        ModelFileError: A value of the wrong form (the message names the key).
-    """
-
-    palm: str | None = None
-    inputs: Mapping[str, float] = field(default_factory=dict)
-    tips: str | tuple[float, ...] | Mapping[str, str | tuple[float, ...]] | None = None
-    phalanges: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
-    where: str = "model"
-
-    def __post_init__(self) -> None:
-        w = self.where
-        if self.palm is not None and not isinstance(self.palm, str):
-            raise ModelFileError(
-                f'{w}: [hand] palm must be a link name (palm = "link"), got {self.palm!r}'
-            )
-        object.__setattr__(self, "inputs", hand_inputs(self.inputs, w))
-        object.__setattr__(self, "tips", hand_tips(self.tips, w))
-        object.__setattr__(self, "phalanges", hand_phalanges(self.phalanges, w))
-
-    def to_dict(self) -> dict[str, Any]:
-        """The ``[hand]`` table (sub-tables as nested mappings)."""
-        out: dict[str, Any] = {
-            "palm": self.palm,
-            "tips": _plain_tips(self.tips),
-            "inputs": dict(self.inputs),
-            "phalanges": {k: list(v) for k, v in self.phalanges.items()},
-        }
-        return {k: v for k, v in out.items() if v is not None and (k == "tips" or v != {})}
-
-
-def _plain_tips(tips):
-    """Tips as TOML values: points as lists, ``{finger: tip}`` as a table."""
-    if isinstance(tips, Mapping):
-        return {k: v if isinstance(v, str) else list(v) for k, v in tips.items()}
-    if tips is None or isinstance(tips, str):
-        return tips
-    return list(tips)
 
 
 # ---------------------------------------------------------------------- the model file
@@ -171,7 +117,7 @@ class ModelFile:
     def __post_init__(self) -> None:
         where = str(self.path or "model")
         object.__setattr__(self, "roles", as_roles(self.roles, where))
-        object.__setattr__(self, "hand_table", _hand_table(self.hand_table, where))
+        object.__setattr__(self, "hand_table", as_hand_table(self.hand_table, where))
         self._set_inertials(where)
         if self.hand_table is not None:
             self._check_hand_keys(where)
@@ -391,22 +337,6 @@ _DOC_ORDER = (
 )
 
 
-def _hand_table(tab, where: str) -> HandTable | None:
-    """``[hand]`` as a :class:`HandTable` (or ``None``)."""
-    if tab is None or isinstance(tab, HandTable):
-        return tab
-    if not isinstance(tab, Mapping):
-        raise ModelFileError(f"{where}: [hand] must be a table, got {tab!r}")
-    bad = sorted(set(tab) - set(_HAND_KEYS))
-    if bad:
-        raise ModelFileError(
-            f"{where}: unknown key(s) {', '.join(bad)} in [hand]; keys: "
-            + ", ".join(_HAND_KEYS)
-            + " (package_dirs belongs in [model], locked joints in [locked])"
-        )
-    return HandTable(**dict(tab), where=where)
-
-
 # ---------------------------------------------------------------------- reading
 def loads(text: str, path: str | os.PathLike | None = None) -> ModelFile:
     """Parse model-file text; relative paths are taken from ``path``'s folder (default:
@@ -498,42 +428,3 @@ def load(path: str | os.PathLike) -> ModelFile:
     """
     p = Path(path)
     return from_document(read_toml(p, "model file", where=str(p.resolve())), p.resolve())
-
-
-def load_params(path: str | os.PathLike) -> dict[str, Any]:
-    """Read a parameters file: ``{"elastic": {...}, "calibration": {...}}``.
-
-    Raises:
-        ModelFileError: Missing file or no valid ``[elastic]`` table.
-    """
-    p = Path(path)
-    doc = read_toml(p, "parameters file")
-    if "elastic" not in doc:
-        raise ModelFileError(f"{p}: a parameters file needs an [elastic] table")
-    known = {"elastic", "calibration"}
-    if set(doc) - known:
-        raise ModelFileError(
-            f"{p}: unknown table(s) {', '.join(sorted(set(doc) - known))} in a parameters "
-            "file; tables: calibration, elastic"
-        )
-    return {
-        "elastic": elastic_params(doc["elastic"], str(p)),
-        "calibration": table(doc, "calibration", str(p)),
-    }
-
-
-def save_params(
-    path: str | os.PathLike, elastic, calibration: Mapping[str, Any] | None = None
-) -> Path:
-    """Write a parameters file (``[elastic]`` and ``[calibration]``) atomically.
-
-    ``elastic`` is a field or an ``[elastic]`` table (a hand's, over its coordinates).
-
-    Raises:
-        OutputError: The file cannot be written.
-    """
-    table = dict(elastic) if isinstance(elastic, Mapping) else elastic_table(elastic)
-    doc: dict[str, dict[str, Any]] = {"elastic": table}
-    if calibration:
-        doc["calibration"] = dict(calibration)
-    return write_toml(path, doc, _PARAMS_HEADER, what="parameters file")

@@ -38,7 +38,9 @@ def load(args):
     from ..sensing.logs import read_log
     from ._target import load_target
 
-    target = load_target(args.model, params=getattr(args, "params", None))
+    target = getattr(args, "loaded_target", None)  # already loaded by the command
+    if target is None:
+        target = load_target(args.model, params=getattr(args, "params", None))
     if target.model is None:
         raise ModelFileError(
             f"--model {args.model}: give a model file (TOML), not a URDF: it holds the "

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..estimation.methods import method_names
 from ..exceptions import ModelFileError
+from . import _shared
 from ._common import BLOCK, bar, load, measure
 from ._target import estimate, require_sensing
 
@@ -61,6 +62,7 @@ def register(sub) -> None:
         help="read, estimate and write an encoder log N samples at a time (bounded "
         "memory for long logs; the forces file is the same)",
     )
+    _shared.add_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -116,6 +118,9 @@ def run(args) -> int:
     from .._io import check_writable
     from ..sensing.logs import write_table
 
+    shared = _shared.shared_target(args)  # one motor across fingers: its own path
+    if shared is not None:
+        return _shared.run(args, shared)
     require_sensing("estimate", args.filter)
     check_writable(args.out, what="--out")  # before the work, not after it
     if getattr(args, "chunk_size", None) is not None:

@@ -48,7 +48,7 @@ from .. import _linalg
 from .._validation import as_batch, as_real, as_samples, as_vectors
 from ..exceptions import FingerError, InputError, ParameterError, UnknownNameError
 from ..model.hand import Hand
-from ..model.shared import stack
+from ..model.shared import hand_limits, stack
 from ..terms.elastic import field_size
 from ..terms.transmission import HandTransmission, Transmission, checked_transmission
 from . import stops
@@ -241,12 +241,7 @@ class SharedHandEstimator:
         self.max_condition = float(max_condition)
         self.clip_tol, self.limit_tol, self.fit_tol = float(clip_tol), float(limit_tol), fit_tol
         self.columns = tuple((k, p) for k, f in hand.fingers.items() for p in f.phalanges)
-        self.lower = np.full(hand.n, -np.inf)
-        self.upper = np.full(hand.n, np.inf)
-        for k, f in hand.fingers.items():
-            idx = hand.indices[k]
-            self.lower[idx] = np.maximum(self.lower[idx], f.lower)
-            self.upper[idx] = np.minimum(self.upper[idx], f.upper)
+        self.lower, self.upper = hand_limits(hand.fingers, hand.indices, hand.n)
         self._weight = PinocchioBackend(hand.robot, hand.coupling, ())
 
     # ------------------------------------------------------------------ build

@@ -27,7 +27,14 @@ import numpy as np
 
 from ..exceptions import InputError
 
-__all__ = ["finger_indices", "hand_coordinates", "join", "shared_coordinates", "stack"]
+__all__ = [
+    "finger_indices",
+    "hand_coordinates",
+    "hand_limits",
+    "join",
+    "shared_coordinates",
+    "stack",
+]
 
 
 def hand_coordinates(fingers: Mapping[str, Any]) -> tuple[str, ...]:
@@ -56,6 +63,19 @@ def finger_indices(fingers: Mapping[str, Any], coordinates) -> dict[str, np.ndar
         idx.setflags(write=False)
         out[name] = idx
     return out
+
+
+def hand_limits(
+    fingers: Mapping[str, Any], indices: Mapping[str, np.ndarray], n: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """(n,) lower and upper limits [rad] of each hand coordinate: the tightest over the
+    fingers that have it (``-inf``/``inf`` where none limits it)."""
+    lower, upper = np.full(n, -np.inf), np.full(n, np.inf)
+    for k, f in fingers.items():
+        idx = indices[k]
+        lower[idx] = np.maximum(lower[idx], f.lower)
+        upper[idx] = np.minimum(upper[idx], f.upper)
+    return lower, upper
 
 
 def as_slice(idx: np.ndarray) -> slice | np.ndarray:

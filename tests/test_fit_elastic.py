@@ -134,8 +134,10 @@ def test_parameters_file_round_trip(tmp_path, openhand, spring_closure, softhand
     )
     np.testing.assert_array_equal(back.k, lig.k)
     np.testing.assert_array_equal(back.P, lig.P)
-    custom = hm.CustomField(_cubic, 2, params={"k": [0.1, 0.1], "c": 0.5})
-    with pytest.raises(hm.ModelFileError, match="CustomField"):
+    # a CustomField is written by its function's import name (tests/test_modelfile_custom.py);
+    # one without an importable name (a lambda) cannot be
+    custom = hm.CustomField(lambda q, k, c: k * q, 2, params={"k": [0.1, 0.1], "c": 0.5})
+    with pytest.raises(hm.ModelFileError, match="CustomField's function"):
         modelfile.save_params(tmp_path / "custom.toml", custom)
     assert not (tmp_path / "custom.toml").exists()
 

@@ -136,11 +136,12 @@ def run(args) -> int:
     target, log = load(args)
     params = target.model.elastic_params
     kind = None if params is None else params.get("type")
-    if kind not in ("softhand_ligament", "linear_spring"):
+    if kind not in ("softhand_ligament", "linear_spring", "custom"):
         raise ModelFileError(
             f"{args.model}: calibration needs an [elastic] table: type 'softhand_ligament' "
             "giving R [m] and beta [rad] (k and P are the unknowns; any starting values "
-            "do), or type 'linear_spring' (k [N m/rad] and q0 [rad] are the unknowns)"
+            "do), type 'linear_spring' (k [N m/rad] and q0 [rad] are the unknowns), or "
+            "type 'custom' with [elastic.params] (their starting values)"
         )
     terms = _terms(target, params)
     meas = measure(target, log, args.filter)
@@ -156,7 +157,11 @@ def run(args) -> int:
             k: _fit_spring(f, terms[k][0], meas.q[:, cs[k]], meas, terms[k][1])
             for k, f in target.fingers.items()
         }
-        units = "k [N m/rad], q0 [rad]"
+        units = (
+            "k [N m/rad], q0 [rad]"
+            if kind == "linear_spring"
+            else f"[elastic.params] in the units {params['callable']} expects"
+        )
     values = list(cals.values())
     info = {
         "method": values[0].method,

@@ -1,8 +1,10 @@
 """The ``[elastic]`` table of model and parameters files, and the field it describes.
 
-Two fields have a table form: the paper's SoftHand ligament (``type =
-"softhand_ligament"``: ``k`` [N/m], ``P`` [-], ``R`` [m], ``beta`` [rad], ``ks`` [1/rad])
-and a linear spring (``type = "linear_spring"``: ``k`` [N m/rad], ``q0`` [rad]).
+Three fields have a table form: the paper's SoftHand ligament (``type =
+"softhand_ligament"``: ``k`` [N/m], ``P`` [-], ``R`` [m], ``beta`` [rad], ``ks`` [1/rad]),
+a linear spring (``type = "linear_spring"``: ``k`` [N m/rad], ``q0`` [rad]) and a user's
+function (``type = "custom"``: ``callable = "package.module:function"``, ``n``, optional
+``jacobian``, ``step`` and ``[elastic.params]``; :mod:`handmodel.modelfile.custom`).
 :func:`elastic_params` validates a table, :func:`elastic_field` builds its field and
 :func:`elastic_table` writes a field back as a table.
 """
@@ -14,11 +16,12 @@ from typing import Any
 
 from ..exceptions import HandModelError, ModelFileError
 from ._checks import floats, number
+from .custom import custom_field, custom_params, custom_table
 
 __all__ = ["ELASTIC_TYPES", "elastic_field", "elastic_params", "elastic_table"]
 
 #: The elastic fields a model file can describe.
-ELASTIC_TYPES = ("softhand_ligament", "linear_spring")
+ELASTIC_TYPES = ("softhand_ligament", "linear_spring", "custom")
 _MODEL_KEYS = {"urdf", "name", "gravity", "phalanges", "tip", "package_dirs", "ignore_mimic"}
 #: Keys of ``[elastic]``, per type: (required, allowed).
 _ELASTIC_KEYS = {
@@ -39,6 +42,8 @@ def elastic_params(tab: Mapping, where: str) -> dict[str, Any]:
             f"{where}: [elastic] type = {kind!r} is not known; use one of "
             + ", ".join(repr(t) for t in ELASTIC_TYPES)
         )
+    if kind == "custom":
+        return custom_params(tab, where)
     need, allowed = _ELASTIC_KEYS[kind]
     missing = [k for k in need if k not in tab]
     if missing:
@@ -70,6 +75,8 @@ def elastic_field(params: Mapping[str, Any]):
     """
     from ..terms.elastic import LinearSpring, SoftHandLigament
 
+    if params["type"] == "custom":
+        return custom_field(params)
     try:
         if params["type"] == "softhand_ligament":
             return SoftHandLigament(
@@ -81,12 +88,17 @@ def elastic_field(params: Mapping[str, Any]):
 
 
 def elastic_table(elastic) -> dict[str, Any]:
-    """The ``[elastic]`` table of a :class:`SoftHandLigament` or :class:`LinearSpring`.
+    """The ``[elastic]`` table of a :class:`SoftHandLigament`, :class:`LinearSpring` or
+    :class:`CustomField` (see :func:`~handmodel.modelfile.custom.custom_table`).
 
     Raises:
-        ModelFileError: Another kind of field (it has no table form).
+        ModelFileError: Another kind of field (it has no table form), or a custom field
+            whose functions have no importable name.
     """
-    from ..terms.elastic import LinearSpring, SoftHandLigament
+    from ..terms.elastic import CustomField, LinearSpring, SoftHandLigament
+
+    if isinstance(elastic, CustomField):
+        return custom_table(elastic)
 
     if isinstance(elastic, SoftHandLigament):
         return {
@@ -104,6 +116,6 @@ def elastic_table(elastic) -> dict[str, Any]:
             "q0": [float(x) for x in elastic.q0],
         }
     raise ModelFileError(
-        f"only SoftHandLigament and LinearSpring can be written to a model file, got "
+        f"only SoftHandLigament, LinearSpring and CustomField can be written to a model file, got "
         f"{type(elastic).__name__}"
     )

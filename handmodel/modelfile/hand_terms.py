@@ -64,6 +64,13 @@ def split_elastic(mf: ModelFile, hand: Hand, params: Mapping[str, Any] | None = 
             f"{mf.path}: no [elastic] table; calibrate one (handmodel calibrate) and pass "
             "it with --params, or add it to the model file"
         )
+    if params.get("type") == "custom" and len(hand.fingers) > 1:
+        raise ModelFileError(
+            f"{mf.path}: [elastic] type = 'custom' is one function of the whole hand's "
+            f"{hand.n} coordinates; it cannot be split per finger (each finger is "
+            "estimated alone): use it with a single finger's file, or a hand whose fingers "
+            "share coordinates (solved as one balance)"
+        )
     out: dict[str, dict[str, Any]] = {k: {} for k in hand.fingers}
     for key, value in params.items():
         if isinstance(value, tuple | list):

@@ -123,7 +123,7 @@ def hypothesis(args):
     if not _given(args, _HYPOTHESIS_OPTIONS):
         return None
     pads = None
-    if args.pads:
+    if getattr(args, "pads", None):
         named = [p.partition("=") for p in args.pads]
         if any(not a or (sep and not b) for a, sep, b in named):
             raise ParameterError(
@@ -365,8 +365,11 @@ def trajectory(args, target, table):
     In a forces file, undetermined forces (``nan``) and invalid rows are drawn without
     an arrow; their ranges, where the file has them, as range bars.
     """
+    import argparse
+
     from ..sensing.coordinates import coordinate_log
 
+    args = argparse.Namespace() if args is None else args
     hand = target.hand
     names = hand.coordinate_names
     m = target.m

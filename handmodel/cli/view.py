@@ -9,6 +9,7 @@ import time
 import numpy as np
 
 from ..exceptions import InputError, LogFormatError, ModelFileError
+from . import _shared
 from ._target import load_target
 
 #: At most this many animation frames; longer logs are decimated evenly.
@@ -57,12 +58,16 @@ def register(sub) -> None:
         default=[],
         help="folder for package:// paths (meshes); repeatable",
     )
+    _shared.add_hypothesis_arguments(p)
     p.set_defaults(func=_view)
 
 
-def trajectory(target, log_path: str):
+def trajectory(target, log_path: str, args=None):
     """Time [s], coordinates (T, n) [rad], forces (T, m) [N] from a forces file or log
-    (every finger's, concatenated in finger order).
+    (every finger's, concatenated in finger order). For a hand whose fingers share a
+    coordinate: the hand's coordinates, and a fourth value, the force ranges (T, m, 2)
+    [N] of the forces the torques do not determine (or ``None``), see
+    :func:`handmodel.cli._shared.trajectory` (``args``: its ``--grasp``/``--pads``).
 
     Raises:
         LogFormatError: A forces file of another model (its phalanges or columns do not
@@ -72,6 +77,8 @@ def trajectory(target, log_path: str):
     from ..sensing.logs import read_table
 
     table = read_table(log_path, finite=False)  # a forces file flags rows with nan/inf
+    if target.hand is not None and target.hand.shared:
+        return _shared.trajectory(args, target, table)
     if any(_LAMBDA.fullmatch(c) for c in table.names):
         return _forces_file(target, table, log_path)
     if target.model is None:
@@ -196,13 +203,15 @@ def _view(args) -> int:
 
         check_writable(args.out, what="--out")
     target = load_target(args.model, args.package_dir, args.params)
-    traj = None if args.log is None else trajectory(target, args.log)
+    traj = None if args.log is None else trajectory(target, args.log, args)
     style = _style(args.scale, None if traj is None else traj[2])
     viewer = ForceViewer(target.drawn, args.host, args.port, serve=not args.no_serve, style=style)
     try:
         if traj is None:
             lo, hi = target.lower, target.upper
             q = np.where(np.isfinite(lo + hi), 0.5 * (lo + hi), 0.0)
+            if target.hand is not None and target.hand.shared:
+                q = _shared.hand_q0(target.hand)
             viewer.show(q, np.zeros(target.m))
         else:
             _replay(viewer, *traj)
@@ -225,12 +234,13 @@ def _style(scale: float | None, forces: np.ndarray | None):
     return ArrowStyle(scale=style.scale, max_force=peak) if peak > 0 else style
 
 
-def _replay(viewer, t: np.ndarray, q: np.ndarray, forces: np.ndarray) -> None:
-    """Animate a trajectory, decimated to at most :data:`MAX_FRAMES` frames."""
+def _replay(viewer, t: np.ndarray, q: np.ndarray, forces: np.ndarray, span=None) -> None:
+    """Animate a trajectory (with force ranges ``span`` (T, m, 2) [N], or ``None``),
+    decimated to at most :data:`MAX_FRAMES` frames."""
     step = max(1, int(np.ceil(len(t) / MAX_FRAMES)))
     t, q, forces = t[::step], q[::step], forces[::step]
     dt = float(np.mean(np.diff(t))) if len(t) > 1 else 1.0
-    viewer.animate(q, forces, dt)
+    viewer.animate(q, forces, dt, force_range=None if span is None else span[::step])
     decimated = f" ({step}x decimated)" if step > 1 else ""
     print(f"{len(t)} frames, {dt:.4g} s apart{decimated}")
 

@@ -17,8 +17,15 @@ reaches behind the tail when ``s > |F|``), a thin cylinder ending in two discs a
 arrow, in :attr:`ArrowStyle.error_color` (:func:`unit_error_bar_parts`,
 :func:`error_bar_offsets`).
 
-Each phalanx has three arrow nodes (:func:`arrow_objects`): ``estimated`` (one child per
-colour step, ``level<k>``, at most one visible), ``true`` and ``error``. One
+A force the torques do not determine (a hand whose fingers share a coordinate,
+:class:`~handmodel.estimation.shared.SharedHandEstimator`) has no arrow: its range, the
+least and greatest force ``[lo, hi]`` [N] over every solution, is drawn as a translucent
+bar along the contact normal from ``scale * lo`` to ``scale * hi`` beyond the contact
+point, with end discs, in :attr:`ArrowStyle.range_color` (an unbounded ``hi`` is drawn
+to ``max_force``).
+
+Each phalanx has four arrow nodes (:func:`arrow_objects`): ``estimated`` (one child per
+colour step, ``level<k>``, at most one visible), ``true``, ``error`` and ``range``. One
 :class:`ArrowState` per drawing target (the live scene, or one animation) knows what each
 node shows and turns the next instant into the :class:`Change` values that take it
 there; the live view sends them as meshcat commands, an animation as key frames.
@@ -70,6 +77,9 @@ class ArrowStyle:
         error_radius: Radius of an error bar [m]; its end discs are ``2 * error_radius``
             thick.
         error_cap: Radius of an error bar's end discs [m].
+        range_color: RGB of the force-range bars, in [0, 1].
+        range_opacity: Opacity of the force-range bars, in (0, 1].
+        range_radius: Radius of a force-range bar [m] (its end discs: ``error_cap``).
     """
 
     scale: float = 0.05
@@ -84,13 +94,17 @@ class ArrowStyle:
     error_color: tuple[float, float, float] = (0.0, 0.6, 0.2)
     error_radius: float = 0.0004
     error_cap: float = 0.003
+    range_color: tuple[float, float, float] = (0.55, 0.1, 0.85)
+    range_opacity: float = 0.45
+    range_radius: float = 0.0015
 
     def __post_init__(self) -> None:
-        for name in ("scale", "max_force", "radius", "head_radius", "error_radius", "error_cap"):
+        sizes = ("radius", "head_radius", "error_radius", "error_cap", "range_radius")
+        for name in ("scale", "max_force", *sizes):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ParameterError(f"ArrowStyle.{name} must be a positive number, got {v!r}")
-        for name in ("scale", "radius", "head_radius", "error_radius", "error_cap"):
+        for name in ("scale", *sizes):
             if getattr(self, name) > MAX_SIZE:
                 raise ParameterError(
                     f"ArrowStyle.{name} must be at most {MAX_SIZE:g} (arrows.MAX_SIZE), got "
@@ -117,6 +131,11 @@ class ArrowStyle:
             )
         object.__setattr__(self, "true_color", _rgb(self.true_color, "ArrowStyle.true_color"))
         object.__setattr__(self, "error_color", _rgb(self.error_color, "ArrowStyle.error_color"))
+        object.__setattr__(self, "range_color", _rgb(self.range_color, "ArrowStyle.range_color"))
+        if not (np.isfinite(self.range_opacity) and 0 < self.range_opacity <= 1):
+            raise ParameterError(
+                f"ArrowStyle.range_opacity must be in (0, 1], got {self.range_opacity!r}"
+            )
 
     def level(self, force) -> np.ndarray:
         """Colour step of each force: ``-1`` hidden, else ``0 .. levels - 1``.
@@ -210,14 +229,15 @@ def unit_arrow_parts(style: ArrowStyle):
     return [("shaft", shaft, t_shaft), ("head", head, t_head)]
 
 
-def unit_error_bar_parts(style: ArrowStyle):
+def unit_error_bar_parts(style: ArrowStyle, radius: float | None = None):
     """The error bar's parts ``[(name, geometry)]``, centred on 0 along ``+y``: a bar
-    1 m long (``"bar"``) and the discs at its low and high ends (``"low"``, ``"high"``),
-    placed by :func:`error_bar_offsets`."""
+    1 m long (``"bar"``, of ``radius``, default ``style.error_radius``) and the discs at
+    its low and high ends (``"low"``, ``"high"``), placed by :func:`error_bar_offsets`
+    (a force-range bar has the same parts)."""
     from meshcat.geometry import Cylinder
 
     cap = Cylinder(2 * style.error_radius, radius=style.error_cap)
-    bar = Cylinder(1.0, radius=style.error_radius)
+    bar = Cylinder(1.0, radius=style.error_radius if radius is None else radius)
     return [("bar", bar), ("low", cap), ("high", cap)]
 
 
@@ -265,12 +285,29 @@ def arrow_objects(style: ArrowStyle) -> Iterator[tuple[str, object, np.ndarray |
     mat = MeshPhongMaterial(color=hex_color(style.error_color))
     for name, geo in unit_error_bar_parts(style):
         yield f"error/{name}", Mesh(geo, mat), None
+    mat = MeshPhongMaterial(
+        color=hex_color(style.range_color), transparent=True, opacity=style.range_opacity
+    )
+    for name, geo in unit_error_bar_parts(style, style.range_radius):
+        yield f"range/{name}", Mesh(geo, mat), None
 
 
 def hidden_nodes(style: ArrowStyle) -> list[str]:
     """The arrow nodes hidden while no force is drawn: every colour step, ``true``,
-    ``error``."""
-    return [*(f"estimated/level{lv}" for lv in range(style.levels)), "true", "error"]
+    ``error``, ``range``."""
+    return [*(f"estimated/level{lv}" for lv in range(style.levels)), "true", "error", "range"]
+
+
+def range_ends(style: ArrowStyle, span) -> tuple[float, float] | None:
+    """``(lo, hi)`` [N] of a force range as drawn (``hi`` infinite: ``max_force``), or
+    ``None`` when there is none to draw (``None``, ``nan``, or ``hi`` at or below
+    ``min_force``)."""
+    if span is None:
+        return None
+    lo, hi = float(span[0]), float(span[1])
+    if not (np.isfinite(lo) and hi > style.min_force):
+        return None
+    return lo, hi if np.isfinite(hi) else max(lo, style.max_force)
 
 
 @dataclass(frozen=True, eq=False)
@@ -327,18 +364,21 @@ class ArrowState:
         level: int | None = -1,
         true: bool | None = False,
         error: bool | None = False,
+        span: bool | None = False,
     ) -> None:
         self.style = style
-        self._start = (level, true, error)
+        self._start = (level, true, error, span)
         self._levels: dict[str, int | None] = {}
         self._true: dict[str, bool | None] = {}
         self._error: dict[str, bool | None] = {}
+        self._span: dict[str, bool | None] = {}
 
     def clear(self) -> None:
         """Back to the starting state (after the scene was reset to it)."""
         self._levels.clear()
         self._true.clear()
         self._error.clear()
+        self._span.clear()
 
     def update(
         self,
@@ -351,6 +391,7 @@ class ArrowState:
         true: float | None = None,
         true_point=None,
         true_direction=None,
+        span=None,
     ) -> list[Change]:
         """The changes that draw one phalanx's forces at the next instant.
 
@@ -363,6 +404,8 @@ class ArrowState:
             true: The true or measured force [N], or ``None``.
             true_point: (3,) tail of its arrow [m].
             true_direction: (3,) unit direction of a positive ``true``.
+            span: ``(lo, hi)`` [N], the range of a force the torques do not determine,
+                drawn along ``direction``; ``None`` or ``nan``: none.
         """
         s = self.style
         out: list[Change] = []
@@ -388,6 +431,15 @@ class ArrowState:
                 Change("true", position=true_point, rotation=R, stretch=float(s.length(true)))
             )
         out += self._visibility(self._true, key, "true", shown, self._start[1])
+        ends = range_ends(s, span)
+        if ends is not None:
+            lo, hi = ends
+            R = frame_with_y(direction)
+            out.append(Change("range", position=point, rotation=R))
+            centre, half = s.scale * 0.5 * (lo + hi), s.scale * 0.5 * (hi - lo)
+            for name, M in error_bar_offsets(centre, half).items():
+                out.append(Change(f"range/{name}", position=M[:3, 3], stretch=float(M[1, 1])))
+        out += self._visibility(self._span, key, "range", ends is not None, self._start[3])
         return out
 
     @staticmethod

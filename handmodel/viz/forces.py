@@ -53,9 +53,13 @@ class ForceFrame:
         std: (m,) standard deviation of ``forces`` [N] (>= 0), or ``None``.
         true: (m,) true or measured force of each phalanx along ``normals`` [N], or
             ``None``.
+        span: (m, 2) least and greatest force of each phalanx [N] where the torques do
+            not determine it (drawn as a range bar along ``directions``), rows of
+            ``nan`` where they do; or ``None``. ``hi`` may be ``inf`` (unbounded).
 
     Raises:
-        InputError: Shapes disagree, a value is not finite, or ``std`` < 0.
+        InputError: Shapes disagree, a value is not finite, ``std`` < 0, or a range
+            with ``lo > hi`` or a non-finite ``lo``.
     """
 
     points: np.ndarray
@@ -64,6 +68,7 @@ class ForceFrame:
     directions: np.ndarray
     std: np.ndarray | None = None
     true: np.ndarray | None = None
+    span: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         forces = _numbers(self.forces, "forces").reshape(-1)
@@ -78,6 +83,8 @@ class ForceFrame:
             raise InputError(f"forces must be finite [N], got {forces}", "forces")
         if "std" in fields and np.any(fields["std"] < 0):
             raise InputError(f"std must be standard deviations >= 0 [N], got {self.std}", "std")
+        if self.span is not None:
+            fields["span"] = checked_span(self.span, m)
         for name, value in fields.items():
             object.__setattr__(self, name, value)
 
@@ -92,7 +99,7 @@ class ForceFrame:
         return self.forces[:, None] * self.directions
 
     @classmethod
-    def from_vectors(cls, points, normals, vectors, std=None, true=None) -> ForceFrame:
+    def from_vectors(cls, points, normals, vectors, std=None, true=None, span=None) -> ForceFrame:
         """The frame of force vectors [N]: each drawn along itself with its magnitude;
         a zero vector along its normal.
 
@@ -108,7 +115,32 @@ class ForceFrame:
         size = np.linalg.norm(v, axis=-1)
         safe = np.where(size > 0, size, 1.0)[..., None]
         directions = np.where(size[..., None] > 0, v / safe, n)
-        return cls(points, n, size, directions, std, true)
+        return cls(points, n, size, directions, std, true, span)
+
+
+def checked_span(value, m: int) -> np.ndarray:
+    """(m, 2) force ranges [N]: each row ``lo <= hi`` (``hi`` may be ``inf``), or both
+    ``nan`` (no range).
+
+    Raises:
+        InputError: Another shape, a half-given row, ``lo`` not finite, or ``lo > hi``.
+    """
+    arr = _numbers(value, "force_range")
+    if arr.shape != (m, 2):
+        raise InputError(f"force_range must have shape ({m}, 2), got {arr.shape}", "force_range")
+    none = np.isnan(arr).all(axis=1)
+    given = arr[~none]
+    if np.isnan(given).any() or not np.all(np.isfinite(given[:, 0])):
+        raise InputError(
+            f"force_range rows must be [lo, hi] with lo finite (hi may be inf), or both nan "
+            f"(no range), got {arr.tolist()}",
+            "force_range",
+        )
+    if np.any(given[:, 0] > given[:, 1]):
+        raise InputError(
+            f"force_range rows must have lo <= hi [N], got {arr.tolist()}", "force_range"
+        )
+    return arr
 
 
 def _checked(value, name: str, shape: tuple[int, ...]) -> np.ndarray:
@@ -218,7 +250,23 @@ def _samples(value, name: str, frames: int, m: int) -> np.ndarray:
     return np.broadcast_to(arr, (frames, m, 3))
 
 
-def force_frames(finger, name: str, q, forces, *, std=None, true=None, single: bool):
+def _span_rows(value, name: str, m: int, count: int | None) -> np.ndarray:
+    """A finger's force ranges as (frames, m, 2) [N] (checked per frame)."""
+    arr = _numbers(value, "force_range")
+    if count is None and arr.shape == (m, 2):
+        arr = arr[None]
+    if arr.ndim != 3 or arr.shape[1:] != (m, 2) or (count and len(arr) != count):
+        want = f"({m}, 2)" if count is None else f"({count}, {m}, 2)"
+        raise InputError(
+            f"force_range of finger {name!r} must have shape {want}, got {arr.shape}",
+            "force_range",
+        )
+    for a in arr:
+        checked_span(a, m)
+    return arr
+
+
+def force_frames(finger, name: str, q, forces, *, std=None, true=None, span=None, single: bool):
     """One finger's :class:`ForceFrame` per frame.
 
     Args:
@@ -229,6 +277,8 @@ def force_frames(finger, name: str, q, forces, *, std=None, true=None, single: b
             estimated forces).
         std: Standard deviations [N] overriding the Estimate's, or ``None``.
         true: True or measured forces [N], or ``None``.
+        span: Force ranges [N] (m, 2) or (frames, m, 2) (see :class:`ForceFrame`), or
+            ``None``.
         single: One instant (values (m,) or (1, m)), else one row per frame of ``q``.
 
     Returns:
@@ -244,6 +294,7 @@ def force_frames(finger, name: str, q, forces, *, std=None, true=None, single: b
         return None if value is None else rows(value, what, name, m, count)
 
     tr = checked(true, "true_forces")
+    sp = None if span is None else _span_rows(span, name, m, count)
     if isinstance(forces, Estimate):
         checked(forces.forces, "forces")
         sd = checked(forces.std if std is None else std, "std")
@@ -256,14 +307,18 @@ def force_frames(finger, name: str, q, forces, *, std=None, true=None, single: b
             )
         )
         return [
-            ForceFrame.from_vectors(pts[t], normals[t], vectors[t], _row(sd, t), _row(tr, t))
+            ForceFrame.from_vectors(
+                pts[t], normals[t], vectors[t], _row(sd, t), _row(tr, t), _row(sp, t)
+            )
             for t in range(frames)
         ]
     values = np.zeros((frames, m)) if forces is None else rows(forces, "forces", name, m, count)
     sd = checked(std, "std")
     pts, normals, _ = finger.contact_frames(q)
     return [
-        ForceFrame(pts[t], normals[t], values[t], normals[t], _row(sd, t), _row(tr, t))
+        ForceFrame(
+            pts[t], normals[t], values[t], normals[t], _row(sd, t), _row(tr, t), _row(sp, t)
+        )
         for t in range(frames)
     ]
 
@@ -272,7 +327,45 @@ def _row(arr: np.ndarray | None, t: int) -> np.ndarray | None:
     return None if arr is None else arr[t]
 
 
-def finger_inputs(fingers, q, forces, true_forces=None, std=None, *, single: bool):
+def hand_estimate_arrays(forces, span, sizes: Sequence[int]):
+    """A hand-level :class:`~handmodel.Estimate` (every phalanx of several fingers, as
+    :class:`~handmodel.estimation.shared.SharedHandEstimator` returns) as drawable force
+    values: the forces it determines (0 elsewhere, never one solution picked) and, unless
+    ``span`` is given, the ranges of those it does not. Anything else is returned as is.
+    """
+    if (
+        len(sizes) < 2
+        or not isinstance(forces, Estimate)
+        or forces.force_range is None
+        or np.shape(forces.forces)[-1] != sum(sizes)
+    ):
+        return forces, span
+    det = np.asarray(forces.determined, bool) if forces.determined is not None else None
+    if det is None:
+        det = np.isfinite(forces.forces)
+    values = np.where(det, np.nan_to_num(np.asarray(forces.forces, float)), 0.0)
+    if span is None:
+        span = np.where(det[..., None], np.nan, np.asarray(forces.force_range, float))
+    return values, span
+
+
+def _split_span(span, names: Sequence[str], sizes: Sequence[int]) -> list:
+    """One part of the force ranges per finger: from ``{finger: ranges}`` or every
+    finger's concatenated along the phalanx axis (..., m, 2)."""
+    if isinstance(span, Mapping):
+        return _from_mapping(span, "force_range", names)
+    arr = _numbers(span, "force_range")
+    total = int(sum(sizes))
+    if arr.ndim < 2 or arr.shape[-2:] != (total, 2):
+        raise InputError(
+            f"force_range must be {{finger: ranges}} or ({total}, 2) per frame (fingers "
+            f"{', '.join(names)} in order), got shape {arr.shape}",
+            "force_range",
+        )
+    return np.split(arr, np.cumsum(sizes)[:-1], axis=-2)
+
+
+def finger_inputs(fingers, q, forces, true_forces=None, std=None, *, single: bool, span=None):
     """Every finger's coordinates and forces, checked and normalised once.
 
     Args:
@@ -284,6 +377,9 @@ def finger_inputs(fingers, q, forces, true_forces=None, std=None, *, single: boo
         true_forces: True or measured forces [N], or ``None``.
         std: Standard deviations of ``forces`` [N], or ``None``.
         single: One instant, else frames (their number set by ``q``).
+        span: Force ranges [N] (m, 2) per frame, concatenated or ``{finger: ranges}``
+            (see :class:`ForceFrame`), or ``None``; a hand-level Estimate brings its own
+            (:func:`hand_estimate_arrays`).
 
     Returns:
         ``(qs, frames)``: per finger, (T, n) coordinates and ``T`` :class:`ForceFrame`
@@ -302,11 +398,18 @@ def finger_inputs(fingers, q, forces, true_forces=None, std=None, *, single: boo
     def split(value, what: str) -> list:
         return [None] * len(names) if value is None else per_finger(value, what, names, sizes_m)
 
+    forces, span = hand_estimate_arrays(forces, span, sizes_m)
+    spans = [None] * len(names) if span is None else _split_span(span, names, sizes_m)
     parts = zip(
-        fingers, qs, split(forces, "forces"), split(true_forces, "true_forces"), split(std, "std")
+        fingers,
+        qs,
+        split(forces, "forces"),
+        split(true_forces, "true_forces"),
+        split(std, "std"),
+        spans,
     )
     frames = [
-        force_frames(f, name, qf, fp, std=sp, true=tp, single=single)
-        for (name, f), qf, fp, tp, sp in parts
+        force_frames(f, name, qf, fp, std=sp, true=tp, span=rg, single=single)
+        for (name, f), qf, fp, tp, sp, rg in parts
     ]
     return qs, frames

@@ -20,7 +20,10 @@ flexion plane whatever the axis, see :class:`~handmodel.viz.scene.CameraView`):
   deviation ``s`` [N] is known, an error bar on the estimated arrow's axis from
   ``style.scale * (|F| - s)`` to ``style.scale * (|F| + s)`` beyond the contact point,
   with end discs, in ``style.error_color``; hidden when the force is zero or ``s`` is
-  unknown or zero.
+  unknown or zero. ``.../range``: a force the torques do not determine (a hand whose
+  fingers share a coordinate, underdetermined) has no arrow but a translucent bar along
+  its contact normal from ``style.scale * lo`` to ``style.scale * hi``, its least and
+  greatest force [N] (``style.range_color``, see :mod:`.arrows`).
 * ``labels``: the phalanx numbers beside each phalanx and a legend (colour steps in N,
   the arrow scale, which number is which link).
 
@@ -43,6 +46,7 @@ from .._io import atomic_write_text
 from ..exceptions import InputError, ViewerError
 from ..model.finger import Finger
 from ..model.hand import Hand
+from ._drawn import _fingers, check_drawable, demo_page, hand_coordinates, phalanx_axes
 from ._keyframes import KeyFrames
 from .arrows import ArrowState, ArrowStyle, Change, arrow_objects, hidden_nodes
 from .forces import ForceFrame, finger_inputs
@@ -54,26 +58,6 @@ __all__ = ["CAMERA_FOV", "LINK_COLORS", "ROOT", "ForceViewer", "ViewerWarning", 
 
 class ViewerWarning(UserWarning):
     """The viewer lost its server; drawing goes on in the in-process scene record."""
-
-
-def _fingers(obj: Finger | Hand) -> list[tuple[str, Finger]]:
-    """The fingers to draw, ``[(name, Finger)]``, of a Finger or a Hand."""
-    if isinstance(obj, Finger):
-        return [(obj.name, obj)]
-    if not isinstance(obj, Hand):
-        raise ViewerError(
-            "ForceViewer needs a Finger or a hand: a handmodel.Finger or a handmodel.Hand, "
-            f"got {type(obj).__name__}; build one with Finger.from_urdf or Hand.from_urdf"
-        )
-    if not obj.fingers:
-        raise ViewerError("the hand has no fingers; build it with Hand.from_urdf")
-    for name, f in obj.fingers.items():
-        if f.model is not obj.model:
-            raise ViewerError(
-                f"finger {name!r} does not share the hand's Pinocchio model; build the "
-                "fingers from one URDF (Finger.from_description with the same robot)"
-            )
-    return [(str(k), f) for k, f in obj.fingers.items()]
 
 
 class ForceViewer:
@@ -296,8 +280,11 @@ class ForceViewer:
         """Pinocchio's forward kinematics at frame ``t`` of each finger's (T, n) ``qs``."""
         import pinocchio as pin
 
-        if self._hand is not None:
-            full = self._hand.full_configuration(np.concatenate([q[t] for q in qs]))
+        if self._hand is not None:  # each finger's coordinates to their hand entries
+            hq = np.empty(self._hand.n)
+            for (name, _), q in zip(self.fingers, qs):
+                hq[self._hand.indices[name]] = q[t]
+            full = self._hand.full_configuration(hq)
         else:
             full = self.fingers[0][1].full_configuration(qs[0][t])
         pin.framesForwardKinematics(self.model, self.data, np.asarray(full, float))
@@ -311,22 +298,13 @@ class ForceViewer:
         for path, T in self._link_placements():
             self._transform(path, T)
 
-    def _along(self) -> list[np.ndarray]:
-        """Per finger, (m, 3) unit vectors along each phalanx, from the last kinematics."""
-        return [
-            np.array(
-                [self.data.oMf[i].rotation @ ph.direction for i, ph in zip(fids, f.phalanx_info)]
-            )
-            for (_, f), fids in zip(self.fingers, self._phalanx_fids)
-        ]
-
     def _arrow_changes(
         self, state: ArrowState, frames: Sequence[ForceFrame]
     ) -> Iterator[tuple[str, Change]]:
         """``(path, change)`` drawing each finger's ``frames`` at the last kinematics."""
         offset = self.style.true_offset
         bases = self._arrow_roots()
-        for fr, along in zip(frames, self._along()):
+        for fr, along in zip(frames, phalanx_axes(self.data, self.fingers, self._phalanx_fids)):
             for k in range(fr.m):
                 base = next(bases)
                 changes = state.update(
@@ -338,17 +316,20 @@ class ForceViewer:
                     true=None if fr.true is None else fr.true[k],
                     true_point=fr.points[k] + offset * along[k],
                     true_direction=fr.normals[k],
+                    span=None if fr.span is None else fr.span[k],
                 )
                 for change in changes:
                     yield f"{base}/{change.node}", change
 
     # ------------------------------------------------------------------ public
-    def show(self, q, forces=None, true_forces=None, *, std=None) -> None:
+    def show(self, q, forces=None, true_forces=None, *, std=None, force_range=None) -> None:
         """Draw one posture with its forces.
 
         Args:
-            q: The finger's coordinates (n,) [rad]; for a hand ``{finger: q}`` or all
-                fingers' coordinates concatenated in ``hand.fingers`` order.
+            q: The finger's coordinates (n,) [rad]; for a hand ``{finger: q}`` or the
+                hand vector (``hand.n``, in ``hand.coordinate_names`` order: a coordinate
+                fingers share given once; without shared coordinates, every finger's
+                concatenated in ``hand.fingers`` order).
             forces: Force of each phalanx on the object [N] (m,), or an
                 :class:`~handmodel.Estimate` (its contact points and force vectors are
                 used, and its ``std`` when it has a covariance, see
@@ -359,6 +340,12 @@ class ForceViewer:
             std: Standard deviation of each force [N] (m,), >= 0, shaped like
                 ``forces``; overrides the Estimate's. Each arrow with a known, non-zero
                 ``std`` gets an error bar over ``force +- std`` (``style.error_color``).
+            force_range: (m, 2) least and greatest force [N] of each phalanx the
+                torques do not determine (rows of ``nan`` where they do; ``hi`` may be
+                ``inf``), concatenated or ``{finger: ranges}``: drawn as translucent
+                range bars. A hand-level Estimate
+                (:class:`~handmodel.estimation.shared.SharedHandEstimator`) brings its
+                own: its determined forces are drawn as arrows, the others as ranges.
 
         If the server has gone away, the first call reports it (a :class:`ViewerWarning`)
         and every call goes on recording the scene; nothing raises or blocks.
@@ -367,20 +354,14 @@ class ForceViewer:
             InputError: A value has the wrong shape or is not finite; ``std`` < 0.
             UnknownNameError: A mapping names a finger the viewer does not draw.
         """
-        qs, frames = finger_inputs(self.fingers, q, forces, true_forces, std, single=True)
-        self._check_drawable(frames)
+        q = hand_coordinates(self._hand, q)
+        qs, frames = finger_inputs(
+            self.fingers, q, forces, true_forces, std, single=True, span=force_range
+        )
+        check_drawable(self.style, frames)
         if self._animated:
             self._stop_animation()
         self._draw(qs, [fr[0] for fr in frames])
-
-    def _check_drawable(self, frames: Sequence[Sequence[ForceFrame]]) -> None:
-        """Every arrow and error bar of every frame fits the scene (no overflow)."""
-        for per_time in frames:
-            for fr in per_time:
-                spread = 0.0 if fr.std is None else fr.std
-                self.style.check_drawable(np.abs(fr.forces) + spread, "forces")
-                if fr.true is not None:
-                    self.style.check_drawable(fr.true, "true_forces")
 
     def _draw(self, qs: Sequence[np.ndarray], frames: Sequence[ForceFrame]) -> None:
         self._kinematics(qs)
@@ -396,6 +377,7 @@ class ForceViewer:
         true_forces=None,
         *,
         std=None,
+        force_range=None,
         play: bool = True,
         repetitions: int = 1,
     ) -> None:
@@ -403,13 +385,14 @@ class ForceViewer:
 
         Args:
             q: (T, n) coordinates per frame [rad]; for a hand ``{finger: (T, n)}`` or
-                (T, n_hand) in ``hand.fingers`` order.
+                the hand vectors (T, hand.n) (see :meth:`show`).
             forces: (T, m) forces [N] per frame, or a batched Estimate (for a hand a
                 HandEstimate, a mapping or the concatenation).
             dt: Time between frames [s].
             true_forces: (T, m) true or measured forces [N], optional.
             std: (T, m) standard deviations of ``forces`` [N], drawn as error bars as in
                 :meth:`show`; by default a batched Estimate's ``std``, if it has one.
+            force_range: (T, m, 2) force ranges [N] per frame, as in :meth:`show`.
             play: Start playing when the page opens.
             repetitions: How many times it plays.
 
@@ -425,8 +408,11 @@ class ForceViewer:
 
         if not (np.isfinite(dt) and dt > 0):
             raise InputError(f"dt must be a positive time step [s], got {dt!r}", "dt")
-        qs, frames = finger_inputs(self.fingers, q, forces, true_forces, std, single=False)
-        self._check_drawable(frames)
+        q = hand_coordinates(self._hand, q)
+        qs, frames = finger_inputs(
+            self.fingers, q, forces, true_forces, std, single=False, span=force_range
+        )
+        check_drawable(self.style, frames)
         if self._animated:
             self._stop_animation()
         self._draw(qs, [fr[0] for fr in frames])
@@ -441,6 +427,7 @@ class ForceViewer:
             level=None,
             true=None if true else False,
             error=None if any(fr[0].std is not None for fr in frames) else False,
+            span=None if any(fr[0].span is not None for fr in frames) else False,
         )
         keys = KeyFrames(1.0 / dt)
         for t in range(len(qs[0])):
@@ -504,21 +491,3 @@ class ForceViewer:
     def __repr__(self) -> str:
         where = self.url or "no server"
         return f"ForceViewer({[n for n, _ in self.fingers]}, {where})"
-
-
-def demo_page(result, out: str | os.PathLike = "out/softhand_demo.html", *, serve: bool = True):
-    """The bundled demo's page: the finger at its equilibrium, the paper estimator's
-    forces and the true ones beside them.
-
-    Args:
-        result: A :class:`~handmodel.paper.demo.DemoResult`.
-        out: The page to write.
-        serve: Also start the live server (closed before returning).
-
-    Returns:
-        ``(path, url)``: the page written and the live URL it was served at (``None``
-        without a server).
-    """
-    with ForceViewer(result.finger, serve=serve) as viewer:
-        viewer.show(result.q, result.estimates["paper"], true_forces=result.true_forces)
-        return viewer.save_html(out), viewer.url

@@ -25,8 +25,11 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import LogFormatError, ParameterError
-from ._common import BLOCK, bar
+from ._common import bar
 
+#: Samples per estimation block: an underdetermined sample's ranges take two linear
+#: programmes per phalanx (milliseconds), so the progress bar moves in small steps.
+SHARED_BLOCK = 500
 #: The default gravity of a URDF without a model file, base frame [m/s^2].
 DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
 
@@ -254,14 +257,14 @@ def run(args, target) -> int:
     N = log.n_samples
     blocks = []
     with bar(N, "estimating") as b:
-        for s in range(0, N, BLOCK):
-            sl = slice(s, min(s + BLOCK, N))
+        for s in range(0, N, SHARED_BLOCK):
+            sl = slice(s, min(s + SHARED_BLOCK, N))
             res = est.estimate(log.q[sl], f[sl], g[sl])
             blocks.append(_rows(log, f, sl, res))
             if b is not None:
                 b.update(sl.stop - sl.start)
     header = _header(hand, hyp is not None)
-    data = np.concatenate([blk for blk in blocks])
+    data = np.concatenate(blocks)
     valid = data[:, header.index("valid [-]")] == 1
     under = data[:, header.index("underdetermined [-]")] == 1
     write_table(args.out, header, data, _meta(args, target, est, hyp, log))

@@ -39,8 +39,9 @@ class _Default(str):
 
 
 # ---------------------------------------------------------------------- options
-def add_hypothesis_arguments(p) -> None:
-    """``--grasp``, ``--pads``, ``--load``: the grasp hypothesis of a shared hand."""
+def add_hypothesis_arguments(p):
+    """``--grasp``, ``--pads``, ``--load``: the grasp hypothesis of a shared hand; the
+    argument group they are in."""
     g = p.add_argument_group(
         "hands whose fingers share a coordinate (one motor across fingers)",
         "the hand is solved as one balance (SharedHandEstimator); without a hypothesis a "

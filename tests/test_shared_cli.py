@@ -180,3 +180,47 @@ def test_robotiq_model_file_estimates_with_ranges(path, tmp_path):
         pos = a[0] > 1e-9 * np.abs(a[0]).max()
         np.testing.assert_allclose(hi[pos], tau / a[0][pos], rtol=1e-7)
         np.testing.assert_allclose(_lambdas(t, m, "_min")[s], 0.0, atol=1e-9)
+
+
+@robotiq_files
+def test_robotiq_grasp_through_the_model_files_pads(path, tmp_path):
+    """The pads as [contacts.<link>] of the model file, --pads naming them: the grasp
+    forces of torques from the independent URDF reading come back."""
+    from test_shared import _pads
+
+    ref = Reference(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", LimitsWarning)
+        pads = _pads(_robotiq(path), ref)
+        hand = _robotiq(path, contacts=pads)
+    assert len(pads) == 2, pads
+    contacts = ""
+    for links in pads.values():
+        for link, (point, direction) in links.items():
+            contacts += (
+                f"[contacts.{link}]\npoint = {list(map(float, point))}\n"
+                f"direction = {list(map(float, direction))}\n"
+            )
+    model = tmp_path / "robotiq.toml"
+    model.write_text(
+        f'[model]\nurdf = "{path}"\npackage_dirs = ["{path.parent}"]\n'
+        f"gravity = {G.tolist()}\n[hand]\n[transmission]\nr = [1.0]\n{contacts}"
+    )
+    columns = [(k, p) for k, f in hand.fingers.items() for p in f.phalanges]
+    held = [columns.index((k, next(iter(v)))) for k, v in pads.items()]
+    qs, F = np.array([0.2, 0.55]), 4.0
+    lam = np.zeros(len(columns))
+    lam[held] = F
+    f = []
+    for q in qs:
+        A, g = _differences(hand, ref, [q])
+        f.append(A[0] @ lam + g[0])
+    log = _log(tmp_path / "log.csv", qs, np.array(f), columns=("finger_joint",))
+    out = tmp_path / "forces.csv"
+    named = [f"{k}={next(iter(v))}" for k, v in pads.items()]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", LimitsWarning)
+        assert _run("--model", model, "--log", log, "--out", out, "--pads", *named) == 0
+    t = read_table(out, finite=False)
+    assert np.all(t.column("valid") == 1)
+    np.testing.assert_allclose(_lambdas(t, len(columns)), np.tile(lam, (2, 1)), atol=1e-6)

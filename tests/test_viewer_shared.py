@@ -137,3 +137,11 @@ def test_view_command_replays_a_shared_hands_forces_file(tmp_path, capsys):
     # the sensor log itself, estimated on the way, and the static view
     assert cli_main([*view, "--log", str(log), "--grasp"]) == 0
     assert cli_main(view) == 0
+
+
+def test_view_refuses_the_hypothesis_for_a_hand_sharing_nothing(capsys):
+    from handmodel._data import bundled
+
+    finger = bundled("softhand_finger.toml")
+    assert cli_main(["view", "--model", str(finger), "--no-serve", "--out", "x.html", "--grasp"])
+    assert "--grasp: for a hand whose fingers share a coordinate" in capsys.readouterr().err

@@ -159,14 +159,25 @@ def shared_target(args):
     )
     if target.hand is not None and target.hand.shared:
         return target
+    refuse_unshared(args, target)
+    args.loaded_target = target
+    return None
+
+
+def refuse_unshared(args, target) -> None:
+    """Refuse the shared-hand options for a model whose fingers share nothing.
+
+    Raises:
+        ParameterError: One of them is given (named).
+    """
+    if target.hand is not None and target.hand.shared:
+        return
     extra = _given(args, (*_HYPOTHESIS_OPTIONS, *_URDF_OPTIONS))
     if extra:
         raise ParameterError(
             f"{' '.join(extra)}: for a hand whose fingers share a coordinate; "
             f"{args.model} has none (drop the option)"
         )
-    args.loaded_target = target
-    return None
 
 
 # ---------------------------------------------------------------------- estimator

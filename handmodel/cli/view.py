@@ -203,6 +203,7 @@ def _view(args) -> int:
 
         check_writable(args.out, what="--out")
     target = load_target(args.model, args.package_dir, args.params)
+    _shared.refuse_unshared(args, target)
     traj = None if args.log is None else trajectory(target, args.log, args)
     style = _style(args.scale, None if traj is None else traj[2])
     viewer = ForceViewer(target.drawn, args.host, args.port, serve=not args.no_serve, style=style)

@@ -205,6 +205,7 @@ def legend_lines(style: ArrowStyle) -> list:
         lines.append((style.level_color(level), text))
     lines.append((style.true_color, "true / measured"))
     lines.append((style.error_color, "+- 1 std (when known)"))
+    lines.append((style.range_color, "range: force not determined"))
     lines.append(f"arrow: {1000 * style.scale:.0f} mm per N")
     return lines
 

@@ -77,7 +77,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--samples", type=int, default=3_600_000)
     ap.add_argument("--chunk-size", type=int, default=20_000)
-    ap.add_argument("--method", default="paper", choices=["paper", "friction_cone", "located"])
+    ap.add_argument(
+        "--method", default="paper", choices=["paper", "friction_cone", "located", "auto"]
+    )
     ap.add_argument("--format", default="npz", choices=["npz", "csv"])
     ap.add_argument("--baseline-fraction", type=float, default=0.1)
     args = ap.parse_args(argv)

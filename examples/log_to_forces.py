@@ -5,8 +5,9 @@
 2. ``handmodel calibrate`` identifies k and P from it.
 3. A grasp log: the tendon closes the finger, then an object pushes back on the
    phalanges with known normal forces (the postures solve the quasi-static balance).
-4. ``handmodel estimate`` turns the grasp log into forces; the script compares them
-   with the truth.
+4. ``handmodel estimate --method paper`` turns the grasp log into forces (its forces
+   satisfy the paper's hypotheses, where that estimator is exact); the script
+   compares them with the truth.
 
 Run from anywhere::
 
@@ -82,9 +83,11 @@ def main(argv=None) -> int:
     fitted = modelfile.load_params(params)["elastic"]
     print("true k [N/m]", true_k, " fitted", np.round(fitted["k"], 2))
     print("true P [-]  ", np.array(hm.softhand.DEFAULTS.P), " fitted", np.round(fitted["P"], 4))
+    # the log's forces are normal and at the paper's points (H1*, H2*): the paper's
+    # estimator, exact there, instead of the default on logs ("auto")
     rc = cli.main(
         ["estimate", "--model", str(MODEL), "--params", str(params),
-         "--log", str(out / "grasp.csv"), "--out", str(forces)]
+         "--log", str(out / "grasp.csv"), "--out", str(forces), "--method", "paper"]
     )  # fmt: skip
     if rc:
         return rc

@@ -106,6 +106,7 @@ def test_a_failing_block_leaves_no_file(tmp_path):
     [
         (MODEL, 3, ".csv", "paper"),
         (MODEL, 3, ".npz", "located"),
+        (MODEL, 3, ".csv", "auto"),
         (HAND_MODEL, 14, ".csv", "paper"),
     ],
 )

@@ -77,9 +77,8 @@ def test_info_on_the_bundled_hand_lists_fingers_and_their_terms(capsys):
 def test_estimate_on_the_bundled_hand_recovers_the_forces(grasp, target, capsys):
     out, lam = grasp
     forces = out / "forces.npz"
-    rc, text, err = _run(
-        ["estimate", "--model", HAND, "--log", out / "grasp.npz", "--out", forces], capsys
-    )
+    argv = ["estimate", "--model", HAND, "--log", out / "grasp.npz", "--out", forces]
+    rc, text, err = _run([*argv, "--method", "paper"], capsys)  # H1*/H2* hold here
     assert rc == 0, err
     assert "6 samples, 6 valid" in text
     table = read_table(forces)

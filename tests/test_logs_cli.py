@@ -298,12 +298,12 @@ def test_estimate_command_recovers_forces(scenario, capsys, log_name, tol):
     (noise-free IMUs: 0.01 N; IMUs with noise and gyroscope bias: 0.02 N), on the samples
     where every joint is past the ligament's joint-limit factor tanh(ks h) (h > 3/ks):
     near h = 0 that factor makes E(q), hence the force, steeper than any IMU is
-    accurate."""
+    accurate. The log's forces satisfy H1*/H2*: ``--method paper`` (not the default
+    on logs) recovers them."""
     out, lam, q = scenario
     forces = out / f"forces_{log_name}"
-    rc = cli.main(
-        ["estimate", "--model", str(MODEL), "--log", str(out / log_name), "--out", str(forces)]
-    )
+    argv = ["estimate", "--model", str(MODEL), "--log", str(out / log_name), "--out"]
+    rc = cli.main([*argv, str(forces), "--method", "paper"])
     assert rc == 0
     table = logs.read_table(forces)
     est = np.column_stack([table.column(f"lambda{j}") for j in (1, 2, 3)])

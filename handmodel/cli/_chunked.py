@@ -12,10 +12,13 @@ are refused here.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
+import sys
 from pathlib import Path
 
 from ..exceptions import ModelFileError, ParameterError
+from ._common import bar
 from ._target import estimate, load_target
 from ._target import measure as measure_chunk
 
@@ -67,12 +70,24 @@ def run_chunked(args, meta_of) -> int:
             state["bad"] += int((~res.valid).sum())
             yield header, rows
 
-    rows = chunks.n_samples if Path(args.out).suffix.lower() == ".npz" else None
-    it = blocks()
-    header, first = next(it)  # the header comes with the first block's rows
-    data = itertools.chain([first], (block for _, block in it))
+    npz = Path(args.out).suffix.lower() == ".npz"
+    rows = chunks.n_samples if npz else None
     meta = meta_of(args, target, chunks.meta, "encoders")
-    write_table_chunks(args.out, header, data, meta, rows=rows)
+    # a progress bar on a terminal (its total: an NPZ's header, a pass over a CSV's lines)
+    shown = sys.stderr.isatty()
+    with bar(chunks.n_samples, "estimating") if shown else contextlib.nullcontext() as b:
+        it = _advancing(blocks(), b)
+        header, first = next(it)  # the header comes with the first block's rows
+        data = itertools.chain([first], (block for _, block in it))
+        write_table_chunks(args.out, header, data, meta, rows=rows)
     N, bad = state["n"], state["bad"]
     print(f"{N} samples, {N - bad} valid, {bad} flagged invalid; wrote {args.out}")
     return 0
+
+
+def _advancing(blocks, b):
+    """``blocks`` (header, rows) pairs, advancing the progress bar ``b`` (or ``None``)."""
+    for header, rows in blocks:
+        if b is not None:
+            b.update(len(rows))
+        yield header, rows

@@ -11,6 +11,9 @@ from ..exceptions import ModelFileError
 from ._common import BLOCK, bar, load, measure
 from ._target import estimate, require_sensing
 
+#: The method ``estimate`` runs unless ``--method`` says otherwise.
+DEFAULT_METHOD = "auto"
+
 
 def register(sub) -> None:
     """Add ``estimate`` to ``sub``."""
@@ -44,8 +47,12 @@ def register(sub) -> None:
     p.add_argument(
         "--method",
         choices=method_names(),
-        default="paper",
-        help="estimation method (see handmodel.estimation.methods)",
+        default=DEFAULT_METHOD,
+        help=f"estimation method (see handmodel.estimation.methods); default "
+        f"{DEFAULT_METHOD}: the posterior over contact explanations, since nothing says "
+        "the paper's hypotheses (one normal force per phalanx at its anchor point) hold "
+        "on a log; --method paper for the paper's estimator, eq. (19) (the default of "
+        "the library's ContactEstimator)",
     )
     p.add_argument(
         "--friction",

@@ -14,8 +14,10 @@ constrained to be non-negative (:mod:`handmodel.estimation.posterior`).
   ``mean / std``), ``P = Phi(a) E[P(z_rest >= 0 | z_1)]`` over ``z_1 >= 0``, the
   expectation by Gauss-Legendre quadrature in the tail probability
   ``x = P(Z > z_1 std) / Phi(a)`` (uniform on (0, 1) under the truncated law), in the
-  log domain. ``QUADRATURE`` nodes: the relative error is below 0.5 % for
-  probabilities above 1e-2 (``tests/test_posterior.py`` checks against SciPy's
+  log domain; for ``k = 3`` the inner probabilities as for ``k = 2`` (Owen's T, and
+  the quadrature where it cancels: a total far in the tail stays accurate).
+  ``QUADRATURE`` nodes: the relative error is below 0.5 % for probabilities above
+  1e-2 (``tests/test_posterior.py`` checks against SciPy's
   ``multivariate_normal.cdf``; about 0.1 % measured down to 1e-4); such an error
   moves a model's log evidence by less than 0.005.
 """
@@ -100,8 +102,8 @@ def _conditioned(mean: np.ndarray, cov: np.ndarray) -> np.ndarray:
     cond_cov = cov[..., 1:, 1:] - c1[..., :, None] * c1[..., None, :]
     cm = np.moveaxis(cond_mean, -1, -2)  # (..., Q, k-1)
     cc = np.broadcast_to(cond_cov[..., None, :, :], (*cm.shape, k - 1))
-    if k == 3:  # the closed form inside (a tiny inner probability is a tiny total)
-        inner = np.log(np.maximum(_bivariate(cm, cc), 1e-300)) + _LOGW
+    if k == 3:  # the closed form inside, and its quadrature where it cancels
+        inner = _log_orthant(cm, cc) + _LOGW
     else:
         inner = log_orthant(cm, cc) + _LOGW  # (..., Q)
     top = inner.max(axis=-1)

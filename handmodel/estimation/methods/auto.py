@@ -6,6 +6,10 @@ likelihood; :mod:`handmodel.estimation.prior` for the prior). ``forces`` are the
 posterior mean normal forces; ``details`` a :class:`PosteriorDetails` with the contact
 probabilities and credible intervals.
 
+The solver: ``solver="auto"`` (default) runs the compiled posterior
+(:mod:`handmodel.estimation.posterior_compiled`) where numba is installed, else the
+NumPy reference; ``"compiled"`` or ``"reference"`` chooses.
+
 The prior: ``prior=None`` takes the shipped prior whose finger has the same phalanx
 lengths (within 0.5 mm) as the estimator's (the bundled SoftHand finger, or its 20 mm
 variant), else :meth:`ContactPrior.uninformative` (ranges only, 1 N force scale); a
@@ -33,7 +37,7 @@ if TYPE_CHECKING:
     from ..prior import ContactPrior
     from ..problem import EstimationProblem
 
-__all__ = ["METHOD", "PosteriorDetails", "prior_for", "solve"]
+__all__ = ["METHOD", "PosteriorDetails", "noise_for", "prior_for", "solve"]
 
 
 @dataclass(frozen=True)
@@ -102,6 +106,12 @@ def _check_seed(value) -> int:
     return int(value)
 
 
+def _check_solver(value) -> str:
+    from ..relaxed_solver import check_solver
+
+    return check_solver(value)
+
+
 def prior_for(finger: Finger, prior=None) -> ContactPrior:
     """The prior ``"auto"`` uses for ``finger`` (see the module docstring)."""
     from ..prior import BUNDLED_PRIORS, ContactPrior, bundled_prior
@@ -119,6 +129,13 @@ def prior_for(finger: Finger, prior=None) -> ContactPrior:
     return ContactPrior.uninformative(finger.m)
 
 
+def noise_for(prior: ContactPrior, noise: TorqueNoise | None = None) -> TorqueNoise:
+    """The torque noise ``"auto"`` uses: ``noise``, else the prior's calibrated one."""
+    from ..posterior import TorqueNoise
+
+    return noise or TorqueNoise(prior.noise_std, prior.noise_scales, prior.noise_weights)
+
+
 def _shipped(design: str) -> ContactPrior:
     from ..prior import bundled_prior
 
@@ -133,15 +150,15 @@ _SHIPPED: dict[str, ContactPrior] = {}
 
 def solve(problem: EstimationProblem, estimator: ContactEstimator) -> Solution:
     """Posterior mean forces, contact probabilities and credible intervals."""
-    from ..posterior import TorqueNoise, contact_posterior
+    from ..posterior import contact_posterior
+    from ..posterior_compiled import compiled_posterior, resolve
 
     opts = estimator.options
     prior = prior_for(estimator.finger, opts["prior"])
-    noise: TorqueNoise = opts["torque_noise"] or TorqueNoise(
-        prior.noise_std, prior.noise_scales, prior.noise_weights
-    )
+    noise = noise_for(prior, opts["torque_noise"])
     cols = columns(problem, estimator)
-    post = contact_posterior(
+    run = compiled_posterior if resolve(opts["solver"]) == "compiled" else contact_posterior
+    post = run(
         cols,
         problem.tau,
         prior,
@@ -194,6 +211,14 @@ METHOD = Method(
         Option("level", "probability of the credible intervals", 0.9, check=_check_level),
         Option("draws", "posterior draws per sample", 200, check=_check_draws),
         Option("seed", "seed of the posterior draws", 0, check=_check_seed),
+        Option(
+            "solver",
+            '"auto" (compiled where numba is installed), "compiled" or "reference" '
+            "(NumPy): the same probabilities and evidence to round-off, Monte Carlo means "
+            "from other random draws",
+            default="auto",
+            check=_check_solver,
+        ),
     ),
     details=PosteriorDetails,
     surfaces=True,

@@ -1,0 +1,56 @@
+"""Private: SciPy's normal-distribution special functions, callable from numba kernels.
+
+The compiled posterior (:mod:`handmodel.estimation._posterior_kernel`) calls the very
+functions the NumPy path calls (``scipy.special.ndtr``, ``log_ndtr``, ``ndtri`` and
+``owens_t``), bound through ``scipy.special.cython_special``'s C entry points, so the
+two paths agree to round-off. Imports numba.
+"""
+
+from __future__ import annotations
+
+import llvmlite.binding as llvm  # type: ignore[import-untyped]
+import numba as nb
+from numba.extending import get_cython_function_address
+
+__all__ = ["log_ndtr", "ndtr", "ndtri", "owens_t"]
+
+_MODULE = "scipy.special.cython_special"
+_F8 = nb.float64
+
+
+def _bind(name: str, nargs: int):
+    """An external function of numba's linker, by a stable symbol name (so that the
+    kernels calling it can be cached on disk)."""
+    symbol = f"handmodel_scipy_{name}"
+    llvm.add_symbol(symbol, get_cython_function_address(_MODULE, name))
+    return nb.types.ExternalFunction(symbol, _F8(*([_F8] * nargs)))
+
+
+_ndtr = _bind("__pyx_fuse_1ndtr", 1)  # the double (not complex) specialisation
+_log_ndtr = _bind("__pyx_fuse_1log_ndtr", 1)
+_ndtri = _bind("ndtri", 1)
+_owens_t = _bind("owens_t", 2)
+
+
+@nb.njit(cache=True, nogil=True)
+def ndtr(x):
+    """``P(Z <= x)``, ``Z`` standard normal (``scipy.special.ndtr``)."""
+    return _ndtr(x)
+
+
+@nb.njit(cache=True, nogil=True)
+def log_ndtr(x):
+    """``log P(Z <= x)`` (``scipy.special.log_ndtr``, accurate deep in the tails)."""
+    return _log_ndtr(x)
+
+
+@nb.njit(cache=True, nogil=True)
+def ndtri(p):
+    """The standard normal quantile of ``p`` (``scipy.special.ndtri``)."""
+    return _ndtri(p)
+
+
+@nb.njit(cache=True, nogil=True)
+def owens_t(h, a):
+    """Owen's T function ``T(h, a)`` (``scipy.special.owens_t``)."""
+    return _owens_t(h, a)

@@ -1,0 +1,169 @@
+"""One-sample-at-a-time ``"auto"`` for a control loop (compiled; needs numba).
+
+:class:`AutoStreamingEstimator` wraps a :class:`~handmodel.ContactEstimator` built with
+``method="auto"`` on a finger compiled to a planar chain. Per sample it computes
+``tau = r f - E - G`` as :class:`~handmodel.StreamingEstimator` does, the palmar-surface
+columns as one product of the chain's features with fixed matrices
+(:mod:`handmodel.estimation._relaxed_columns`, as
+:class:`~handmodel.estimation.relaxed_stream.RelaxedStreamingEstimator`), and runs the
+compiled posterior (:mod:`handmodel.estimation.posterior_compiled`) on that one sample
+on the calling thread, into buffers allocated once. Contact probabilities and log
+evidence equal the batch :meth:`ContactEstimator.estimate` of the sample to round-off;
+the Monte Carlo means are drawn as the batch's (seeded by the sample's torques, whose
+last bits may differ from the batch's: then so do the draws).
+``benchmarks/bench_auto_speed.py`` times a step.
+
+Example::
+
+    est = ContactEstimator(finger, ligament, r, method="auto")
+    stream = AutoStreamingEstimator(est)
+    for q, f in samples:                   # q (n,) [rad], f [N]
+        forces = stream.update(q, f)       # (m,) [N], a buffer: copy it to keep it
+        stream.probability, stream.interval
+"""
+
+from __future__ import annotations
+
+import inspect
+
+import numpy as np
+
+from ..exceptions import FingerError, OptionalDependencyError, ParameterError
+from ..model.backends.planar import PlanarChain
+from .estimator import ContactEstimator
+from .streaming import StreamingEstimator
+
+__all__ = ["AutoStreamingEstimator"]
+
+
+class AutoStreamingEstimator:
+    """Per-sample version of an ``"auto"`` estimator.
+
+    Args:
+        estimator: A :class:`~handmodel.ContactEstimator` with ``method="auto"`` (solver
+            ``"auto"`` or ``"compiled"``), on a finger with a compiled planar model.
+
+    Attributes:
+        forces: (m,) posterior mean normal force of each phalanx on the object [N] (a
+            buffer overwritten by each :meth:`update`).
+        tangential: (m,) posterior mean tangential force along each segment [N].
+        probability: (m,) posterior probability that each phalanx touches.
+        interval: (m, 2) central credible interval of each normal force [N].
+        subsets: (2^m,) posterior probability of each contact subset (bit mask).
+        tau: (n,) last ``r f - E - G`` [N m].
+
+    Raises:
+        ParameterError: Another method, or ``solver="reference"``.
+        FingerError: The finger has no compiled planar model.
+        OptionalDependencyError: numba is not installed.
+    """
+
+    def __init__(self, estimator: ContactEstimator) -> None:
+        if not isinstance(estimator, ContactEstimator) or estimator.method != "auto":
+            raise ParameterError(
+                "AutoStreamingEstimator streams a ContactEstimator built with method='auto'"
+            )
+        from . import posterior_compiled as pc
+
+        if estimator.options["solver"] == "reference":
+            raise ParameterError(
+                "AutoStreamingEstimator runs the compiled posterior; build the estimator "
+                "with solver='auto' or 'compiled'"
+            )
+        if pc.compiled_reason():
+            raise OptionalDependencyError("numba", "fast", "AutoStreamingEstimator")
+        fg = estimator.finger
+        if not isinstance(fg.backend, PlanarChain):
+            raise FingerError(
+                f"finger {fg.name!r} has no compiled planar model ({fg.planar_reason}); "
+                "estimate it with ContactEstimator.estimate one sample at a time instead"
+            )
+        from ._relaxed_columns import PlanarColumns
+        from .methods.auto import noise_for, prior_for
+        from .posterior import contact_posterior
+
+        self.estimator, self.finger = estimator, fg
+        n, m = fg.n, fg.m
+        self.n, self.m = n, m
+        paper = ContactEstimator(
+            fg, estimator.elastic, estimator.transmission, limit_tol=estimator.limit_tol
+        )
+        self._base = StreamingEstimator(paper)
+        self._cols = PlanarColumns(fg, estimator.surfaces)
+        opts = estimator.options
+        prior = prior_for(fg, opts["prior"])
+        noise = noise_for(prior, opts["torque_noise"])
+        comps = noise.components(n)
+        self._hyp = pc.hypothesis_arrays(prior).kernel_tuple()
+        self._std = np.ascontiguousarray(np.stack([c[0] for c in comps]), float)
+        self._logw = np.array([c[1] for c in comps])
+        level = opts["level"]
+        top = float(inspect.signature(contact_posterior).parameters["top"].default)
+        self._opts = (
+            float(opts["draws"]),
+            top,
+            float(opts["seed"]),
+            (1 - level) / 2,
+            (1 + level) / 2,
+        )
+        self._run = pc._kernel().run_serial
+        from ._relaxed_batch import _surface_maps
+
+        self._maps = _surface_maps  # the columns from the feature products
+        # buffers
+        self._q = np.zeros((1, n))
+        self._tau = np.zeros((1, n))
+        self._B = np.zeros((1, n, 3 * m))
+        self._Na, self._Nb, self._T = (np.zeros((1, n, m)) for _ in range(3))
+        self._F = np.zeros((self._cols.chain.K, 1))
+        self._out = np.zeros((1, self._cols.M.shape[1]))
+        self._outs = (
+            np.zeros((1, m)),
+            np.zeros((1, 3 * m)),
+            np.zeros((1, m, 2)),
+            np.zeros((1, 2**m)),
+            np.zeros(1),
+            np.zeros(1),
+        )
+        self.forces = self._outs[0][0]
+        self.interval = self._outs[2][0]
+        self.subsets = self._outs[3][0]
+        self.tangential = self._outs[1][0, 2 * m :]
+        self.probability = np.zeros(m)
+        self.tau = self._tau[0]
+        self._masks = np.arange(2**m)
+
+    @property
+    def log_evidence(self) -> float:
+        """Log marginal likelihood of the last sample's torques under the prior."""
+        return float(self._outs[4][0])
+
+    def update(self, q, f: float, g=None) -> np.ndarray:
+        """Estimate the contact forces of one sample.
+
+        Args:
+            q: (n,) independent coordinates [rad].
+            f: Tendon force [N].
+            g: (3,) gravity in the base frame [m/s^2]; ``None``: no gravity.
+
+        Returns:
+            (m,) posterior mean normal force of each phalanx on the object [N]: the
+            buffer :attr:`forces`, overwritten by the next call (copy it to keep it).
+
+        Raises:
+            InputError: Wrong shapes or non-finite values.
+        """
+        base = self._base
+        base.update(q, f, g)  # checks the inputs; tau, q into its buffers
+        self._q[0] = base._q
+        self._tau[0] = base.tau
+        np.dot(self._cols.chain.features(self._q, self._F).T, self._cols.M, out=self._out)
+        m = self.m
+        self._maps(self._out[0], self._Na, self._Nb, self._T)
+        B = self._B[0]
+        B[:, :m], B[:, m : 2 * m], B[:, 2 * m :] = self._Na[0], self._Nb[0], self._T[0]
+        self._run(self._B, self._tau, self._hyp, self._std, self._logw, self._opts, self._outs)
+        sub = self.subsets
+        for j in range(m):
+            self.probability[j] = min(max(float(sub[(self._masks >> j) & 1 == 1].sum()), 0.0), 1.0)
+        return self.forces

@@ -18,18 +18,36 @@ _MODULE = "scipy.special.cython_special"
 _F8 = nb.float64
 
 
-def _bind(name: str, nargs: int):
+def _bind(name: str, nargs: int, check: str):
     """An external function of numba's linker, by a stable symbol name (so that the
-    kernels calling it can be cached on disk)."""
+    kernels calling it can be cached on disk), after checking through ctypes that the
+    entry point is SciPy's ``check`` on doubles (not another specialisation).
+
+    Raises:
+        ImportError: SciPy has no such entry point or it computes something else
+            (the callers then use the NumPy path).
+    """
+    import ctypes
+
+    import scipy.special as sp
+
+    try:
+        address = get_cython_function_address(_MODULE, name)
+    except (ValueError, AttributeError) as e:
+        raise ImportError(f"scipy.special has no C entry point {name}: {e}") from e
+    args = (0.3, 0.7)[:nargs]
+    value = ctypes.CFUNCTYPE(ctypes.c_double, *([ctypes.c_double] * nargs))(address)(*args)
+    if value != float(getattr(sp, check)(*args)):
+        raise ImportError(f"scipy.special's {name} is not {check} on doubles")
     symbol = f"handmodel_scipy_{name}"
-    llvm.add_symbol(symbol, get_cython_function_address(_MODULE, name))
+    llvm.add_symbol(symbol, address)
     return nb.types.ExternalFunction(symbol, _F8(*([_F8] * nargs)))
 
 
-_ndtr = _bind("__pyx_fuse_1ndtr", 1)  # the double (not complex) specialisation
-_log_ndtr = _bind("__pyx_fuse_1log_ndtr", 1)
-_ndtri = _bind("ndtri", 1)
-_owens_t = _bind("owens_t", 2)
+_ndtr = _bind("__pyx_fuse_1ndtr", 1, "ndtr")  # the double (not complex) specialisation
+_log_ndtr = _bind("__pyx_fuse_1log_ndtr", 1, "log_ndtr")
+_ndtri = _bind("ndtri", 1, "ndtri")
+_owens_t = _bind("owens_t", 2, "owens_t")
 
 
 @nb.njit(cache=True, nogil=True)

@@ -44,7 +44,7 @@ def compiled_reason() -> str:
     """Why the compiled posterior cannot run here (empty when it can)."""
     try:
         _kernel()
-    except (ImportError, AttributeError, OSError) as e:
+    except (ImportError, AttributeError, OSError, ValueError) as e:
         return f"numba is not available ({e}); pip install 'handmodel[fast]'"
     return ""
 

@@ -1,9 +1,12 @@
-"""The three MuJoCo grasp experiments as reported: one gripper for every object, the
-fingers closing onto an object held clear of them, every reported grasp a static
-equilibrium, and the estimator comparison's samples taken from their own grasp."""
+"""The three MuJoCo grasp experiments as reported: one gripper for every object, each
+object a free body resting clear of the fingers and placed by their closing motion,
+every reported grasp a static equilibrium (the fingers' and the object's), the object's
+own balance closed, and the estimator comparison's samples taken from their own grasp.
+The fixed-object rig stays available and its grasps come to rest too."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -15,21 +18,34 @@ import handmodel as hm
 from handmodel.designs import softhand
 from handmodel.paper.cases import grasp_cases
 from handmodel.paper.compare import evaluate
-from handmodel.paper.grasps import QUICK_SETTINGS, compare
+from handmodel.paper.grasps import PLACED_QUICK_SETTINGS, QUICK_SETTINGS, compare
 from handmodel.sim.mujoco.objects import (
     CONTACT_THRESHOLD,
     GRASP_SPACING,
     OBJECTS,
     SIDES,
 )
+from handmodel.sim.mujoco.placed import PALM_FACE, PLACEMENTS, Placement, run_placed_grasp
 from handmodel.sim.mujoco.rig import run_grasp
 
 PARAMS = softhand.DEFAULTS
 
 
 @pytest.fixture(scope="module")
-def records():
-    """The three grasps with the quick settings (what ``--quick`` and CI run)."""
+def placed():
+    """The three grasps placed by the hand, quick settings (what ``--quick`` and CI run)."""
+    return {name: run_placed_grasp(name, PLACED_QUICK_SETTINGS) for name in OBJECTS}
+
+
+@pytest.fixture(scope="module")
+def records(placed):
+    """The grasp records of :func:`placed`."""
+    return {name: run.record for name, run in placed.items()}
+
+
+@pytest.fixture(scope="module")
+def fixed():
+    """The three grasps of the fixed-object rig, quick settings."""
     return {name: run_grasp(name, QUICK_SETTINGS) for name in OBJECTS}
 
 
@@ -38,12 +54,16 @@ def _relative_balance(rec, side: str) -> float:
     return float(np.linalg.norm(rec.balance(side)) / rf)
 
 
+@pytest.mark.parametrize("rig", ["placed", "fixed"])
 @pytest.mark.parametrize("name", list(OBJECTS))
-def test_every_grasp_ends_at_rest_and_in_balance(records, name):
-    rec = records[name]
+def test_every_grasp_ends_at_rest_and_in_balance(records, fixed, rig, name):
+    rec = records[name] if rig == "placed" else fixed[name]
     assert rec.at_rest
-    assert rec.speed[-1] < 1e-6  # [rad/s], every joint of both fingers
+    # [rad/s, m/s]: every joint of both fingers, and the object's slides and hinge
+    assert rec.speed[-1] < 1e-6
     assert rec.speed[rec.time < QUICK_SETTINGS.ramp_time].max() > 1e-2  # it did move
+    if rig == "placed":
+        assert {"object_x", "object_z", "object_angle"} <= set(rec.joint_names)
     assert not rec.limit_active[-1]
     np.testing.assert_allclose(rec.f[-1], QUICK_SETTINGS.f_final, rtol=1e-12)
     for side in SIDES:
@@ -52,12 +72,74 @@ def test_every_grasp_ends_at_rest_and_in_balance(records, name):
 
 
 @pytest.mark.parametrize("name", list(OBJECTS))
-def test_true_forces_do_not_drift_during_the_hold(records, name):
+def test_the_objects_own_balance_closes(placed, name):
+    """At rest the forces on the free object (phalanges, palm; the support is gone) and
+    its weight m g sum to zero in the flexion plane, and so do their moments about its
+    axis (its hinge is free)."""
+    run = placed[name]
+    weight = PLACEMENTS[name].mass * np.asarray(PLACED_QUICK_SETTINGS.gravity)
+    np.testing.assert_allclose(run.weight, weight, rtol=1e-15)
+    assert weight[2] > 0  # palm down: it hangs away from the palm
+    # the sum rebuilt here from the record, independently of object_balance
+    total = run.record.force[-1].sum(axis=(0, 1)) + run.palm_force[-1] + weight
+    np.testing.assert_allclose(run.object_balance(), total, atol=1e-15)
+    assert np.abs(total[[0, 2]]).max() < 1e-5 * np.linalg.norm(weight)
+    assert abs(run.object_moment()[1]) < 1e-9  # [N m]
+    assert not np.any(run.support_force[-1])  # withdrawn
+    # the phalanges carry real forces, not just the weight
+    fingers = run.record.force[-1].sum(axis=1)  # (2, 3) per finger
+    assert np.all(np.linalg.norm(fingers, axis=1) > 0.25)
+
+
+@pytest.mark.parametrize("name", list(OBJECTS))
+def test_the_hand_places_the_object(placed, name):
+    """The object rests on its support, still, until a finger touches it; the closing
+    fingers then move it (the support is frictionless and only pushes along gravity),
+    and the grasp ends with it elsewhere, touched on its final surface."""
+    run, o = placed[name], OBJECTS[name]
+    rec = run.record
+    first = int(np.argmax(rec.contacts.sum(axis=(1, 2)) > 0))
+    assert first > 0 and np.all(rec.contacts[:first] == 0)
+    assert np.abs(run.pose[:first, :2] - run.start).max() < 1e-5  # [m]
+    # resting: the support bears its weight before the fingers arrive (the stiff
+    # contact chatters by a micrometre, so the median over those samples)
+    weight = np.linalg.norm(run.weight)
+    resting = np.median(np.linalg.norm(run.support_force[1:first], axis=1))
+    np.testing.assert_allclose(resting, weight, rtol=0.02)
+    # started clear of the extended fingers (palmar faces 7 mm inside the bases)
+    x0, z0 = PLACEMENTS[name].start
+    assert GRASP_SPACING / 2 - 0.007 - (abs(x0) + o.radius) > 1e-4
+    assert z0 - o.radius - PALM_FACE > 1e-4  # and off the palm
+    assert np.linalg.norm(run.displacement) > 5e-4  # [m]: the hand moved it
+    end = np.array(rec.object.center)
+    np.testing.assert_allclose(end, run.pose[-1, :2], atol=0)
+    # every phalanx contact lies on the cylinder where it ended
+    touching = np.isfinite(rec.point[-1, ..., 0])
+    p = rec.point[-1][touching]
+    gap = np.hypot(p[:, 0] - end[0], p[:, 2] - end[1]) - o.radius
+    assert np.all(gap < 1e-9) and np.all(gap > -(3e-3 if o.soft else 1e-4)), gap
+
+
+def test_placed_rig_bad_inputs():
+    with pytest.raises(hm.ParameterError, match="mass"):
+        Placement(0.0, (0.0, 0.01))
+    with pytest.raises(hm.ParameterError, match="start"):
+        Placement(0.1, (0.0, float("nan")))
+    with pytest.raises(hm.ParameterError, match="placement"):
+        run_placed_grasp(dataclasses.replace(OBJECTS["rigid30"], name="other"))
+    with pytest.raises(hm.ParameterError, match="gravity"):
+        run_placed_grasp("rigid60", dataclasses.replace(PLACED_QUICK_SETTINGS, gravity=(0, 0, 0)))
+
+
+@pytest.mark.parametrize("name", list(OBJECTS))
+def test_true_forces_do_not_drift_during_the_hold(placed, name):
     """Friction holds (MuJoCo's noslip solver): the true contact forces are constant
-    once the force is, instead of creeping as a soft friction constraint lets them."""
-    rec = records[name]
+    once the force is and the support is gone, instead of creeping as a soft friction
+    constraint lets them."""
+    run = placed[name]
+    rec = run.record
     true = compare(rec).true_normal
-    hold = rec.hold
+    hold = rec.hold & (rec.time > run.release_time)
     assert hold.sum() >= 20
     scale = true[-1].max()
     assert scale > 0.5  # [N]: a real grasp
@@ -90,11 +172,11 @@ def test_one_gripper_closes_onto_every_object(records):
         assert np.all(np.degrees(expected[:, 0]) > 5.0), name
 
 
-def test_grasp_cases_come_from_their_own_grasp(records):
+def test_grasp_cases_come_from_their_own_grasp(placed, records):
     """Each object's samples: its own gripper's fingers, postures recorded in its own
-    grasp, and contact points on its own cylinder's surface."""
+    grasp, and contact points on its own cylinder's surface where it was at that sample."""
     every = 10
-    cases = grasp_cases(every=every, settings=QUICK_SETTINGS)
+    cases = grasp_cases(every=every, settings=PLACED_QUICK_SETTINGS)
     assert [(c.source, c.finger.name) for c in cases] == [
         (name, side) for name in OBJECTS for side in SIDES
     ]
@@ -105,8 +187,11 @@ def test_grasp_cases_come_from_their_own_grasp(records):
         assert abs(abs(origins[0, 0, 0]) - GRASP_SPACING / 2) < 1e-12
         # every posture is one of that grasp's samples (the simulation is deterministic)
         recorded = rec.q[::every, s_i]
-        for q in c.q:
-            assert np.min(np.abs(recorded - q).max(axis=1)) == 0.0
+        centre = np.empty((c.size, 2))
+        for k, q in enumerate(c.q):
+            dist = np.abs(recorded - q).max(axis=1)
+            assert dist.min() == 0.0
+            centre[k] = placed[c.source].pose[every * int(dist.argmin()), :2]
         assert c.size == sum(
             1 for t in range(0, len(rec), every) if rec.f[t] >= 1.0 and _closes(rec, s_i, t)
         )
@@ -114,8 +199,9 @@ def test_grasp_cases_come_from_their_own_grasp(records):
         touching = c.normal > CONTACT_THRESHOLD
         assert touching.any()
         p = c.points[touching]
-        gap = np.hypot(p[:, 0] - o.center[0], p[:, 2] - o.center[1]) - o.radius
-        depth = 2e-3 if o.soft else 1e-4  # [m]: soft contact sinks in, rigid barely
+        at = np.broadcast_to(centre[:, None], (*touching.shape, 2))[touching]
+        gap = np.hypot(p[:, 0] - at[:, 0], p[:, 2] - at[:, 1]) - o.radius
+        depth = 3e-3 if o.soft else 1e-4  # [m]: soft contact sinks in, rigid barely
         assert np.all(gap < 1e-9) and np.all(gap > -depth), (c.source, gap.min(), gap.max())
         if o.soft:  # not the rigid 60 mm one, of the same size
             assert gap.min() < -1e-4

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..designs import softhand
 from ..estimation.relaxed import phalanx_surfaces
+from ..exceptions import ParameterError
 from ..model.finger import Finger
 from ..sim.mujoco.objects import CONTACT_THRESHOLD, SIDES
 
@@ -156,6 +157,7 @@ def grasp_cases(
     every: int = 10,
     tolerance: float = 1e-2,
     settings=None,
+    rig: str = "placed",
 ) -> list[Cases]:
     """Samples of the MuJoCo cylinder grasps, one :class:`Cases` per object and finger.
 
@@ -171,16 +173,26 @@ def grasp_cases(
         every: Keep one recorded sample in ``every``.
         tolerance: Relative balance a sample must close to; also ``located``'s
             ``fit_tolerance``.
-        settings: The simulation settings (default :class:`SimSettings`).
+        settings: The simulation settings (default: the rig's, palm down for the placed
+            one).
+        rig: ``"placed"``: each object a free body placed by the closing fingers
+            (:func:`~handmodel.sim.mujoco.placed.run_placed_grasp`); ``"fixed"``: held
+            in a fixed place (:func:`~handmodel.sim.mujoco.rig.run_grasp`).
 
     Raises:
         OptionalDependencyError: MuJoCo is not installed.
+        ParameterError: ``rig`` is neither ``"placed"`` nor ``"fixed"``.
     """
+    from ..sim.mujoco.placed import run_placed_grasp
     from ..sim.mujoco.rig import run_grasp
 
+    if rig not in ("placed", "fixed"):
+        raise ParameterError(f"rig must be 'placed' or 'fixed', got {rig!r}")
     out = []
     for obj in objects:
-        rec = run_grasp(obj, settings)
+        rec = (
+            run_placed_grasp(obj, settings).record if rig == "placed" else run_grasp(obj, settings)
+        )
         fingers = rec.fingers()
         g = np.asarray(rec.settings.gravity, float)
         for side in SIDES:

@@ -7,6 +7,7 @@ palmar normal, and writes the table and figures.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -20,7 +21,8 @@ from ..description import urdf
 from ..description.geometry import shapes
 from ..designs import softhand
 from ..estimation.estimator import ContactEstimator
-from ..exceptions import ViewerError
+from ..exceptions import ParameterError, ViewerError
+from ..sim.mujoco.free_object import PALM_DOWN
 from ..sim.mujoco.objects import (
     CONTACT_THRESHOLD,
     OBJECTS,
@@ -28,6 +30,7 @@ from ..sim.mujoco.objects import (
     GraspObject,
     SimSettings,
 )
+from ..sim.mujoco.placed import PLACED_SETTINGS, PlacedGraspRecord, PlacedObjectRig
 from ..sim.mujoco.record import GraspRecord, gripper_fingers
 from ..sim.mujoco.rig import GripperRig
 from ._common import write_json
@@ -302,6 +305,7 @@ def reproduce_grasps(
     objects: Sequence[str | GraspObject] = tuple(OBJECTS),
     settings: SimSettings | None = None,
     *,
+    rig: str = "placed",
     verbose: bool = True,
     progress: bool | None = False,
 ) -> dict:
@@ -317,28 +321,46 @@ def reproduce_grasps(
     Args:
         out_dir: Folder for the files (created if missing).
         objects: Names of :data:`OBJECTS` or :class:`GraspObject` instances.
-        settings: Integration and loading (default :class:`SimSettings`).
+        settings: Integration and loading (default: :data:`PLACED_SETTINGS` for the
+            placed rig, palm down; :class:`SimSettings` for the fixed one, palm up).
+        rig: ``"placed"``: each object a free body placed by the closing fingers
+            (:class:`~handmodel.sim.mujoco.placed.PlacedObjectRig`; ``grasps.json`` then
+            also gives its start, end, and the balance of its forces); ``"fixed"``: held
+            by a mount in a fixed place (:class:`~handmodel.sim.mujoco.rig.GripperRig`).
         verbose: Print one line per object and the table.
         progress: A progress bar over the objects (``None``: if tqdm is installed).
 
     Returns:
         The JSON content as a dict.
+
+    Raises:
+        ParameterError: ``rig`` is neither ``"placed"`` nor ``"fixed"``.
     """
+    if rig not in RIGS:
+        raise ParameterError(f"rig must be one of {', '.join(RIGS)}, got {rig!r}")
+    settings = settings or (PLACED_SETTINGS if rig == "placed" else SimSettings())
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     comparisons, summaries = [], []
     images, render_note = [], "MuJoCo offscreen images in grasps_mujoco.png"
     for obj in progress_bar(list(objects), progress, desc="grasps", unit="object"):
-        rig = GripperRig(obj, settings)
-        rec = rig.run()
+        sim = (
+            PlacedObjectRig(obj, settings=settings)
+            if rig == "placed"
+            else GripperRig(obj, settings)
+        )
+        run = sim.run()
+        rec = run.record if isinstance(run, PlacedGraspRecord) else run
         if render_note.startswith("MuJoCo"):
             try:
-                images.append(rig.render())
+                images.append(sim.render())
             except ViewerError as e:
                 render_note = f"no MuJoCo image ({e}); see grasps_postures.png"
         cmp = compare(rec)
         comparisons.append(cmp)
         summaries.append(cmp.summary())
+        if isinstance(run, PlacedGraspRecord):
+            summaries[-1]["placement"] = placement_summary(run)
         if verbose:
             rest = "at rest" if rec.at_rest else "NOT at rest"
             print(
@@ -352,7 +374,7 @@ def reproduce_grasps(
     result = {
         "description": (
             "Grasp experiments of Fig. 10-11 rebuilt in MuJoCo from softhand.gripper_urdf() "
-            "with the object's finger spacing (the same gripper for all). "
+            "with the object's finger spacing (the same gripper for all). " + _RIG_TEXT[rig] + " "
             "True force: MuJoCo contact forces summed per phalanx, projected on the phalanx "
             "palmar normal. Estimate: the paper's eq. (19) from half angles, tendon force "
             f"and gravity. Contact: normal force > {CONTACT_THRESHOLD} N. RMS: over every "
@@ -363,7 +385,8 @@ def reproduce_grasps(
             "angle to its nearer limit at the end [deg]. Hold drift: largest change of a "
             "true normal force from the start of the hold to its end [N]."
         ),
-        "settings": _plain(settings or SimSettings()),
+        "rig": rig,
+        "settings": _plain(settings),
         "images": render_note,
         "objects": summaries,
     }
@@ -384,25 +407,66 @@ def _save_images(images: Sequence[np.ndarray], titles: Sequence[str], path: Path
     save_figure(fig, path, dpi=80)
 
 
-#: Settings of ``--quick`` runs: a shorter ramp and minimum hold (the hold still lasts
-#: until the grasp is at rest).
+#: The two rigs of :func:`reproduce_grasps`.
+RIGS = ("placed", "fixed")
+
+_RIG_TEXT = {
+    "placed": (
+        "Each object is a free body in the flexion plane (slides x, z, hinge y), palm down "
+        "(gravity +z in the palm frame): it rests on a frictionless support off the "
+        "centre line, the closing fingers move it, the support is withdrawn at the end of "
+        "the ramp and the fingers (and the palm, 16 mm below the finger bases) alone hold "
+        "it; 'placement' gives its start, end and the balance of the forces on it."
+    ),
+    "fixed": "Each object is held by a mount in a fixed place, palm up.",
+}
+
+
+def placement_summary(run: PlacedGraspRecord) -> dict:
+    """Numbers for JSON about an object placed by the hand: mass, start and end of its
+    axis, how far the hand moved it, the palm's final force on it, and the balance of
+    every force on it (contacts and weight, and their moment about its axis)."""
+    return {
+        "mass_kg": run.mass,
+        "start_m": run.start.tolist(),
+        "end_m": run.pose[-1, :2].tolist(),
+        "rotation_rad": float(run.pose[-1, 2]),
+        "moved_mm": float(1e3 * np.linalg.norm(run.displacement)),
+        "support_force_at_release_N": float(
+            np.linalg.norm(run.support_force[run.record.time < run.release_time][-1])
+        ),
+        "palm_force_final_N": run.palm_force[-1].tolist(),
+        "force_balance_N": run.object_balance()[[0, 2]].tolist(),
+        "moment_balance_N_m": float(run.object_moment()[1]),
+    }
+
+
+#: Settings of ``--quick`` runs with the fixed rig: a shorter ramp and minimum hold (the
+#: hold still lasts until the grasp is at rest).
 QUICK_SETTINGS = SimSettings(ramp_time=1.0, settle_time=0.3)
+
+#: :data:`QUICK_SETTINGS` for the placed rig (palm down).
+PLACED_QUICK_SETTINGS = dataclasses.replace(QUICK_SETTINGS, gravity=PALM_DOWN)
 
 
 def reproduce(out, *, quick: bool = False, progress: bool | None = None) -> list[Path]:
     """``handmodel reproduce grasps``: :func:`reproduce_grasps` with the default objects
-    (``quick``: :data:`QUICK_SETTINGS`); returns the paths written."""
+    placed by the hand (``quick``: :data:`PLACED_QUICK_SETTINGS`); returns the paths
+    written."""
     reproduce_grasps(
-        out, settings=QUICK_SETTINGS if quick else None, progress=progress, verbose=True
+        out, settings=PLACED_QUICK_SETTINGS if quick else None, progress=progress, verbose=True
     )
     names = ("grasps_forces.png", "grasps_postures.png", "grasps_mujoco.png", "grasps.json")
     return [Path(out) / n for n in names if (Path(out) / n).is_file()]
 
 
 __all__ = [
+    "PLACED_QUICK_SETTINGS",
     "QUICK_SETTINGS",
+    "RIGS",
     "GraspComparison",
     "compare",
+    "placement_summary",
     "plot_forces",
     "plot_postures",
     "reproduce",

@@ -1,5 +1,6 @@
 """The paper's grasp experiments (Fig. 10-11) in MuJoCo: a two-finger SoftHand gripper
-closes on a 30 mm rigid, a 60 mm rigid and a 60 mm soft cylinder; the estimator sees
+closes on a 30 mm rigid, a 60 mm rigid and a 60 mm soft cylinder, each resting free
+where the closing fingers find it and placed by them; the estimator sees
 only the posture, the tendon force and gravity, and is compared with MuJoCo's contact
 forces per phalanx.
 
@@ -15,11 +16,13 @@ grasps.json into the folder, and prints the per-object table. The same as
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
 import numpy as np
 
 from handmodel.paper.grasps import reproduce_grasps
-from handmodel.sim import SimSettings, run_grasp
+from handmodel.sim.mujoco.deformable import placed_rig
+from handmodel.sim.mujoco.placed import PLACED_SETTINGS
 
 
 def main() -> None:
@@ -28,16 +31,16 @@ def main() -> None:
     parser.add_argument(
         "--force",
         type=float,
-        default=SimSettings().f_final,
+        default=PLACED_SETTINGS.f_final,
         help="final tendon force [N]",
     )
     args = parser.parse_args()
-    settings = SimSettings(f_final=args.force)
+    settings = dataclasses.replace(PLACED_SETTINGS, f_final=args.force)
     result = reproduce_grasps(args.out, settings=settings)
 
     # One object in detail: where MuJoCo put the contacts, against the midpoints that
     # hypothesis H1* assumes.
-    record = run_grasp("rigid60", settings)
+    record = placed_rig("rigid60", settings).run().record
     finger = record.fingers()["left"]
     q = record.q[-1, 0]
     origins, rotations, _ = finger.kinematics(q)

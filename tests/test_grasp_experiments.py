@@ -19,6 +19,7 @@ from handmodel.designs import softhand
 from handmodel.paper.cases import grasp_cases
 from handmodel.paper.compare import evaluate
 from handmodel.paper.grasps import PLACED_QUICK_SETTINGS, QUICK_SETTINGS, compare
+from handmodel.sim.mujoco.deformable import PadRing, PadRingRig, placed_rig
 from handmodel.sim.mujoco.objects import (
     CONTACT_THRESHOLD,
     GRASP_SPACING,
@@ -32,9 +33,19 @@ PARAMS = softhand.DEFAULTS
 
 
 @pytest.fixture(scope="module")
-def placed():
-    """The three grasps placed by the hand, quick settings (what ``--quick`` and CI run)."""
-    return {name: run_placed_grasp(name, PLACED_QUICK_SETTINGS) for name in OBJECTS}
+def rigs():
+    """The three grasps placed by the hand (the soft object a ring of sprung pads), run
+    with the quick settings (what ``--quick`` and CI run)."""
+    out = {name: placed_rig(name, PLACED_QUICK_SETTINGS) for name in OBJECTS}
+    for rig in out.values():
+        rig.last = rig.run()
+    return out
+
+
+@pytest.fixture(scope="module")
+def placed(rigs):
+    """The :class:`PlacedGraspRecord` of each grasp."""
+    return {name: rig.last for name, rig in rigs.items()}
 
 
 @pytest.fixture(scope="module")
@@ -100,7 +111,10 @@ def test_the_hand_places_the_object(placed, name):
     rec = run.record
     first = int(np.argmax(rec.contacts.sum(axis=(1, 2)) > 0))
     assert first > 0 and np.all(rec.contacts[:first] == 0)
-    assert np.abs(run.pose[:first, :2] - run.start).max() < 1e-5  # [m]
+    before = run.pose[:first, :2] - run.start
+    assert np.abs(before[:, 0]).max() < 1e-9  # [m]: nothing pushes it sideways
+    # it only settles on its support: micrometres, or the soft one's pads sinking
+    assert np.abs(before[:, 1]).max() < (PadRing().travel if o.soft else 1e-5)
     # resting: the support bears its weight before the fingers arrive (the stiff
     # contact chatters by a micrometre, so the median over those samples)
     weight = np.linalg.norm(run.weight)
@@ -110,7 +124,8 @@ def test_the_hand_places_the_object(placed, name):
     x0, z0 = PLACEMENTS[name].start
     assert GRASP_SPACING / 2 - 0.007 - (abs(x0) + o.radius) > 1e-4
     assert z0 - o.radius - PALM_FACE > 1e-4  # and off the palm
-    assert np.linalg.norm(run.displacement) > 5e-4  # [m]: the hand moved it
+    # [m]: the hand moved it, from where it was when the first finger touched it
+    assert np.linalg.norm(run.pose[-1, :2] - run.pose[first, :2]) > 5e-4
     end = np.array(rec.object.center)
     np.testing.assert_allclose(end, run.pose[-1, :2], atol=0)
     # every phalanx contact lies on the cylinder where it ended
@@ -118,6 +133,30 @@ def test_the_hand_places_the_object(placed, name):
     p = rec.point[-1][touching]
     gap = np.hypot(p[:, 0] - end[0], p[:, 2] - end[1]) - o.radius
     assert np.all(gap < 1e-9) and np.all(gap > -(3e-3 if o.soft else 1e-4)), gap
+
+
+def test_the_soft_object_deforms_under_the_fingers(rigs, placed):
+    """The soft cylinder is a ring of pads on radial springs: at rest each pad's spring
+    balances the contact forces on it (Hooke, rebuilt here from MuJoCo's contacts), the
+    pads the fingers press sink in by tenths of a millimetre to millimetres, the others
+    keep their place, and the masses add up to the object's."""
+    rig, run = rigs["soft60"], placed["soft60"]
+    assert isinstance(rig, PadRingRig) and OBJECTS["soft60"].soft
+    ring = rig.ring
+    assert ring == PadRing()
+    m = rig.model
+    bodies = [b for b in range(m.nbody) if m.body(b).name.startswith("object_")]
+    np.testing.assert_allclose(m.body_mass[bodies].sum(), run.mass, rtol=1e-12)
+    travel, radius, force = rig.pad_state()
+    weight = ring.pad_mass * np.asarray(PLACED_QUICK_SETTINGS.gravity)
+    radial = np.einsum("kc,kc->k", force + weight, radius)  # outward [N]
+    assert np.all(travel > -ring.travel + 1e-4)  # no pad on its stop
+    np.testing.assert_allclose(radial, ring.stiffness * travel, atol=1e-5)
+    pressed = np.linalg.norm(force, axis=1) > CONTACT_THRESHOLD
+    assert pressed.sum() >= 4  # both fingers (and the palm) touch several pads
+    assert travel[pressed].min() < -5e-4 and travel[pressed].max() < -1e-4  # [m]
+    assert np.abs(travel[~pressed]).max() < 1e-4
+    np.testing.assert_allclose(ring.damping, 2 * math.sqrt(ring.stiffness * ring.pad_mass))
 
 
 def test_placed_rig_bad_inputs():
@@ -129,22 +168,32 @@ def test_placed_rig_bad_inputs():
         run_placed_grasp(dataclasses.replace(OBJECTS["rigid30"], name="other"))
     with pytest.raises(hm.ParameterError, match="gravity"):
         run_placed_grasp("rigid60", dataclasses.replace(PLACED_QUICK_SETTINGS, gravity=(0, 0, 0)))
+    with pytest.raises(hm.ParameterError, match="pads"):
+        PadRing(pads=4)
+    with pytest.raises(hm.ParameterError, match="do not fit"):
+        PadRingRig("soft60", ring=PadRing(travel=0.02))
 
 
 @pytest.mark.parametrize("name", list(OBJECTS))
 def test_true_forces_do_not_drift_during_the_hold(placed, name):
     """Friction holds (MuJoCo's noslip solver): the true contact forces are constant
     once the force is and the support is gone, instead of creeping as a soft friction
-    constraint lets them."""
+    constraint lets them. The soft ring's pads slip and re-seat once in a while as it
+    settles (a 0.17 N blip); from its last motion faster than 1e-3 on it holds too."""
     run = placed[name]
     rec = run.record
     true = compare(rec).true_normal
     hold = rec.hold & (rec.time > run.release_time)
-    assert hold.sum() >= 20
+    if OBJECTS[name].soft:
+        hold &= np.arange(len(rec)) > np.flatnonzero(rec.speed > 1e-3).max()
+        assert hold.sum() >= 5
+    else:
+        assert hold.sum() >= 20
     scale = true[-1].max()
     assert scale > 0.5  # [N]: a real grasp
     assert np.abs(true[hold] - true[-1]).max() < 0.02 * scale
-    late = rec.time >= rec.time[-1] - 0.1
+    late = (rec.time >= rec.time[-1] - 0.1) & (rec.speed < 1e-5)  # nearly at rest
+    assert late.sum() >= 3
     assert np.abs(true[late] - true[-1]).max() < 1e-4 * scale
 
 

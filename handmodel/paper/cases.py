@@ -176,14 +176,15 @@ def grasp_cases(
         settings: The simulation settings (default: the rig's, palm down for the placed
             one).
         rig: ``"placed"``: each object a free body placed by the closing fingers
-            (:func:`~handmodel.sim.mujoco.placed.run_placed_grasp`); ``"fixed"``: held
+            (:func:`~handmodel.sim.mujoco.deformable.placed_rig`: the soft one a
+            ring of sprung pads); ``"fixed"``: held
             in a fixed place (:func:`~handmodel.sim.mujoco.rig.run_grasp`).
 
     Raises:
         OptionalDependencyError: MuJoCo is not installed.
         ParameterError: ``rig`` is neither ``"placed"`` nor ``"fixed"``.
     """
-    from ..sim.mujoco.placed import run_placed_grasp
+    from ..sim.mujoco.deformable import placed_rig
     from ..sim.mujoco.rig import run_grasp
 
     if rig not in ("placed", "fixed"):
@@ -191,7 +192,7 @@ def grasp_cases(
     out = []
     for obj in objects:
         rec = (
-            run_placed_grasp(obj, settings).record if rig == "placed" else run_grasp(obj, settings)
+            placed_rig(obj, settings).run().record if rig == "placed" else run_grasp(obj, settings)
         )
         fingers = rec.fingers()
         g = np.asarray(rec.settings.gravity, float)

@@ -23,8 +23,9 @@ Cases:
 
   Force magnitudes ``U[0.25, 0.75]`` N (the paper's Sec. V), tendon force
   ``U[4, 10]`` N, friction coefficient ``mu = 0.5``.
-* **MuJoCo grasps** (:mod:`handmodel.sim.mujoco.rig`, when MuJoCo is installed):
-  every 10th recorded sample of the paper's three cylinder grasps (tendon force above
+* **MuJoCo grasps** (:mod:`handmodel.sim.mujoco.placed`, when MuJoCo is installed):
+  every 10th recorded sample of the paper's three cylinder grasps, each object placed by
+  the closing fingers and the soft one deformable (tendon force above
   1 N, motion slow enough that the recorded balance closes to 1 % of ``|r f|``), both
   fingers, each object's samples with its own simulation's fingers (one
   :class:`Cases` per object and finger, pooled); the true force is MuJoCo's
@@ -307,7 +308,8 @@ def _setup(seed: int, n_cases: int, sizes: dict[str, int]) -> dict:
         "cases_kept": sizes,
         "truth": "quasi-static equilibria (handmodel.sim.quasistatic), interior only; "
         "MuJoCo grasps: every 10th quasi-static sample (balance closes to 1e-2 |r f|) of "
-        "each cylinder grasp, with that grasp's own fingers, both fingers, friction 1, "
+        "each cylinder grasp (placed by the hand; the soft one a ring of sprung pads), with "
+        "that grasp's own fingers, both fingers, friction 1, "
         "located fit_tolerance 1e-2",
         "timing": "wall-clock build + solve per family divided by its size, this run",
     }

@@ -22,7 +22,7 @@ from ..description.geometry import shapes
 from ..designs import softhand
 from ..estimation.estimator import ContactEstimator
 from ..exceptions import ParameterError, ViewerError
-from ..sim.mujoco.free_object import PALM_DOWN
+from ..sim.mujoco.deformable import placed_rig
 from ..sim.mujoco.objects import (
     CONTACT_THRESHOLD,
     OBJECTS,
@@ -30,7 +30,7 @@ from ..sim.mujoco.objects import (
     GraspObject,
     SimSettings,
 )
-from ..sim.mujoco.placed import PLACED_SETTINGS, PlacedGraspRecord, PlacedObjectRig
+from ..sim.mujoco.placed import PALM_FACE, PLACED_SETTINGS, PlacedGraspRecord
 from ..sim.mujoco.record import GraspRecord, gripper_fingers
 from ..sim.mujoco.rig import GripperRig
 from ._common import write_json
@@ -219,9 +219,11 @@ def plot_postures(comparisons: Sequence[GraspComparison], path: str | Path):
             )
         for s_i, side in enumerate(SIDES):
             _draw_finger(ax, robot, fingers[side], cmp, s_i)
+        if "object_x" in rec.joint_names:  # placed by the hand: the palm face it meets
+            ax.axhline(PALM_FACE, color="0.35", lw=2)
         ax.set_aspect("equal")
         ax.set_xlim(-0.055, 0.055)
-        ax.set_ylim(-0.005, 0.075)
+        ax.set_ylim(-0.02, 0.075)
         ax.set_title(f"{rec.name}, f = {rec.f[-1]:.1f} N", fontsize=9)
         ax.set_xlabel("x [m]")
         ax.tick_params(labelsize=7)
@@ -344,11 +346,7 @@ def reproduce_grasps(
     comparisons, summaries = [], []
     images, render_note = [], "MuJoCo offscreen images in grasps_mujoco.png"
     for obj in progress_bar(list(objects), progress, desc="grasps", unit="object"):
-        sim = (
-            PlacedObjectRig(obj, settings=settings)
-            if rig == "placed"
-            else GripperRig(obj, settings)
-        )
+        sim = placed_rig(obj, settings) if rig == "placed" else GripperRig(obj, settings)
         run = sim.run()
         rec = run.record if isinstance(run, PlacedGraspRecord) else run
         if render_note.startswith("MuJoCo"):
@@ -360,7 +358,7 @@ def reproduce_grasps(
         comparisons.append(cmp)
         summaries.append(cmp.summary())
         if isinstance(run, PlacedGraspRecord):
-            summaries[-1]["placement"] = placement_summary(run)
+            summaries[-1]["placement"] = placement_summary(run, cmp)
         if verbose:
             rest = "at rest" if rec.at_rest else "NOT at rest"
             print(
@@ -422,10 +420,13 @@ _RIG_TEXT = {
 }
 
 
-def placement_summary(run: PlacedGraspRecord) -> dict:
+def placement_summary(run: PlacedGraspRecord, cmp: GraspComparison) -> dict:
     """Numbers for JSON about an object placed by the hand: mass, start and end of its
-    axis, how far the hand moved it, the palm's final force on it, and the balance of
-    every force on it (contacts and weight, and their moment about its axis)."""
+    axis, how far the hand moved it, the palm's final force on it, the balance of every
+    force on it (contacts and weight, and their moment about its axis), and the largest
+    change of a true normal force from the support's release to the end [N]."""
+    after = run.record.time > run.release_time
+    drift = np.abs(cmp.true_normal[after] - cmp.true_normal[-1]).max()
     return {
         "mass_kg": run.mass,
         "start_m": run.start.tolist(),
@@ -438,6 +439,7 @@ def placement_summary(run: PlacedGraspRecord) -> dict:
         "palm_force_final_N": run.palm_force[-1].tolist(),
         "force_balance_N": run.object_balance()[[0, 2]].tolist(),
         "moment_balance_N_m": float(run.object_moment()[1]),
+        "true_normal_drift_after_release_N": float(drift),
     }
 
 
@@ -445,8 +447,9 @@ def placement_summary(run: PlacedGraspRecord) -> dict:
 #: hold still lasts until the grasp is at rest).
 QUICK_SETTINGS = SimSettings(ramp_time=1.0, settle_time=0.3)
 
-#: :data:`QUICK_SETTINGS` for the placed rig (palm down).
-PLACED_QUICK_SETTINGS = dataclasses.replace(QUICK_SETTINGS, gravity=PALM_DOWN)
+#: The quick ramp and hold of :data:`QUICK_SETTINGS` with the placed rig's
+#: :data:`~handmodel.sim.mujoco.placed.PLACED_SETTINGS` (palm down).
+PLACED_QUICK_SETTINGS = dataclasses.replace(PLACED_SETTINGS, ramp_time=1.0, settle_time=0.3)
 
 
 def reproduce(out, *, quick: bool = False, progress: bool | None = None) -> list[Path]:

@@ -8,16 +8,17 @@ touches only the object, frictionless), where :class:`Placement` puts it: off th
 gripper's centre line, clear of the extended fingers. Nothing else holds it: the
 closing fingers push it across the support and lift it off it, and the grasp puts it
 where it ends. Once the fingers hold it (``Placement.release_time``, by default the end
-of the tendon ramp) the support is withdrawn (its contacts switched off) and the object
-hangs in the fingers alone until every joint, the object's three included, is slower
-than ``SimSettings.rest_speed``. At rest the true contact forces of the phalanges then
-balance the object's weight: the sum of the forces and of their moments about its axis
-vanish (:meth:`PlacedGraspRecord.object_balance`).
+of the tendon ramp) the support is withdrawn (its contacts switched off), and the
+phalanges and the palm face (:data:`PALM_FACE`, which the fingers pull some objects
+against) alone hold it until every joint, the object's three included, is slower than
+``SimSettings.rest_speed``. At rest its contact forces then balance its weight: the sum
+of the forces and of their moments about its axis vanish
+(:meth:`PlacedGraspRecord.object_balance`, :meth:`PlacedGraspRecord.object_moment`).
 
 Gravity is :data:`~handmodel.sim.mujoco.free_object.PALM_DOWN` (``+z`` in the palm
 frame): the gripper grasps the object from above and the object hangs in the closed
 fingers. With the palm up the phalanges' normals all push the object toward the palm
-(which touches nothing) and only friction could hold it.
+and it would lie on the palm face rather than in the fingers.
 """
 
 from __future__ import annotations
@@ -45,8 +46,10 @@ __all__ = [
     "run_placed_grasp",
 ]
 
-#: The placed rig's default settings: :class:`SimSettings` with the palm down.
-PLACED_SETTINGS = SimSettings(gravity=PALM_DOWN)
+#: The placed rig's default settings: :class:`SimSettings` with the palm down and 100
+#: noslip iterations (with the many contacts of a compliant object, 10 leave friction
+#: creeping at 1e-4 to 1e-3 rad/s).
+PLACED_SETTINGS = SimSettings(gravity=PALM_DOWN, noslip_iterations=100)
 
 #: Height of the palm face the object meets, palm frame [m]: 16 mm below the finger
 #: bases (the fingers stand on mounts), 1 mm below the 60 mm cylinders as they rest.
@@ -144,8 +147,9 @@ class PlacedGraspRecord:
             fingers lift it, and after the release).
         palm_force: (T, 3) the palm's force on the object [N] (zero unless the fingers
             press it against the palm).
-        world_moment: (T, 3) the moment of the support's and the palm's forces about
-            the object's axis point [N m].
+        world_moment: (T, 3) the moment of the support's and the palm's forces and of
+            the object's weight about its axis point [N m] (the weight's is zero unless
+            the centre of mass leaves the axis, as a deformed object's does).
         release_time: When the support was withdrawn [s].
     """
 
@@ -241,6 +245,12 @@ class PlacedObjectRig(GripperRig):
         self._poses: list[np.ndarray] = []
         self._palm = self._id("GEOM", "object_palm")
         self._object_body = self._id("BODY", "object_body")
+        m = self.model
+        inside = {self._object_body}
+        for b in range(m.nbody):  # parents come before their children
+            if m.body_parentid[b] in inside:
+                inside.add(b)
+        self._object_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] in inside}
         self._world: list[np.ndarray] = []
 
     # ------------------------------------------------------------------ MJCF
@@ -283,8 +293,8 @@ class PlacedObjectRig(GripperRig):
             solimp="0.99 0.999 0.001",
             rgba="0.4 0.4 0.4 0.5",
         )
-        # the palm's face z = 0, which the object cannot pass (the fingers are not
-        # tested against it: they never reach it)
+        # the palm's face at PALM_FACE, which the object cannot pass (the fingers touch
+        # no part of the palm, as in the fixed rig)
         ET.SubElement(
             world,
             "geom",
@@ -315,7 +325,11 @@ class PlacedObjectRig(GripperRig):
     def _record(self, rows: dict[str, list]) -> None:
         super()._record(rows)  # after mj_forward: contacts consistent with the state
         self._poses.append(self.data.qpos[self._qpos].copy())
-        self._world.append(self._world_wrenches())
+        w = self._world_wrenches()
+        d = self.data
+        arm = d.subtree_com[self._object_body] - d.xpos[self._object_body]
+        w[1, 1] += np.cross(arm, self.placement.mass * np.asarray(self.settings.gravity))
+        self._world.append(w)
 
     def _world_wrenches(self) -> np.ndarray:
         """(2, 2, 3) the support's and the palm's force on the object [N] and its moment
@@ -328,7 +342,7 @@ class PlacedObjectRig(GripperRig):
             c = d.contact[i]
             pair = (int(c.geom1), int(c.geom2))
             for k, g in enumerate((self._support, self._palm)):
-                if g in pair and self._object_geom in pair:
+                if g in pair and (pair[0] in self._object_geoms or pair[1] in self._object_geoms):
                     mujoco.mj_contactForce(m, d, i, out)
                     by_geom1 = np.asarray(c.frame).reshape(3, 3).T @ out[:3]
                     f = by_geom1 if pair[0] == g else -by_geom1

@@ -18,7 +18,12 @@ import handmodel as hm
 from handmodel.designs import softhand
 from handmodel.paper.cases import grasp_cases
 from handmodel.paper.compare import evaluate
-from handmodel.paper.grasps import PLACED_QUICK_SETTINGS, QUICK_SETTINGS, compare
+from handmodel.paper.grasps import (
+    PLACED_QUICK_SETTINGS,
+    QUICK_SETTINGS,
+    compare,
+    reproduce_grasps,
+)
 from handmodel.sim.mujoco.deformable import PadRing, PadRingRig, placed_rig
 from handmodel.sim.mujoco.objects import (
     CONTACT_THRESHOLD,
@@ -172,6 +177,10 @@ def test_placed_rig_bad_inputs():
         PadRing(pads=4)
     with pytest.raises(hm.ParameterError, match="do not fit"):
         PadRingRig("soft60", ring=PadRing(travel=0.02))
+    with pytest.raises(hm.ParameterError, match="rig must be"):
+        reproduce_grasps("unused", rig="mount")
+    with pytest.raises(hm.ParameterError, match="rig must be"):
+        grasp_cases(rig="mount")
 
 
 @pytest.mark.parametrize("name", list(OBJECTS))

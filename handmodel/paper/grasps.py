@@ -414,7 +414,9 @@ _RIG_TEXT = {
         "(gravity +z in the palm frame): it rests on a frictionless support off the "
         "centre line, the closing fingers move it, the support is withdrawn at the end of "
         "the ramp and the fingers (and the palm, 16 mm below the finger bases) alone hold "
-        "it; 'placement' gives its start, end and the balance of the forces on it."
+        "it; 'placement' gives its start, end and the balance of the forces on it. A soft "
+        "object is deformable: a rigid core under 16 pads on critically damped radial "
+        "springs (deformable.PadRingRig)."
     ),
     "fixed": "Each object is held by a mount in a fixed place, palm up.",
 }

@@ -29,7 +29,7 @@ __all__ = ["STIFF_CONTACT", "PadRing", "PadRingRig", "placed_rig"]
 
 #: The contact law of the pads and the core: the rigid cylinders' stiff contact (the
 #: compliance is the pads' springs, not the contact).
-STIFF_CONTACT = {"solref": "0.002 1", "solimp": "0.99 0.999 0.001"}
+STIFF_CONTACT: dict[str, str] = {"solref": "0.002 1", "solimp": "0.99 0.999 0.001"}
 
 
 @dataclass(frozen=True)
@@ -118,24 +118,22 @@ class PadRingRig(PlacedObjectRig):
                 stiffness=repr(ring.stiffness),
                 damping=repr(ring.damping),
             )
-            attrs = {
-                a: geom.get(a)
-                for a in ("contype", "conaffinity", "condim", "priority", "friction")
+            attrs: dict[str, str] = {
+                "name": f"object_pad{k}_geom",
+                "type": "capsule",
+                "size": repr(rp),
+                "fromto": _mjcf._fmt([0.0, -half, 0.0, 0.0, half, 0.0]),
+                "mass": repr(ring.pad_mass),
+                "rgba": "0.9 0.65 0.35 0.8",
             }
-            ET.SubElement(
-                pad,
-                "geom",
-                name=f"object_pad{k}_geom",
-                type="capsule",
-                size=repr(rp),
-                fromto=_mjcf._fmt([0.0, -half, 0.0, 0.0, half, 0.0]),
-                mass=repr(ring.pad_mass),
-                rgba="0.9 0.65 0.35 0.8",
-                **{a: v for a, v in attrs.items() if v is not None},
-                **STIFF_CONTACT,
-            )
-        for a, v in STIFF_CONTACT.items():
-            geom.set(a, v)
+            for key in ("contype", "conaffinity", "condim", "priority", "friction"):
+                value = geom.get(key)
+                if value is not None:
+                    attrs[key] = value
+            attrs.update(STIFF_CONTACT)
+            ET.SubElement(pad, "geom", attrs)
+        for key, v in STIFF_CONTACT.items():
+            geom.set(key, v)
         return _mjcf.to_string(root)
 
     def pad_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

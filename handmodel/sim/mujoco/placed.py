@@ -364,6 +364,10 @@ class PlacedObjectRig(GripperRig):
         pose = np.array(self._poses)
         pose[:, :2] += np.asarray(self.placement.start)
         end = (float(pose[-1, 0]), float(pose[-1, 1]))
+        if self.object is None:  # set in __init__: this rig always holds an object
+            raise ParameterError(
+                "a placed-object rig needs an object: pass one of the names in OBJECTS"
+            )
         record = dataclasses.replace(record, object=dataclasses.replace(self.object, center=end))
         world = np.array(self._world)
         return PlacedGraspRecord(

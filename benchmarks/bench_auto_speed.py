@@ -31,7 +31,7 @@ def main(argv=None) -> int:
     P = softhand.DEFAULTS
     priors = [("shipped", bundled_prior("softhand"))]
     priors += [(str(p), ContactPrior.load(p)) for p in args.prior]
-    print(f"{'prior':40s} {'positions x ratios':>18s} {'N':>6s} {'samples/s':>10s}")
+    print(f"{'prior':40s} {'candidates':>18s} {'N':>6s} {'samples/s':>10s}")
     for label, prior in priors:
         est = hm.ContactEstimator(s.finger(), P.ligament(), P.r, method="auto", prior=prior)
         est.estimate(s.q[:5], s.f[:5], s.g[:5])
@@ -41,8 +41,10 @@ def main(argv=None) -> int:
             est.estimate(s.q, s.f, s.g)
             best = max(best, s.size / (time.perf_counter() - t0))
         shape = f"{prior.locations.shape[1]}x{prior.ratios.shape[1]}"
+        if prior.joint:
+            shape += f", joint {max(len(c.weights) for c in prior.joint)}"
         print(f"{label:40s} {shape:>18s} {s.size:6d} {best:10.0f}")
-    extra = " ".join(f"--prior {p}" for p in args.prior)
+    extra = ("--prior " + " ".join(str(p) for p in args.prior)) if args.prior else ""
     print(f"\nrerun: {sys.executable} benchmarks/bench_auto_speed.py --data {args.data} {extra}")
     return 0
 

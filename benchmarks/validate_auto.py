@@ -3,7 +3,8 @@
 The validation protocol of :mod:`handmodel.sim.fit_prior`: about 20 % of the training
 runs are held out (:func:`~handmodel.sim.fit_prior.validation_split`); each candidate
 setting (positions ``L`` and ratios ``R`` per phalanx, ``LxRs``: force scales per
-touching subset; ``.../s/w``: the torque noise a mixture with a second component of
+touching subset; ``LxRjK``: ``K`` joint candidates per touching subset;
+``.../s/w``: the torque noise a mixture with a second component of
 ``s`` times the scale and weight ``w``) is fitted on the other runs
 (:func:`~handmodel.sim.fit_prior.fit_structure`), its torque noise calibrated on the
 validation runs (:func:`~handmodel.sim.fit_prior.calibrate_noise`), and scored there
@@ -35,12 +36,14 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--grid",
         nargs="*",
-        default=["3x3", "3x2", "2x3", "2x2", "2x2s", "2x2/3/0.2"],
-        help="LxR[s][/s/w]",
+        default=["2x2", "2x2j8", "2x2j16", "2x2j32", "2x2j48", "2x2j64"],
+        help="LxR[s][jK][/s/w]",
     )
     ap.add_argument("--designs", nargs="*", default=list(dataset.DESIGNS))
+    ap.add_argument("--points", nargs="*", default=["mean", "median", "geomedian"])
     args = ap.parse_args(argv)
-    print(f"{'design':14s} {'LxR':>11s} {'noise':>8s} {'N':>5s} {'median rel':>10s} ", end="")
+    print(f"{'design':14s} {'LxR':>11s} {'point':>9s} {'noise':>8s} {'N':>5s} ", end="")
+    print(f"{'median rel':>10s} ", end="")
     print(f"{'detect':>7s} {'cover90':>8s} {'(touching)':>10s} {'samples/s':>10s}")
     for design in args.designs:
         train = dataset.load_samples(args.data / f"{design}_train.npz")
@@ -48,6 +51,7 @@ def main(argv=None) -> int:
         idx = np.arange(0, val.size, args.every)
         for spec in args.grid:
             shape, *tail = spec.split("/")
+            shape, _, joint = shape.partition("j")
             by_subset = shape.endswith("s")
             shape = shape.rstrip("s")
             L, R = (int(v) for v in shape.split("x"))
@@ -55,26 +59,30 @@ def main(argv=None) -> int:
             if tail:  # LxR/s/w: a second noise component of scale s and weight w
                 s2, w2 = float(tail[0]), float(tail[1])
                 mix = {"scales": (1.0, s2), "weights": (1.0 - w2, w2)}
-            prior = fit_structure(fit, locations=L, ratios=R, by_subset=by_subset)
+            prior = fit_structure(
+                fit, locations=L, ratios=R, by_subset=by_subset, joint=int(joint or 0)
+            )
             noise = calibrate_noise(prior, val, **mix)
-            est = hm.ContactEstimator(
-                val.finger(),
-                P.ligament(),
-                P.r,
-                method="auto",
-                prior=prior,
-                torque_noise=TorqueNoise(noise, mix["scales"], mix["weights"]),
-            )
-            t0 = time.perf_counter()
-            res = est.estimate(val.q[idx], val.f[idx], val.g[idx])
-            rate = len(idx) / (time.perf_counter() - t0)
-            m = score(res, val.normal[idx], val.vectors[idx])
-            print(
-                f"{design:14s} {spec:>11s} {noise:8.2e} {len(idx):5d} {m['median']:10.3f} "
-                f"{m['detection']:7.3f} {m['coverage']:8.3f} {m['coverage_touching']:10.3f} "
-                f"{rate:10.0f}",
-                flush=True,
-            )
+            for point in args.points:
+                est = hm.ContactEstimator(
+                    val.finger(),
+                    P.ligament(),
+                    P.r,
+                    method="auto",
+                    prior=prior,
+                    torque_noise=TorqueNoise(noise, mix["scales"], mix["weights"]),
+                    point=point,
+                )
+                t0 = time.perf_counter()
+                res = est.estimate(val.q[idx], val.f[idx], val.g[idx])
+                rate = len(idx) / (time.perf_counter() - t0)
+                m = score(res, val.normal[idx], val.vectors[idx])
+                print(
+                    f"{design:14s} {spec:>11s} {point:>9s} {noise:8.2e} {len(idx):5d} "
+                    f"{m['median']:10.3f} {m['detection']:7.3f} {m['coverage']:8.3f} "
+                    f"{m['coverage_touching']:10.3f} {rate:10.0f}",
+                    flush=True,
+                )
     print(f"\nrerun: {sys.executable} benchmarks/validate_auto.py --data {args.data}")
     return 0
 

@@ -3,7 +3,9 @@
 **Model.** A finger's torques ``tau = r f - E(q) - G(q)`` [N m] are explained by a
 *contact hypothesis* ``h``: a set ``S`` of touching phalanges and, for each, a
 position ``u_j`` on its palmar segment and a tangential-to-normal ratio ``gamma_j``
-(candidates and their probabilities from a :class:`~handmodel.estimation.prior.ContactPrior`).
+(candidates and their probabilities from a :class:`~handmodel.estimation.prior.ContactPrior`:
+per-phalanx grids, or joint candidates of the touching subset, each with its own force
+scales: :mod:`handmodel.estimation._hypotheses`).
 Given ``h`` the torques are linear in the normal forces ``n_S``::
 
     tau = A_h n_S + e,    A_h[:, j] = (1 - u_j) Na_j + u_j Nb_j + gamma_j T_j,
@@ -34,8 +36,9 @@ sample at all).
 **Outputs.** Per phalanx: the contact probability (the exact posterior mass of the
 hypotheses in which it touches), and, from ``draws`` samples of the posterior (a
 hypothesis by weight among the ``top`` most probable, then its truncated Gaussian
-``n_S >= 0``, exactly by rejection or else by Gibbs sampling), the posterior mean
-normal and tangential forces [N], the force-weighted mean position ``u``, and the
+``n_S >= 0``, exactly by rejection or else by Gibbs sampling), the normal and
+tangential forces [N] (posterior mean, or median: ``point``,
+:mod:`handmodel.estimation._point`), the force-weighted mean position ``u``, and the
 central credible interval of the normal force at ``level``. Monte Carlo error: the
 means to about ``std / sqrt(draws)``. The draws of each sample are seeded by ``seed``
 and the sample's own torques, so results repeat and do not depend on the batch a
@@ -47,16 +50,16 @@ The noise and the prior are both replaceable: pass a :class:`TorqueNoise` and a
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 from scipy.special import logsumexp, ndtr, ndtri
 
 from ..exceptions import ParameterError
+from ._hypotheses import Group, groups
 from ._orthant import log_orthant, upper_bound
+from ._point import check_point, point_estimate
 from ._small_spd import spd_inverse
 from .prior import ContactPrior
 from .relaxed import SurfaceColumns
@@ -90,6 +93,8 @@ class Posterior:
         moments: (N, m, 3) ``E[n (1 - u)]``, ``E[n u]``, ``E[t]`` [N]: the weights of
             the columns ``Na, Nb, T`` in the posterior mean torque.
         draw_mass: (N,) posterior mass of the hypotheses the draws come from.
+        point: The point estimate ``forces`` and ``tangential`` are (``"mean"``,
+            ``"median"``, ``"geomedian"``: :mod:`handmodel.estimation._point`).
     """
 
     forces: np.ndarray
@@ -102,74 +107,7 @@ class Posterior:
     log_evidence: np.ndarray
     moments: np.ndarray
     draw_mass: np.ndarray
-
-
-# ---------------------------------------------------------------------- hypotheses
-@dataclass(frozen=True)
-class _Group:
-    """The hypotheses with ``k`` touching phalanges."""
-
-    k: int
-    members: np.ndarray  # (H, k) phalanx indices
-    loc: np.ndarray  # (H, k) location index
-    ratio: np.ndarray  # (H, k) ratio index
-    log_prior: np.ndarray  # (H,)
-    mask: np.ndarray  # (H,) subset bit mask
-
-
-def _groups(prior: ContactPrior) -> tuple[_Group, ...]:
-    return _cached_groups(_prior_key(prior))
-
-
-def _prior_key(prior: ContactPrior):
-    return (
-        prior.subsets.tobytes(),
-        prior.locations.shape,
-        prior.location_weights.tobytes(),
-        prior.ratio_weights.tobytes(),
-        prior.ratios.shape[1],
-    )
-
-
-@lru_cache(maxsize=16)
-def _cached_groups(key) -> tuple[_Group, ...]:
-    subsets = np.frombuffer(key[0])
-    m, L = key[1]
-    lw = np.frombuffer(key[2]).reshape(m, L)
-    R = key[4]
-    rw = np.frombuffer(key[3]).reshape(m, R)
-    out = []
-    for k in range(4):
-        mem, loc, rat, lp, mk = [], [], [], [], []
-        for combo in itertools.combinations(range(m), k):
-            mask = sum(1 << j for j in combo)
-            if subsets[mask] <= 0:
-                continue
-            base = math.log(subsets[mask])
-            for choice in itertools.product(range(L * R), repeat=k):
-                li = [c // R for c in choice]
-                ri = [c % R for c in choice]
-                w = base + sum(
-                    math.log(max(lw[j, a], 1e-300)) + math.log(max(rw[j, b], 1e-300))
-                    for j, a, b in zip(combo, li, ri)
-                )
-                mem.append(combo)
-                loc.append(li)
-                rat.append(ri)
-                lp.append(w)
-                mk.append(mask)
-        if mem:
-            out.append(
-                _Group(
-                    k,
-                    np.array(mem, int).reshape(len(mem), k),
-                    np.array(loc, int).reshape(len(mem), k),
-                    np.array(rat, int).reshape(len(mem), k),
-                    np.array(lp),
-                    np.array(mk, int),
-                )
-            )
-    return tuple(out)
+    point: str = "mean"
 
 
 # ---------------------------------------------------------------------- weights
@@ -177,7 +115,7 @@ def _cached_groups(key) -> tuple[_Group, ...]:
 class _Fitted:
     """One group's per-sample Gaussian posteriors and log weights."""
 
-    group: _Group
+    group: Group
     log_weight: np.ndarray  # (Nc, H)
     mean: np.ndarray  # (Nc, H, k)
     cov: np.ndarray  # (Nc, H, k, k)
@@ -191,17 +129,15 @@ def _fit_chunk(cols: SurfaceColumns, sl: slice, tau, prior: ContactPrior, std) -
     dN = cols.Nb[sl] / std[None, :, None] - Na
     T = cols.T[sl] / std[None, :, None]
     out = []
-    for g in _groups(prior):
+    for g in groups(prior):
         H, k = g.members.shape
         if k == 0:
             lw = const[:, None] + g.log_prior[None, :]
             out.append(_Fitted(g, lw, np.zeros((len(tw), H, 0)), np.zeros((len(tw), H, 0, 0))))
             continue
-        u = prior.locations[g.members, g.loc]  # (H, k)
-        gam = prior.ratios[g.members, g.ratio]
-        A = Na[:, :, g.members] + u * dN[:, :, g.members] + gam * T[:, :, g.members]
+        A = Na[:, :, g.members] + g.u * dN[:, :, g.members] + g.gamma * T[:, :, g.members]
         A = np.moveaxis(A, 1, 2)  # (Nc, H, n, k)
-        d = prior.scales(g.mask, g.members) ** 2  # (H, k)
+        d = g.scale**2  # (H, k)
         Lam = np.einsum("shik,shil->shkl", A, A)
         Lam = Lam + d[None, :, :, None] ** -1 * np.eye(k)
         b = np.einsum("shik,si->shk", A, tw)
@@ -281,7 +217,7 @@ def _fit_mixture(
 
 
 def _chunks(N: int, prior: ContactPrior, noise: TorqueNoise):
-    per = sum(len(g.log_prior) * max(g.k, 1) ** 2 for g in _groups(prior))
+    per = sum(len(g.log_prior) * max(g.k, 1) ** 2 for g in groups(prior))
     per *= sum(1 for w in noise.weights if w > 0)
     size = max(1, int(4e6 // max(per, 1)))
     return [slice(i, min(i + size, N)) for i in range(0, N, size)]
@@ -298,6 +234,7 @@ def contact_posterior(
     draws: int = 200,
     top: int = 48,
     seed: int = 0,
+    point: str = "mean",
 ) -> Posterior:
     """The posterior over contact explanations of each sample (module docstring).
 
@@ -310,6 +247,9 @@ def contact_posterior(
         draws: Posterior draws per sample (>= 10).
         top: Draw from this many most probable hypotheses per sample.
         seed: Seed of the draws.
+        point: The point estimate of the forces and tangential forces from the draws:
+            ``"mean"``, ``"median"`` or ``"geomedian"``
+            (:mod:`handmodel.estimation._point`); the moments are the means whatever it is.
 
     Raises:
         ParameterError: A prior for another number of phalanges, or bad options.
@@ -318,6 +258,7 @@ def contact_posterior(
         raise ParameterError(f"level must be in (0, 1), got {level}")
     if int(draws) < 10:
         raise ParameterError(f"draws must be >= 10, got {draws}")
+    check_point(point)
     _check(cols, tau, prior, noise)
     N, m = len(tau), prior.phalanges
     S = int(draws)
@@ -345,9 +286,10 @@ def contact_posterior(
     moments = np.stack(
         [(n * (1 - uu)).mean(axis=1), (n * uu).mean(axis=1), (gam * n).mean(axis=1)], axis=-1
     )
+    forces, tangential = point_estimate(n, gam * n, point)
     return Posterior(
-        forces=n.mean(axis=1),
-        tangential=(gam * n).mean(axis=1),
+        forces=forces,
+        tangential=tangential,
         location=location,
         probability=np.clip(probability, 0.0, 1.0),
         interval=interval,
@@ -356,6 +298,7 @@ def contact_posterior(
         log_evidence=out["logz"],
         moments=moments,
         draw_mass=out["mass"],
+        point=point,
     )
 
 
@@ -416,8 +359,8 @@ def _chunk_posterior(cols, sl, tau, prior, noise, S, top, seed, out) -> None:
         for c in range(g.k):
             j = g.members[local, c]
             n[s_i, d_i, j] = x[:, c]
-            u[s_i, d_i, j] = prior.locations[j, g.loc[local, c]]
-            gam[s_i, d_i, j] = prior.ratios[j, g.ratio[local, c]]
+            u[s_i, d_i, j] = g.u[local, c]
+            gam[s_i, d_i, j] = g.gamma[local, c]
     out["n"][sl], out["u"][sl], out["g"][sl] = n, u, gam
     out["subsets"][sl], out["logz"][sl], out["mass"][sl] = sub, logz, mass
 

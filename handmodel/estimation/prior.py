@@ -17,6 +17,12 @@ finger, each a small linear model of the torques (:mod:`handmodel.estimation.pos
   given ``subset_force_scale``, with the scale of ``j`` in the touching subset
   (``subset_force_scale[mask, j]``: a phalanx alone on the object presses harder
   than one of three);
+* **joint candidates per touching subset** (optional, ``joint``): for a subset, ``K``
+  candidate explanations of all its phalanges at once (their positions, ratios and
+  force scales, with probabilities: :class:`SubsetCandidates`), which carry what the
+  per-phalanx grids cannot: the phalanges of one grasp share the object's friction,
+  and their tangential forces and positions go together; subsets without them use
+  the grids;
 * **torque noise** ``noise_std`` [N m]: the standard deviation of what no explanation
   accounts for (sensing noise, and the model's own error: positions and ratios between
   the candidates), Gaussian or a scale mixture (``noise_scales``, ``noise_weights``:
@@ -38,10 +44,12 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import ParameterError
+from ._point import check_point
 
 __all__ = [
     "BUNDLED_PRIORS",
     "ContactPrior",
+    "SubsetCandidates",
     "bundled_prior",
 ]
 
@@ -52,6 +60,9 @@ BUNDLED_PRIORS = {
 }
 #: A phalanx touches above this normal force [N] (as in the grasp experiments).
 CONTACT_THRESHOLD = 0.05
+#: The file formats :meth:`ContactPrior.from_dict` reads (``/2`` adds ``joint`` and
+#: ``point``).
+FORMATS = ("handmodel.auto_prior/1", "handmodel.auto_prior/2")
 
 
 def _vector(name: str, value, shape=None, *, positive=False, unit=True) -> np.ndarray:
@@ -79,6 +90,60 @@ def _probabilities(name: str, value, shape) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
+class SubsetCandidates:
+    """Joint candidate explanations of one touching subset (``k`` phalanges, base to tip).
+
+    Attributes:
+        mask: The subset's bit mask (bit ``j``: phalanx ``j`` touches), 1 to 3 bits.
+        locations: (K, k) positions ``u`` in [0, 1] of the touching phalanges.
+        ratios: (K, k) their tangential-to-normal ratios ``t / n`` [-].
+        weights: (K,) probabilities of the candidates given the subset (sum to 1).
+        force_scale: (K, k) half-normal scales of their normal forces [N].
+    """
+
+    mask: int
+    locations: np.ndarray
+    ratios: np.ndarray
+    weights: np.ndarray
+    force_scale: np.ndarray
+
+    def __post_init__(self) -> None:
+        mask = int(self.mask)
+        k = bin(mask).count("1")
+        if not (mask > 0 and k <= 3):
+            raise ParameterError(
+                f"SubsetCandidates.mask must have 1 to 3 bits set (touching phalanges), "
+                f"got {self.mask}"
+            )
+        w = _probabilities(f"joint[{mask}].weights", self.weights, None)
+        if w.ndim != 1:
+            raise ParameterError(f"ContactPrior.joint[{mask}].weights must be (K,), got {w.shape}")
+        shape = (len(w), k)
+        loc = _vector(f"joint[{mask}].locations", self.locations, shape)
+        if np.any((loc < 0) | (loc > 1)):
+            raise ParameterError(f"ContactPrior.joint[{mask}].locations must be in [0, 1]")
+        object.__setattr__(self, "mask", mask)
+        object.__setattr__(self, "locations", loc)
+        object.__setattr__(self, "ratios", _vector(f"joint[{mask}].ratios", self.ratios, shape))
+        object.__setattr__(self, "weights", w)
+        object.__setattr__(
+            self,
+            "force_scale",
+            _vector(f"joint[{mask}].force_scale", self.force_scale, shape, positive=True),
+        )
+
+    def to_dict(self) -> dict:
+        """A JSON-ready mapping (SI units)."""
+        return {
+            "mask": self.mask,
+            "locations": self.locations.tolist(),
+            "ratios": self.ratios.tolist(),
+            "weights": self.weights.tolist(),
+            "force_scale_N": self.force_scale.tolist(),
+        }
+
+
+@dataclass(frozen=True, eq=False)
 class ContactPrior:
     """A prior over the contact explanations of one finger (see the module docstring).
 
@@ -101,6 +166,11 @@ class ContactPrior:
         subset_force_scale: (2^m, m) half-normal scale [N] of each phalanx's normal
             force in each touching subset (bit mask), or ``None``: ``force_scale``
             whatever the subset.
+        joint: Joint candidates of some touching subsets (:class:`SubsetCandidates`,
+            one per mask at most), or ``None``: the per-phalanx grids for every subset.
+        point: The point estimate of the forces chosen with this prior (``"mean"``,
+            ``"median"``, ``"geomedian"``: :mod:`handmodel.estimation._point`), used
+            unless the estimator is told another.
     """
 
     subsets: np.ndarray
@@ -116,6 +186,8 @@ class ContactPrior:
     noise_scales: tuple[float, ...] = (1.0,)
     noise_weights: tuple[float, ...] = (1.0,)
     subset_force_scale: np.ndarray | None = None
+    joint: tuple[SubsetCandidates, ...] | None = None
+    point: str = "mean"
 
     def __post_init__(self) -> None:
         loc = _vector("locations", self.locations)
@@ -168,6 +240,20 @@ class ContactPrior:
             sfs = _vector("subset_force_scale", self.subset_force_scale, (2**m, m), positive=True)
             object.__setattr__(self, "subset_force_scale", sfs)
         object.__setattr__(self, "friction_range", (lo, hi))
+        object.__setattr__(self, "point", check_point(self.point))
+        if self.joint is not None:
+            joint = tuple(self.joint)
+            if not all(isinstance(c, SubsetCandidates) for c in joint):
+                raise ParameterError(
+                    "ContactPrior.joint must be a tuple of SubsetCandidates (or None)"
+                )
+            masks = [c.mask for c in joint]
+            if len(set(masks)) != len(masks) or max(masks, default=0) >= 2**m:
+                raise ParameterError(
+                    f"ContactPrior.joint: one entry per subset of the {m} phalanges, got "
+                    f"masks {masks}"
+                )
+            object.__setattr__(self, "joint", joint)
         if self.lengths is not None:
             ln = _vector("lengths", self.lengths, (m,), positive=True)
             object.__setattr__(self, "lengths", tuple(ln.tolist()))
@@ -231,7 +317,7 @@ class ContactPrior:
     def to_dict(self) -> dict:
         """A JSON-ready mapping (SI units)."""
         return {
-            "format": "handmodel.auto_prior/1",
+            "format": FORMATS[0] if self.joint is None and self.point == "mean" else FORMATS[1],
             "source": self.source,
             "subsets": self.subsets.tolist(),
             "locations": self.locations.tolist(),
@@ -247,6 +333,8 @@ class ContactPrior:
             "subset_force_scale_N": None
             if self.subset_force_scale is None
             else self.subset_force_scale.tolist(),
+            **({} if self.joint is None else {"joint": [c.to_dict() for c in self.joint]}),
+            **({} if self.point == "mean" else {"point": self.point}),
         }
 
     @classmethod
@@ -256,11 +344,21 @@ class ContactPrior:
         Raises:
             ParameterError: A key missing or a value malformed (naming it and ``where``).
         """
-        if not isinstance(data, dict) or data.get("format") != "handmodel.auto_prior/1":
+        if not isinstance(data, dict) or data.get("format") not in FORMATS:
+            got = data.get("format") if isinstance(data, dict) else type(data).__name__
             raise ParameterError(
-                f"{where}: not a handmodel auto prior (format handmodel.auto_prior/1)"
+                f"{where}: not a handmodel auto prior (format {' or '.join(FORMATS)}, got "
+                f"{got!r}); a newer format needs a newer handmodel"
             )
         try:
+            joint = data.get("joint")
+            if joint is not None:
+                joint = tuple(
+                    SubsetCandidates(
+                        c["mask"], c["locations"], c["ratios"], c["weights"], c["force_scale_N"]
+                    )
+                    for c in joint
+                )
             return cls(
                 data["subsets"],
                 data["locations"],
@@ -275,6 +373,8 @@ class ContactPrior:
                 tuple(data.get("noise_scales", (1.0,))),
                 tuple(data.get("noise_weights", (1.0,))),
                 data.get("subset_force_scale_N"),
+                joint,
+                str(data.get("point", "mean")),
             )
         except KeyError as e:
             raise ParameterError(f"{where}: missing key {e.args[0]!r}") from None

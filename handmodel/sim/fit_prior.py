@@ -6,8 +6,9 @@ carved out of the training samples by run (:func:`validation_split`: about 20 % 
 training runs, whole runs, so no grasp has samples on both sides); the held-out split
 (:mod:`handmodel.sim.dataset`) is never used to choose anything and is evaluated once,
 at the end (``benchmarks/bench_auto.py``). The choices: the number of candidate
-positions and ratios (``benchmarks/validate_auto.py`` compares them on the validation
-split) and the torque noise (calibrated by :func:`fit_prior` on the validation split).
+positions and ratios and of joint candidates per touching subset
+(``benchmarks/validate_auto.py`` compares them on the validation split) and the torque
+noise (calibrated by :func:`fit_prior` on the validation split).
 """
 
 from __future__ import annotations
@@ -26,9 +27,11 @@ from ..estimation.relaxed import phalanx_surfaces, surface_columns
 from ..exceptions import ParameterError
 
 __all__ = [
+    "JOINT",
     "LOCATIONS",
     "NOISE_SCALES",
     "NOISE_WEIGHTS",
+    "POINT",
     "RATIOS",
     "calibrate_noise",
     "fit_prior",
@@ -45,6 +48,11 @@ NOISE_SCALES = (1.0,)
 NOISE_WEIGHTS = (1.0,)
 #: Force scales per touching subset in the shipped priors (the same).
 BY_SUBSET = False
+#: Joint candidates per touching subset of the shipped priors, per design (the same;
+#: 0: none, the per-phalanx grids only).
+JOINT = {"softhand": 32, "softhand_long": 16}
+#: The point estimate of the shipped priors, per design (the same; :attr:`ContactPrior.point`).
+POINT = {"softhand": "geomedian", "softhand_long": "median"}
 
 
 def validation_split(samples, fraction: float = 0.2, seed: int = 0):
@@ -86,6 +94,7 @@ def fit_structure(
     pseudo_count: float = 0.5,
     noise_std: float = 1e-3,
     by_subset: bool = BY_SUBSET,
+    joint: int = 0,
 ) -> ContactPrior:
     """Every part of the prior but the noise, from the samples' frequencies.
 
@@ -101,7 +110,14 @@ def fit_structure(
     * force scales: the half-normal maximum-likelihood scale ``sqrt(mean(n^2))`` over
       each phalanx's contacts; with ``by_subset``, also per touching subset, shrunk
       toward the phalanx's scale as ``pseudo_count * 10`` contacts at that scale would;
-    * friction range: that of the simulated objects.
+    * friction range: that of the simulated objects;
+    * with ``joint`` > 0, joint candidates per touching subset
+      (:class:`~handmodel.estimation.prior.SubsetCandidates`): the k-means centres of
+      the contacts' ``(u_j, t_j / n_j)`` over the subset's phalanges together, the
+      paper's point ``(u*, 0)`` a fixed centre, ``joint`` centres in all, each weighed
+      by its share of the subset's samples (plus ``pseudo_count``) and with the force
+      scales of its own samples (shrunk toward the phalanx's scale as
+      ``pseudo_count * 10`` contacts at that scale would).
     """
     if int(locations) < 1 or int(ratios) < 1:
         raise ParameterError(f"locations and ratios must be >= 1, got {locations}, {ratios}")
@@ -145,9 +161,66 @@ def fit_structure(
                 if mask >> j & 1:
                     n2 = samples.normal[rows, j] ** 2
                     sfs[mask, j] = math.sqrt((n2.sum() + c * scale[j] ** 2) / (len(n2) + c))
+    cands = None
+    if joint:
+        features = np.stack([np.nan_to_num(samples.location, nan=0.5), ratio], axis=-1)
+        cands = _joint(features, samples.normal, masks, anchors, scale, int(joint), pseudo_count)
     return ContactPrior(
-        subsets, loc, lw, grid, rw, scale, noise_std, fr, source, lengths, (1.0,), (1.0,), sfs
+        subsets,
+        loc,
+        lw,
+        grid,
+        rw,
+        scale,
+        noise_std,
+        fr,
+        source,
+        lengths,
+        (1.0,),
+        (1.0,),
+        sfs,
+        cands,
     )
+
+
+def _joint(features, normal, masks, anchors, scale, count: int, pseudo_count: float):
+    """The :class:`SubsetCandidates` of every touching subset with samples
+    (:func:`fit_structure`); ``features`` (N, m, 2): each contact's ``(u, t / n)``."""
+    from ..estimation.prior import SubsetCandidates
+    from ._clusters import kmeans_fixed
+
+    m = features.shape[1]
+    c = 10.0 * pseudo_count
+    out = []
+    for mask in range(1, 2**m):
+        members = [j for j in range(m) if mask >> j & 1]
+        rows = masks == mask
+        if len(members) > 3 or not rows.any():
+            continue
+        pts = features[rows][:, members, :].reshape(int(rows.sum()), -1)
+        fixed = np.ravel([[anchors[j], 0.0] for j in members])
+        centres, labels = kmeans_fixed(pts, fixed, count, seed=mask)
+        K, k = len(centres), len(members)
+        counts = np.bincount(labels, minlength=K) + pseudo_count
+        n2 = normal[rows][:, members] ** 2
+        fs = np.empty((K, k))
+        for i in range(K):
+            mine = n2[labels == i]
+            if len(mine) + c > 0:
+                fs[i] = np.sqrt((mine.sum(axis=0) + c * scale[members] ** 2) / (len(mine) + c))
+            else:  # a candidate without samples: the phalanges' own scales
+                fs[i] = scale[members]
+        centres = centres.reshape(K, k, 2)
+        out.append(
+            SubsetCandidates(
+                mask,
+                np.clip(centres[..., 0], 0.0, 1.0),
+                centres[..., 1],
+                counts / counts.sum(),
+                fs,
+            )
+        )
+    return tuple(out)
 
 
 def calibrate_noise(
@@ -203,17 +276,21 @@ def fit_prior(
     noise_scales: tuple[float, ...] = NOISE_SCALES,
     noise_weights: tuple[float, ...] = NOISE_WEIGHTS,
     by_subset: bool = BY_SUBSET,
+    joint: int | None = None,
+    point: str | None = None,
 ) -> ContactPrior:
     """Fit a prior to simulated grasps (:class:`handmodel.sim.dataset.GraspSamples`).
 
     The validation protocol (module docstring): the runs are split
     (:func:`validation_split`, ``validation`` of them held out); the structure
     (:func:`fit_structure`: subsets, ``locations`` positions and ``ratios`` ratios per
-    phalanx, force scales, ``by_subset`` or not) is fitted on the rest, and the torque
-    noise calibrated on ``calibration_size`` validation samples (:func:`calibrate_noise`:
-    the coverage of the ``level`` credible intervals closest to ``level``; the noise a
-    scale mixture of ``noise_scales`` and ``noise_weights``). The returned prior has the structure
-    refitted on every sample with that noise.
+    phalanx, force scales, ``by_subset`` or not, ``joint`` candidates per touching
+    subset, by default :data:`JOINT` of the samples' design) is fitted on the rest, and
+    the torque noise calibrated on ``calibration_size`` validation samples
+    (:func:`calibrate_noise`: the coverage of the ``level`` credible intervals closest
+    to ``level``; the noise a scale mixture of ``noise_scales`` and ``noise_weights``).
+    The returned prior has the structure refitted on every sample with that noise, and
+    the point estimate ``point`` (by default :data:`POINT` of the samples' design).
     """
     fit, val = validation_split(samples, validation, seed)
     opts: dict[str, Any] = {
@@ -221,6 +298,7 @@ def fit_prior(
         "ratios": ratios,
         "pseudo_count": pseudo_count,
         "by_subset": by_subset,
+        "joint": JOINT.get(samples.design, 0) if joint is None else int(joint),
     }
     noise = calibrate_noise(
         fit_structure(fit, **opts),
@@ -233,7 +311,12 @@ def fit_prior(
         weights=noise_weights,
     )
     prior = fit_structure(samples, noise_std=noise, **opts)
-    return replace(prior, noise_scales=tuple(noise_scales), noise_weights=tuple(noise_weights))
+    return replace(
+        prior,
+        noise_scales=tuple(noise_scales),
+        noise_weights=tuple(noise_weights),
+        point=POINT.get(samples.design, "mean") if point is None else point,
+    )
 
 
 def _centres(values: np.ndarray, centre: float, count: int, pseudo_count: float):

@@ -3,8 +3,9 @@
 The solver is :func:`handmodel.estimation.posterior.contact_posterior` (see
 :mod:`handmodel.estimation.posterior` for the model, the noise and the marginal
 likelihood; :mod:`handmodel.estimation.prior` for the prior). ``forces`` are the
-posterior mean normal forces; ``details`` a :class:`PosteriorDetails` with the contact
-probabilities and credible intervals.
+posterior mean, median or geometric median of the normal forces (option ``point``, by
+default the one chosen with the prior: :attr:`ContactPrior.point`); ``details`` a
+:class:`PosteriorDetails` with the contact probabilities and credible intervals.
 
 The prior: ``prior=None`` takes the shipped prior whose finger has the same phalanx
 lengths (within 0.5 mm) as the estimator's (the bundled SoftHand finger, or its 20 mm
@@ -102,6 +103,12 @@ def _check_seed(value) -> int:
     return int(value)
 
 
+def _check_point(value) -> str:
+    from .._point import check_point
+
+    return check_point(value)
+
+
 def prior_for(finger: Finger, prior=None) -> ContactPrior:
     """The prior ``"auto"`` uses for ``finger`` (see the module docstring)."""
     from ..prior import BUNDLED_PRIORS, ContactPrior, bundled_prior
@@ -149,15 +156,17 @@ def solve(problem: EstimationProblem, estimator: ContactEstimator) -> Solution:
         level=opts["level"],
         draws=opts["draws"],
         seed=opts["seed"],
+        point=opts["point"] or prior.point,
     )
-    mo = post.moments
+    # the torques of the forces returned, at the points returned (for the mean: the
+    # posterior mean torque, as forces * location is E[n u])
+    where = np.where(np.isfinite(post.location), post.location, cols.anchor[None, :])
     residual = (
-        np.einsum("nik,nk->ni", cols.Na, mo[..., 0])
-        + np.einsum("nik,nk->ni", cols.Nb, mo[..., 1])
-        + np.einsum("nik,nk->ni", cols.T, mo[..., 2])
+        np.einsum("nik,nk->ni", cols.Na, post.forces * (1 - where))
+        + np.einsum("nik,nk->ni", cols.Nb, post.forces * where)
+        + np.einsum("nik,nk->ni", cols.T, post.tangential)
         - problem.tau
     )
-    where = np.where(np.isfinite(post.location), post.location, cols.anchor[None, :])
     points = cols.a + where[..., None] * (cols.b - cols.a)
     details = PosteriorDetails(
         tangential=post.tangential,
@@ -194,6 +203,11 @@ METHOD = Method(
         Option("level", "probability of the credible intervals", 0.9, check=_check_level),
         Option("draws", "posterior draws per sample", 200, check=_check_draws),
         Option("seed", "seed of the posterior draws", 0, check=_check_seed),
+        Option(
+            "point",
+            "point estimate of the forces: mean, median or geomedian (None: the prior's)",
+            check=_check_point,
+        ),
     ),
     details=PosteriorDetails,
     surfaces=True,

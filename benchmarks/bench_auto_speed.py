@@ -77,7 +77,7 @@ def main(argv=None) -> int:
     P = softhand.DEFAULTS
     priors = [("shipped", bundled_prior("softhand"))]
     priors += [(str(p), ContactPrior.load(p)) for p in args.prior]
-    head = f"{'prior':24s} {'cands':>6s} {'solver':>10s} {'N':>6s}"
+    head = f"{'prior':24s} {'cands':>9s} {'solver':>10s} {'N':>6s}"
     cols = f"{'batch/s wall':>12s} {'batch/s CPU':>12s} {'p50 [ms]':>9s} {'p99 [ms]':>9s}"
     print(f"{head} {cols} {'p99 CPU [ms]':>12s}")
     rates = {}
@@ -95,16 +95,18 @@ def main(argv=None) -> int:
             p50, p99 = np.percentile(steps, [50, 99]) * 1e3
             c99 = np.percentile(steps_cpu, 99) * 1e3
             shape = f"{prior.locations.shape[1]}x{prior.ratios.shape[1]}"
+            if prior.joint:
+                shape += f"+{max(len(c.weights) for c in prior.joint)}j"
             rates[label, solver] = s.size / cpu
             print(
-                f"{label:24s} {shape:>6s} {solver:>10s} {s.size:6d} {s.size / wall:12.0f} "
+                f"{label:24s} {shape:>9s} {solver:>10s} {s.size:6d} {s.size / wall:12.0f} "
                 f"{s.size / cpu:12.0f} {p50:9.3f} {p99:9.3f} {c99:12.3f}"
             )
     for label, _ in priors:
         if (label, "reference") in rates and (label, "compiled") in rates:
             ratio = rates[label, "compiled"] / rates[label, "reference"]
             print(f"{label}: compiled / reference (CPU): {ratio:.1f}x")
-    extra = " ".join(f"--prior {p}" for p in args.prior)
+    extra = ("--prior " + " ".join(str(p) for p in args.prior)) if args.prior else ""
     print(
         f"\nrerun: {sys.executable} benchmarks/bench_auto_speed.py --data {args.data} "
         f"--threads {args.threads} --stream {args.stream} {extra}".rstrip()

@@ -185,20 +185,60 @@ def test_two_force_mean_is_the_truncated_gaussian_mean_by_quadrature(rng):
 
 
 def test_means_agree_with_the_numpy_path_within_monte_carlo_error(rng):
-    """The Monte Carlo error of the compiled means measured over seeds; the NumPy
-    path's (same law, as many draws) is taken equal to it."""
+    """Both paths' means over seeds, their Monte Carlo errors measured over the seeds."""
     prior = bundled_prior("softhand")
     noise = TorqueNoise(prior.noise_std, prior.noise_scales, prior.noise_weights)
     cols = _synthetic_columns(rng, 15, 3, 3)
     tau = _from_prior(rng, cols, prior, prior.noise_std)
     S, seeds = 1000, 8
     runs = [compiled_posterior(cols, tau, prior, noise, draws=S, seed=k) for k in range(seeds)]
-    ref = contact_posterior(cols, tau, prior, noise, draws=S)
+    refs = [contact_posterior(cols, tau, prior, noise, draws=S, seed=k) for k in range(seeds)]
     for field in ("forces", "tangential"):
         got = np.stack([getattr(r, field) for r in runs])
-        sd = got.std(axis=0, ddof=1)  # one run's Monte Carlo error
-        se = np.sqrt(sd**2 / seeds + sd**2)
-        assert np.all(np.abs(got.mean(axis=0) - getattr(ref, field)) < 5 * se + 1e-6), field
+        ref = np.stack([getattr(r, field) for r in refs])
+        se = np.sqrt((got.var(axis=0, ddof=1) + ref.var(axis=0, ddof=1)) / seeds)
+        assert np.all(np.abs(got.mean(axis=0) - ref.mean(axis=0)) < 5 * se + 1e-6), field
+
+
+@pytest.mark.parametrize("point", ["median", "geomedian"])
+def test_point_estimates_agree_with_the_numpy_path_and_come_from_the_kept_draws(point, rng):
+    """The compiled median and geometric median over seeds against the NumPy path's;
+    in blocks of POINT_BLOCK samples (set small here) equal to the whole batch; their
+    moments (and so probabilities, location) those of the mean run with the same seed."""
+    prior = bundled_prior("softhand")
+    noise = TorqueNoise(prior.noise_std, prior.noise_scales, prior.noise_weights)
+    cols = _synthetic_columns(rng, 15, 3, 3)
+    tau = _from_prior(rng, cols, prior, prior.noise_std)
+    S, seeds = 1000, 8
+    runs = [
+        compiled_posterior(cols, tau, prior, noise, draws=S, seed=k, point=point)
+        for k in range(seeds)
+    ]
+    refs = [
+        contact_posterior(cols, tau, prior, noise, draws=S, seed=k, point=point)
+        for k in range(seeds)
+    ]
+    for field in ("forces", "tangential"):
+        got = np.stack([getattr(r, field) for r in runs])
+        ref = np.stack([getattr(r, field) for r in refs])
+        se = np.sqrt((got.var(axis=0, ddof=1) + ref.var(axis=0, ddof=1)) / seeds)
+        assert np.all(np.abs(got.mean(axis=0) - ref.mean(axis=0)) < 5 * se + 1e-6), field
+    mean = compiled_posterior(cols, tau, prior, noise, draws=S, seed=0)
+    np.testing.assert_array_equal(runs[0].moments, mean.moments)
+    np.testing.assert_array_equal(runs[0].location, mean.location)
+    assert runs[0].point == point and np.any(runs[0].forces != mean.forces)
+
+
+def test_point_estimates_in_blocks_equal_the_whole_batch(monkeypatch, rng):
+    prior = bundled_prior("softhand")
+    noise = TorqueNoise(prior.noise_std)
+    cols = _synthetic_columns(rng, 23, 3, 3)
+    tau = _from_prior(rng, cols, prior, prior.noise_std)
+    whole = compiled_posterior(cols, tau, prior, noise, draws=40, point="geomedian")
+    monkeypatch.setattr(posterior_compiled, "POINT_BLOCK", 5)
+    blocks = compiled_posterior(cols, tau, prior, noise, draws=40, point="geomedian")
+    for field in ("forces", "tangential", "interval", "subsets", "moments"):
+        np.testing.assert_array_equal(getattr(blocks, field), getattr(whole, field))
 
 
 def test_draws_repeat_whatever_the_batch_and_the_seed_changes_them(rng):
@@ -279,10 +319,12 @@ def test_a_three_force_orthant_far_in_the_tail_is_stable_and_right():
 
 
 # ---------------------------------------------------------------------- stream
-def test_the_stream_equals_the_batch_sample_by_sample(softhand_finger, rng):
+@pytest.mark.parametrize("point", [None, "mean", "median"])
+def test_the_stream_equals_the_batch_sample_by_sample(softhand_finger, rng, point):
+    """``point=None``: the shipped prior's own point estimate (the geometric median)."""
     from handmodel.estimation.auto_stream import AutoStreamingEstimator
 
-    est = hm.ContactEstimator(softhand_finger, P.ligament(), P.r, method="auto")
+    est = hm.ContactEstimator(softhand_finger, P.ligament(), P.r, method="auto", point=point)
     q = rng.uniform(0.2, 1.0, (12, 3))
     f = rng.uniform(2.0, 10.0, 12)
     g = np.array([0.0, -9.81, 0.0])
@@ -297,6 +339,8 @@ def test_the_stream_equals_the_batch_sample_by_sample(softhand_finger, rng):
         assert abs(stream.log_evidence - d.log_evidence[s]) < 1e-9
         if np.array_equal(stream.tau, batch.tau[s]):  # the same bits: the same draws
             np.testing.assert_allclose(forces, batch.forces[s], rtol=1e-12, atol=1e-15)
+            tangential = batch.details.tangential[s]
+            np.testing.assert_allclose(stream.tangential, tangential, rtol=1e-12, atol=1e-15)
             np.testing.assert_allclose(stream.interval, d.interval[s], rtol=1e-12, atol=1e-15)
 
 

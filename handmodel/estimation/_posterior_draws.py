@@ -190,7 +190,8 @@ def _quantile(a, q):
 @nb.njit(**_JIT)
 def _sample(lw, mean, cov, H, hk, hidx, hw, hmember, hmask, top, S, state, qlo, qhi, out, sc):
     """Normalise, then draw and reduce one sample (``out``: its output rows)."""
-    forces, moments, interval, subsets = out[0], out[1], out[2], out[3]
+    forces, moments, interval, subsets, dn, dt = out[0], out[1], out[2], out[3], out[4], out[5]
+    keep = dn.shape[1] == S  # keep the draws (normal, tangential): a point estimate
     nbuf, Ls, Ps, done, x, spare, col, chains, started = sc
     HC = lw.shape[0]
     m = forces.shape[0]
@@ -221,6 +222,8 @@ def _sample(lw, mean, cov, H, hk, hidx, hw, hmember, hmask, top, S, state, qlo, 
     for d in range(S):
         for j in range(m):
             nbuf[j, d] = 0.0
+            if keep:
+                dt[j, d] = 0.0
         u = _uniform(state)
         lo, hi = 0, K  # the first cum >= u: the count of cum < u
         while lo < hi:
@@ -243,6 +246,8 @@ def _sample(lw, mean, cov, H, hk, hidx, hw, hmember, hmask, top, S, state, qlo, 
         )
         for c in range(k):
             nbuf[hmember[h, c], d] = x[c]
+            if keep:
+                dt[hmember[h, c], d] = hw[h, c, T - 1] * x[c]  # gamma n
             for t in range(T):
                 moments[hidx[h, c, t]] += hw[h, c, t] * x[c]
     for p in range(moments.shape[0]):
@@ -259,6 +264,9 @@ def _sample(lw, mean, cov, H, hk, hidx, hw, hmember, hmask, top, S, state, qlo, 
                 col[zeros] = 0.0
                 zeros += 1
         forces[j] = s / S
+        if keep:
+            for d in range(S):
+                dn[j, d] = nbuf[j, d]
         col[zeros:].sort()
         interval[j, 0] = _quantile(col, qlo)
         interval[j, 1] = _quantile(col, qhi)
@@ -270,7 +278,8 @@ def _run(B, tau, hyp, std, logw, opts, outs, lo, hi):
     """Samples ``lo:hi``: weights, normaliser, draws, reductions."""
     hk, hidx, hw, hd, hlogp, groups, hmember, hmask = hyp
     draws, top, seed, qlo, qhi = opts
-    forces, moments, interval, subsets, logz, mass = outs
+    forces, moments, interval, subsets, logz, mass, dn, dt = outs
+    rows = dn.shape[0] == tau.shape[0]  # draws kept: row s is sample s's (else all row 0)
     H = hk.shape[0]
     C = std.shape[0]
     S = int(draws)
@@ -298,7 +307,8 @@ def _run(B, tau, hyp, std, logw, opts, outs, lo, hi):
         moments[s, :] = 0.0
         _seed(int(seed), tau[s], state)
         sc[5][1] = 0.0  # no spare normal across samples
-        out = (forces[s], moments[s], interval[s], subsets[s])
+        r = s if rows else 0
+        out = (forces[s], moments[s], interval[s], subsets[s], dn[r], dt[r])
         logz[s], mass[s] = _sample(
             lw, mean, cov, H, hk, hidx, hw, hmember, hmask, K, S, state, qlo, qhi, out, sc
         )

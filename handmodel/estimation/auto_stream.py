@@ -30,6 +30,7 @@ import numpy as np
 
 from ..exceptions import FingerError, OptionalDependencyError, ParameterError
 from ..model.backends.planar import PlanarChain
+from ._point import point_estimate
 from .estimator import ContactEstimator
 from .streaming import StreamingEstimator
 
@@ -44,9 +45,11 @@ class AutoStreamingEstimator:
             ``"auto"`` or ``"compiled"``), on a finger with a compiled planar model.
 
     Attributes:
-        forces: (m,) posterior mean normal force of each phalanx on the object [N] (a
+        forces: (m,) posterior point estimate (mean, median or geometric median: the
+            ``point`` option) of the normal force of each phalanx on the object [N] (a
             buffer overwritten by each :meth:`update`).
-        tangential: (m,) posterior mean tangential force along each segment [N].
+        tangential: (m,) the same point estimate of the tangential force along each
+            segment [N].
         probability: (m,) posterior probability that each phalanx touches.
         interval: (m, 2) central credible interval of each normal force [N].
         subsets: (2^m,) posterior probability of each contact subset (bit mask).
@@ -125,10 +128,13 @@ class AutoStreamingEstimator:
             np.zeros(1),
             np.zeros(1),
         )
+        self._point = opts["point"] or prior.point
+        S = int(opts["draws"]) if self._point != "mean" else 0  # draws kept for the point
+        self._kept = (np.zeros((1, m, S)), np.zeros((1, m, S)))
         self.forces = self._outs[0][0]
         self.interval = self._outs[2][0]
         self.subsets = self._outs[3][0]
-        self.tangential = self._outs[1][0, 2 * m :]
+        self.tangential = np.zeros(m)
         self.probability = np.zeros(m)
         self.tau = self._tau[0]
         self._masks = np.arange(2**m)
@@ -147,7 +153,7 @@ class AutoStreamingEstimator:
             g: (3,) gravity in the base frame [m/s^2]; ``None``: no gravity.
 
         Returns:
-            (m,) posterior mean normal force of each phalanx on the object [N]: the
+            (m,) point estimate of the normal force of each phalanx on the object [N]: the
             buffer :attr:`forces`, overwritten by the next call (copy it to keep it).
 
         Raises:
@@ -162,7 +168,14 @@ class AutoStreamingEstimator:
         self._maps(self._out[0], self._Na, self._Nb, self._T)
         B = self._B[0]
         B[:, :m], B[:, m : 2 * m], B[:, 2 * m :] = self._Na[0], self._Nb[0], self._T[0]
-        self._run(self._B, self._tau, self._hyp, self._std, self._logw, self._opts, self._outs)
+        outs = self._outs + self._kept
+        self._run(self._B, self._tau, self._hyp, self._std, self._logw, self._opts, outs)
+        if self._point == "mean":
+            self.tangential[:] = self._outs[1][0, 2 * m :]
+        else:
+            dn, dt = (np.moveaxis(d, 1, 2) for d in self._kept)
+            n_point, t_point = point_estimate(dn, dt, self._point)
+            self.forces[:], self.tangential[:] = n_point[0], t_point[0]
         sub = self.subsets
         for j in range(m):
             self.probability[j] = min(max(float(sub[(self._masks >> j) & 1 == 1].sum()), 0.0), 1.0)

@@ -26,7 +26,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..exceptions import OptionalDependencyError, ParameterError
-from .posterior import Posterior, _check, _groups, _prior_key
+from ._hypotheses import _Key
+from ._hypotheses import groups as hypothesis_groups
+from ._point import check_point, point_estimate
+from .posterior import Posterior, _check
 from .prior import ContactPrior
 from .relaxed import SurfaceColumns
 from .torque_noise import TorqueNoise
@@ -113,43 +116,38 @@ class Hypotheses:
 
 
 def hypothesis_arrays(prior: ContactPrior) -> Hypotheses:
-    """The hypotheses of ``prior`` (the same, in the same groups, as the NumPy path's)."""
-    return _cached_arrays(_prior_key(prior), prior)
-
-
-def _cached_arrays(key, prior: ContactPrior) -> Hypotheses:
-    cache_key = (key, prior.locations.tobytes(), prior.ratios.tobytes(), _scale_bytes(prior))
-    hit = _ARRAYS.get(cache_key)
+    """The hypotheses of ``prior`` (the same, in the same groups, as the NumPy path's:
+    :func:`handmodel.estimation._hypotheses.groups`)."""
+    key = _Key(prior)
+    hit = _ARRAYS.get(key)
     if hit is None:
-        hit = _ARRAYS[cache_key] = _build(prior)
+        hit = _ARRAYS[key] = _build(prior)
         if len(_ARRAYS) > 16:
             _ARRAYS.pop(next(iter(_ARRAYS)))
     return hit
 
 
-def _scale_bytes(prior: ContactPrior) -> bytes:
-    sfs = prior.subset_force_scale
-    return prior.force_scale.tobytes() + (b"" if sfs is None else sfs.tobytes())
-
-
 _ARRAYS: dict = {}
+
+#: Samples whose draws are kept at once for a point estimate other than the mean
+#: (2 x POINT_BLOCK x m x draws floats: about 20 MB for 3 phalanges, 200 draws).
+POINT_BLOCK = 2048
 
 
 def _build(prior: ContactPrior) -> Hypotheses:
     m = prior.phalanges
     ks, idx, wts, var, logp, member, mask, groups = [], [], [], [], [], [], [], [0]
-    for g in _groups(prior):
+    for g in hypothesis_groups(prior):
         H, k = g.members.shape
         i3 = np.zeros((H, 3, 3), np.int64)
         w3 = np.zeros((H, 3, 3))
         v3 = np.ones((H, 3))
         mem = np.zeros((H, 3), np.int64)
         if k:
-            u = prior.locations[g.members, g.loc]
-            gam = prior.ratios[g.members, g.ratio]
+            u, gam = g.u, g.gamma
             i3[:, :k] = np.stack([g.members, m + g.members, 2 * m + g.members], axis=-1)
             w3[:, :k] = np.stack([1.0 - u, u, gam], axis=-1)
-            v3[:, :k] = prior.scales(g.mask, g.members) ** 2
+            v3[:, :k] = g.scale**2
             mem[:, :k] = g.members
         ks.append(np.full(H, k, np.int64))
         idx.append(i3)
@@ -182,10 +180,13 @@ def compiled_posterior(
     draws: int = 200,
     top: int = 48,
     seed: int = 0,
+    point: str = "mean",
     threads: bool = True,
 ) -> Posterior:
     """:func:`~handmodel.estimation.posterior.contact_posterior`, compiled (same
-    arguments; ``threads``: blocks of samples on numba's threads).
+    arguments; ``threads``: blocks of samples on numba's threads). For a ``point``
+    other than the mean the draws are kept, :data:`POINT_BLOCK` samples at a time, and
+    reduced by :func:`handmodel.estimation._point.point_estimate`, as the reference's.
 
     Raises:
         ParameterError: A prior for another number of phalanges, or bad options.
@@ -196,6 +197,7 @@ def compiled_posterior(
     if int(draws) < 10:
         raise ParameterError(f"draws must be >= 10, got {draws}")
     _check(cols, tau, prior, noise)
+    check_point(point)
     if compiled_reason():
         raise OptionalDependencyError("numba", "fast", "the compiled posterior")
     kern = _kernel()
@@ -207,6 +209,8 @@ def compiled_posterior(
     comps = noise.components(n)
     std = np.ascontiguousarray(np.stack([c[0] for c in comps]), float)
     logw = np.array([c[1] for c in comps])
+    S = int(draws)
+    keep = point != "mean"
     outs = (
         np.zeros((N, m)),
         np.zeros((N, 3 * m)),
@@ -215,18 +219,34 @@ def compiled_posterior(
         np.zeros(N),
         np.zeros(N),
     )
-    opts = (float(int(draws)), float(top), float(seed), (1 - level) / 2, (1 + level) / 2)
-    run = kern.run_parallel if threads and N > kern.BLOCK else kern.run_serial
-    run(basis, tau, hyp.kernel_tuple(), std, logw, opts, outs)
+    opts = (float(S), float(top), float(seed), (1 - level) / 2, (1 + level) / 2)
+    step = POINT_BLOCK if keep else max(N, 1)
+    # the kept draws (samples, m, S); for the mean none (one empty row, never written)
+    shape = (min(step, N), m, S) if keep else (1, m, 0)
+    dn, dt = np.zeros(shape), np.zeros(shape)
+    tangential = np.zeros((N, m))
+    for lo in range(0, N, step):
+        hi = min(N, lo + step)
+        kept = (dn[: hi - lo], dt[: hi - lo]) if keep else (dn, dt)
+        part = tuple(o[lo:hi] for o in outs) + kept
+        run = kern.run_parallel if threads and hi - lo > kern.BLOCK else kern.run_serial
+        run(basis[lo:hi], tau[lo:hi], hyp.kernel_tuple(), std, logw, opts, part)
+        if keep:
+            n_draws = np.moveaxis(dn[: hi - lo], 1, 2)  # (samples, S, m)
+            t_draws = np.moveaxis(dt[: hi - lo], 1, 2)
+            outs[0][lo:hi], tangential[lo:hi] = point_estimate(n_draws, t_draws, point)
     forces, mom, interval, subsets, logz, mass = outs
     moments = np.moveaxis(mom.reshape(N, 3, m), 1, 2)
+    if not keep:
+        tangential = moments[..., 2].copy()
     masks = np.arange(2**m)
     probability = np.stack([subsets[:, (masks >> j) & 1 == 1].sum(axis=1) for j in range(m)], 1)
     with np.errstate(invalid="ignore", divide="ignore"):
-        location = np.where(forces > 0, moments[..., 1] / forces, np.nan)
+        total = moments[..., 0] + moments[..., 1]  # E[n (1 - u)] + E[n u]: the mean force
+        location = np.where(total > 0, moments[..., 1] / total, np.nan)
     return Posterior(
         forces=forces,
-        tangential=moments[..., 2].copy(),
+        tangential=tangential,
         location=location,
         probability=np.clip(probability, 0.0, 1.0),
         interval=interval,
@@ -235,4 +255,5 @@ def compiled_posterior(
         log_evidence=logz,
         moments=moments,
         draw_mass=mass,
+        point=point,
     )

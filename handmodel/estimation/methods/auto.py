@@ -3,8 +3,9 @@
 The solver is :func:`handmodel.estimation.posterior.contact_posterior` (see
 :mod:`handmodel.estimation.posterior` for the model, the noise and the marginal
 likelihood; :mod:`handmodel.estimation.prior` for the prior). ``forces`` are the
-posterior mean normal forces; ``details`` a :class:`PosteriorDetails` with the contact
-probabilities and credible intervals.
+posterior mean, median or geometric median of the normal forces (option ``point``, by
+default the one chosen with the prior: :attr:`ContactPrior.point`); ``details`` a
+:class:`PosteriorDetails` with the contact probabilities and credible intervals.
 
 The solver: ``solver="auto"`` (default) runs the compiled posterior
 (:mod:`handmodel.estimation.posterior_compiled`) where numba is installed, else the
@@ -112,6 +113,12 @@ def _check_solver(value) -> str:
     return check_solver(value)
 
 
+def _check_point(value) -> str:
+    from .._point import check_point
+
+    return check_point(value)
+
+
 def prior_for(finger: Finger, prior=None) -> ContactPrior:
     """The prior ``"auto"`` uses for ``finger`` (see the module docstring)."""
     from ..prior import BUNDLED_PRIORS, ContactPrior, bundled_prior
@@ -166,15 +173,17 @@ def solve(problem: EstimationProblem, estimator: ContactEstimator) -> Solution:
         level=opts["level"],
         draws=opts["draws"],
         seed=opts["seed"],
+        point=opts["point"] or prior.point,
     )
-    mo = post.moments
+    # the torques of the forces returned, at the points returned (for the mean: the
+    # posterior mean torque, as forces * location is E[n u])
+    where = np.where(np.isfinite(post.location), post.location, cols.anchor[None, :])
     residual = (
-        np.einsum("nik,nk->ni", cols.Na, mo[..., 0])
-        + np.einsum("nik,nk->ni", cols.Nb, mo[..., 1])
-        + np.einsum("nik,nk->ni", cols.T, mo[..., 2])
+        np.einsum("nik,nk->ni", cols.Na, post.forces * (1 - where))
+        + np.einsum("nik,nk->ni", cols.Nb, post.forces * where)
+        + np.einsum("nik,nk->ni", cols.T, post.tangential)
         - problem.tau
     )
-    where = np.where(np.isfinite(post.location), post.location, cols.anchor[None, :])
     points = cols.a + where[..., None] * (cols.b - cols.a)
     details = PosteriorDetails(
         tangential=post.tangential,
@@ -218,6 +227,11 @@ METHOD = Method(
             "from other random draws",
             default="auto",
             check=_check_solver,
+        ),
+        Option(
+            "point",
+            "point estimate of the forces: mean, median or geomedian (None: the prior's)",
+            check=_check_point,
         ),
     ),
     details=PosteriorDetails,

@@ -20,7 +20,7 @@ pytest.importorskip("numba")
 P = softhand.DEFAULTS
 MU = 0.5
 #: Agreement of the two solvers on forces [N], locations [-] and residuals [N m].
-TOL = 1e-9
+TOL = 1e-10
 
 
 def _estimator(finger, method, solver, **kw):

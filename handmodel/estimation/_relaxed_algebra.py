@@ -15,6 +15,9 @@ from typing import Any
 import numba as nb
 
 _JIT: dict[str, Any] = {"cache": True, "error_model": "numpy", "nogil": True}
+#: Small helpers compiled into their callers: every array an outer call forwards costs
+#: two reference-count updates per call, which dominate problems this small.
+_INLINE: dict[str, Any] = {**_JIT, "inline": "always"}
 _EPS = 2.220446049250313e-16
 
 
@@ -35,7 +38,7 @@ def _orthonormalise(v, basis, k, length):
     return math.sqrt(s)
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_INLINE)
 def _lsq(A, m, cols, k, b, out, Q, R, v):
     """``out[:k]`` = least squares of ``A[:m, cols[:k]] s = b`` (Gram-Schmidt QR, twice);
     a column dependent on the previous ones (to 1e-12 of its norm) gets 0."""
@@ -81,17 +84,62 @@ def _lsq(A, m, cols, k, b, out, Q, R, v):
 
 
 @nb.njit(**_JIT)
-def _nnls(A, m, n, b, x, maxiter, ws):
-    """Lawson-Hanson NNLS of ``A[:m, :n] x = b[:m]``, ``x[:n] >= 0``; ``False`` if it
-    does not converge within ``maxiter`` inner iterations."""
-    passive, w, s, cols, Q, R, v, resid = ws
+def _nnls_tol(A, m, n):
+    """Lawson and Hanson's tolerance on the dual of ``A[:m, :n]``."""
     norm1 = 0.0
     for j in range(n):
         cs = 0.0
         for t in range(m):
             cs += abs(A[t, j])
         norm1 = max(norm1, cs)
-    tol = 10.0 * _EPS * norm1 * max(m, n)
+    return 10.0 * _EPS * norm1 * max(m, n)
+
+
+@nb.njit(**_JIT)
+def _nnls_warm(A, m, n, b, x, ws, start):
+    """Try the passive set ``start[:n]`` for the NNLS of :func:`_nnls`: the least squares
+    on it, then Lawson and Hanson's own termination test, checked explicitly (every
+    passive coefficient > 0, every other dual component <= their tolerance: the KKT
+    conditions of the problem). ``True``: it holds and ``x`` is the solution (``ws``'s
+    passive set is ``start``); ``False``: ``x`` is not set, solve cold."""
+    passive, cols, Q, R, v, resid = ws[0], ws[3], ws[4], ws[5], ws[6], ws[7]
+    tol = _nnls_tol(A, m, n)
+    k = 0
+    for j in range(n):
+        passive[j] = start[j]
+        x[j] = 0.0
+        if start[j]:
+            cols[k] = j
+            k += 1
+    if k > 0:
+        _lsq(A, m, cols, k, b, v, Q, R, resid)
+        for i in range(k):
+            if not v[i] > 0.0:  # also a dependent column (its coefficient set to 0)
+                return False
+        for i in range(k):
+            x[cols[i]] = v[i]
+    for t in range(m):
+        r = b[t]
+        for j in range(n):
+            r -= A[t, j] * x[j]
+        resid[t] = r
+    for j in range(n):
+        if not passive[j]:
+            d = 0.0
+            for t in range(m):
+                d += A[t, j] * resid[t]
+            if d > tol:
+                return False
+    return True
+
+
+@nb.njit(**_JIT)
+def _nnls(A, m, n, b, x, maxiter, ws):
+    """Lawson-Hanson NNLS of ``A[:m, :n] x = b[:m]``, ``x[:n] >= 0``; ``False`` if it
+    does not converge within ``maxiter`` inner iterations. On return ``ws[0][:n]``
+    holds the final passive set."""
+    passive, w, s, cols, Q, R, v, resid = ws
+    tol = _nnls_tol(A, m, n)
     for j in range(n):
         x[j] = 0.0
         passive[j] = False

@@ -9,13 +9,87 @@
 
 from __future__ import annotations
 
+import math
+
 import numba as nb
 import numpy as np
 
-from ._relaxed_algebra import _JIT
-from ._relaxed_kernel import NOT_CONVERGED, OK, _fit, scratch
+from ._relaxed_algebra import _INLINE, _JIT
+from ._relaxed_kernel import _GEN as GEN
+from ._relaxed_kernel import NOT_CONVERGED, OK, STAGE1, _fit, scratch
 
 __all__ = ["BLOCK", "NOT_CONVERGED", "OK", "run_parallel", "run_serial", "stream_step"]
+
+
+#: Margin of :func:`_span_bound`'s test, relative to ``|tau|``: far above round-off.
+_MARGIN = 1e-9
+
+
+@nb.njit(**_INLINE)
+def _span_bound(Na, Nb, T, Fx, s, tau, codes, anchor, mu, Q, v):
+    """Distance from ``tau`` to the span of model ``codes``'s generator columns when
+    they are fewer than the torques (else ``-1``): a lower bound on the model's
+    stage-1 residual. A column is dropped as dependent by the rule of the NNLS's least
+    squares (:func:`handmodel.estimation._relaxed_algebra._lsq`), so the bound holds for
+    the residual that NNLS computes."""
+    n, m = tau.shape[0], codes.shape[0]
+    p = 0
+    for k in range(m):
+        c = codes[k]
+        p += 0 if c == 0 else (1 if c == 1 else (4 if c == 4 else 2))
+    if p >= n:
+        return -1.0
+    k_ = 0
+    for k in range(m):
+        c = codes[k]
+        if c == 0:
+            continue
+        us = anchor[k]
+        for g in range(1 if c == 1 else (4 if c == 4 else 2)):
+            for i in range(n):
+                if c == 1:
+                    x = Fx[s, i, k]
+                elif c == 2:
+                    ns = (1.0 - us) * Na[s, i, k] + us * Nb[s, i, k]
+                    x = ns + mu * T[s, i, k] if g == 0 else ns - mu * T[s, i, k]
+                elif c == 3:
+                    x = Na[s, i, k] if g == 0 else Nb[s, i, k]
+                else:
+                    x = Na[s, i, k] if g < 2 else Nb[s, i, k]
+                    x += mu * T[s, i, k] if g % 2 == 0 else -mu * T[s, i, k]
+                v[i] = x
+            cn = 0.0
+            for i in range(n):
+                cn += v[i] * v[i]
+            cn = math.sqrt(cn)
+            for _ in range(2):
+                for j in range(k_):
+                    d = 0.0
+                    for i in range(n):
+                        d += Q[j, i] * v[i]
+                    for i in range(n):
+                        v[i] -= d * Q[j, i]
+            nrm = 0.0
+            for i in range(n):
+                nrm += v[i] * v[i]
+            nrm = math.sqrt(nrm)
+            if nrm > 1e-12 * cn:
+                for i in range(n):
+                    Q[k_, i] = v[i] / nrm
+                k_ += 1
+    for i in range(n):
+        v[i] = tau[i]
+    for _ in range(2):
+        for j in range(k_):
+            d = 0.0
+            for i in range(n):
+                d += Q[j, i] * v[i]
+            for i in range(n):
+                v[i] -= d * Q[j, i]
+    out = 0.0
+    for i in range(n):
+        out += v[i] * v[i]
+    return math.sqrt(out)
 
 
 @nb.njit(**_JIT)
@@ -38,42 +112,56 @@ def select_sample(
     sc,
     tw,
     tr,
+    state,
+    warm,
+    sq,
 ):
     """:func:`handmodel.estimation.located._select` at sample ``s``: writes the chosen
-    model's wrench and residual; returns ``(status, model index)``."""
-    n = tau.shape[0]
-    # the most relaxed model contains every other: its stage-1 residual decides first
-    st, pen, nrm = _fit(Na, Nb, T, Fx, s, tau, models[top], anchor, mu, full_rank, 0.0, tw, tr, sc)
-    if st != OK:
-        return st, top
-    if nrm > limit:
-        st, pen, nrm = _fit(
-            Na,
-            Nb,
-            T,
-            Fx,
-            s,
-            tau,
-            models[top],
-            anchor,
-            mu,
-            full_rank,
-            -1.0,
-            wrench,
-            residual,
-            sc,
-        )
-        return st, top
-    m = models.shape[1]
-    for g in range(starts.shape[0] - 1):
+    model's wrench and residual; returns ``(status, model index)``. ``state[k]``: model
+    ``k``'s stage-1 passive set, the warm start when ``warm``. A model whose columns
+    are fewer than the torques and whose span is farther from ``tau`` than ``limit``
+    (by a margin, :func:`_span_bound`) cannot explain it and is not fitted."""
+    n, m = tau.shape[0], models.shape[1]
+    tn = 0.0
+    for i in range(n):
+        tn += tau[i] * tau[i]
+    reject = limit + _MARGIN * math.sqrt(tn)
+    Q, v = sq[0], sq[1]
+    # g = -1: the most relaxed model, which contains every other: its stage-1 residual
+    # decides first (over the limit, no model explains the sample and its second stage
+    # on that stage 1 is the answer); then the groups in order (one call site of the
+    # inlined fit for all of them)
+    reuse = False
+    for g in range(-1, starts.shape[0] - 1):
+        lo, hi = (top, top + 1) if g < 0 else (starts[g], starts[g + 1])
         best, best_pen, best_nrm = -1, np.inf, np.inf
-        for k in range(starts[g], starts[g + 1]):
+        for k in range(lo, hi):
+            if g >= 0 and _span_bound(Na, Nb, T, Fx, s, tau, models[k], anchor, mu, Q, v) > reject:
+                continue
             st, pen, nrm = _fit(
-                Na, Nb, T, Fx, s, tau, models[k], anchor, mu, full_rank, limit, tw, tr, sc
+                Na,
+                Nb,
+                T,
+                Fx,
+                s,
+                tau,
+                models[k],
+                anchor,
+                mu,
+                full_rank,
+                STAGE1 if g < 0 else limit,
+                tw,
+                tr,
+                sc,
+                warm,
+                state[k],
+                False,
             )
             if st != OK:
                 return st, k
-            if nrm <= limit and (pen < best_pen or (pen == best_pen and nrm < best_nrm)):
+            if g < 0:
+                reuse = nrm > limit
+            elif nrm <= limit and (pen < best_pen or (pen == best_pen and nrm < best_nrm)):
                 best, best_pen, best_nrm = k, pen, nrm
                 for j in range(m):
                     for a in range(3):
@@ -82,8 +170,27 @@ def select_sample(
                     residual[i] = tr[i]
         if best >= 0:
             return OK, best
+        if reuse:
+            break
+    # no model explains the sample (or, by round-off, none below the top): the top's fit
     st, pen, nrm = _fit(
-        Na, Nb, T, Fx, s, tau, models[top], anchor, mu, full_rank, -1.0, wrench, residual, sc
+        Na,
+        Nb,
+        T,
+        Fx,
+        s,
+        tau,
+        models[top],
+        anchor,
+        mu,
+        full_rank,
+        -1.0,
+        wrench,
+        residual,
+        sc,
+        warm,
+        state[top],
+        reuse,
     )
     return st, top
 
@@ -108,14 +215,21 @@ def _run(
     residual,
     chosen,
     status,
+    state,
+    warm,
 ):
     """Samples ``start:stop``: one model (``starts`` empty: ``models[top]`` fitted
-    without limit, ``friction_cone``) or the selection of ``located``."""
+    without limit, ``friction_cone``) or the selection of ``located``. ``state``
+    (models, p + 1) holds each model's last stage-1 passive set and whether it came
+    from a warm start; ``warm`` (2,) bool: warm
+    starts from it at the first sample, and at the others (from the sample before)."""
     n, m = tau.shape[1], models.shape[1]
     sc = scratch(n, m)
     tw = np.zeros((m, 3))
     tr = np.zeros(n)
+    sq = (np.zeros((n, n)), np.zeros(n))
     for s in range(start, stop):
+        w = warm[0] if s == start else warm[1]
         if starts.shape[0] == 0:
             st, _, _ = _fit(
                 Na,
@@ -132,6 +246,9 @@ def _run(
                 wrench[s],
                 residual[s],
                 sc,
+                w,
+                state[top],
+                False,
             )
             k = top
         else:
@@ -154,6 +271,9 @@ def _run(
                 sc,
                 tw,
                 tr,
+                state,
+                w,
+                sq,
             )
         status[s] = st
         chosen[s] = k
@@ -181,11 +301,15 @@ def run_parallel(
     residual,
     chosen,
     status,
+    warm,
 ):
-    """:func:`_run` over every sample, blocks of :data:`BLOCK` on numba's threads."""
+    """:func:`_run` over every sample, blocks of :data:`BLOCK` on numba's threads; with
+    ``warm``, each sample but a block's first starts from the sample before."""
     N = tau.shape[0]
     blocks = (N + BLOCK - 1) // BLOCK
+    flags = np.array([False, warm])
     for b in nb.prange(blocks):
+        state = np.zeros((models.shape[0], anchor.shape[0] * GEN + 1), np.bool_)
         _run(
             Na,
             Nb,
@@ -205,6 +329,8 @@ def run_parallel(
             residual,
             chosen,
             status,
+            state,
+            flags,
         )
 
 
@@ -226,28 +352,36 @@ def run_serial(
     residual,
     chosen,
     status,
+    warm,
 ):
-    """:func:`_run` over every sample on the calling thread (one sample: a stream)."""
-    _run(
-        Na,
-        Nb,
-        T,
-        Fx,
-        tau,
-        models,
-        starts,
-        top,
-        anchor,
-        mu,
-        full_rank,
-        limits,
-        0,
-        tau.shape[0],
-        wrench,
-        residual,
-        chosen,
-        status,
-    )
+    """:func:`_run` over every sample on the calling thread, in blocks of
+    :data:`BLOCK` as :func:`run_parallel` (the same warm starts, the same results)."""
+    N = tau.shape[0]
+    flags = np.array([False, warm])
+    state = np.zeros((models.shape[0], anchor.shape[0] * GEN + 1), np.bool_)
+    for b in range((N + BLOCK - 1) // BLOCK):
+        _run(
+            Na,
+            Nb,
+            T,
+            Fx,
+            tau,
+            models,
+            starts,
+            top,
+            anchor,
+            mu,
+            full_rank,
+            limits,
+            b * BLOCK,
+            min(N, (b + 1) * BLOCK),
+            wrench,
+            residual,
+            chosen,
+            status,
+            state,
+            flags,
+        )
 
 
 @nb.njit(**_JIT)
@@ -288,9 +422,13 @@ def stream_step(
     forces,
     tangential,
     location,
+    state,
+    warm,
 ):
-    """One streamed sample: its columns from ``o``, the solve, and the per-phalanx
-    results as :func:`handmodel.estimation.relaxed.assemble` gives them."""
+    """One streamed sample: its columns from ``o``, the solve (warm-started from
+    ``state``, the passive sets of the stream's previous sample, when ``warm[0]``), and
+    the per-phalanx results as :func:`handmodel.estimation.relaxed.assemble` gives
+    them."""
     _surface_maps(o, Na, Nb, T)
     _run(
         Na,
@@ -311,6 +449,8 @@ def stream_step(
         residual,
         chosen,
         status,
+        state,
+        warm,
     )
     m = models.shape[1]
     big = 0.0

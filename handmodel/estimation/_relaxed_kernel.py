@@ -16,8 +16,13 @@ instead of a LAPACK call:
   program (Lawson and Hanson, ch. 23) solved through the NNLS of its dual, with the
   reference's fallbacks (stage-1 solution kept when the dual loses accuracy).
 
+Two exact shortcuts the reference does not take: stage 2 runs on the face of the cone
+that holds stage 1's fit only (:func:`_second_stage`), and stage 1 can start from the
+previous sample's passive set, kept only where its KKT conditions hold (:func:`_fit`).
+
 The stage-2 minimiser is unique, so both paths agree to round-off even where stage 1
-has many solutions (tests: ``tests/test_relaxed_kernel.py``). Imported on the first
+has many solutions (tests: ``tests/test_relaxed_kernel.py``,
+``tests/test_relaxed_warm.py``). Imported on the first
 compiled solve; with numba missing the module is not used (the estimators run the
 reference solver, see :mod:`handmodel.estimation.relaxed_fast`).
 
@@ -34,18 +39,26 @@ import math
 import numba as nb
 import numpy as np
 
-from ._relaxed_algebra import _JIT, _ldp, _nnls, _orthonormalise, _rank_rows
+from ._relaxed_algebra import _INLINE, _JIT, _ldp, _nnls, _nnls_warm, _orthonormalise, _rank_rows
 
 #: Ridge of the reference's second stage (:data:`handmodel.estimation.relaxed._RIDGE`).
 _SQRT_RIDGE = 1e-5
 #: Status codes of a sample.
 OK, NOT_CONVERGED = 0, 1
+#: Second stage only: it kept the stage-1 solution (a fallback, or no penalty) where
+#: stage 1 has many solutions, so the result depends on which one stage 1 returned.
+KEPT = 2
+#: ``limit`` of :func:`_fit` that asks for stage 1 only.
+STAGE1 = -2.0
+#: Columns whose stage-1 dual is below ``-_FACE`` x column norm x ``|tau|`` lie off the
+#: face of the cone that holds the fit: every stage-1 minimiser leaves them at zero.
+_FACE = 1e-9
 #: Most generators of one phalanx, penalty rows of one phalanx.
 _GEN, _ROWS = 4, 3
 
 
 # ---------------------------------------------------------------------- one model
-@nb.njit(**_JIT)
+@nb.njit(**_INLINE)
 def _generators(Na, Nb, T, Fx, s, code, k, us, mu, A, col, W, R, row, full_rank):
     """Write phalanx ``k``'s generator columns into ``A`` from column ``col``, their
     wrench map into ``W[:, col:]`` and their penalty and wrench-null rows into ``R``
@@ -102,22 +115,22 @@ def _generators(Na, Nb, T, Fx, s, code, k, us, mu, A, col, W, R, row, full_rank)
 @nb.njit(**_JIT)
 def _lexicographic(A, n, p, tau, R, r, c1, c, sc):
     """:func:`handmodel.estimation.relaxed.lexicographic_nnls` given stage 1's ``c1``;
-    writes ``c``; returns a status (:data:`OK`, :data:`NOT_CONVERGED`)."""
+    writes ``c``; returns a status (:data:`OK`, :data:`KEPT`, :data:`NOT_CONVERGED`)."""
     (basis, v, Z, RZ, M, E, Qe, Te, Ti, Gz, qf, h, w, ws, El, el, u, keep) = sc
     for j in range(p):
         c[j] = c1[j]
+    # null space of A: complete the row space's basis with the unit vectors
+    rank = _rank_rows(A, n, p, 1e-12, basis, v)
+    d = p - rank
+    if d == 0:
+        return OK  # stage 1's minimiser is unique
     anyr = False
     for i in range(r):
         for j in range(p):
             if R[i, j] != 0.0:
                 anyr = True
     if not anyr:
-        return OK
-    # null space of A: complete the row space's basis with the unit vectors
-    rank = _rank_rows(A, n, p, 1e-12, basis, v)
-    d = p - rank
-    if d == 0:
-        return OK
+        return KEPT
     k = rank
     for e in range(p):
         if k == p:
@@ -131,7 +144,7 @@ def _lexicographic(A, n, p, tau, R, r, c1, c, sc):
                 basis[k, t] = v[t] / nrm
             k += 1
     if k < p:
-        return OK  # cannot happen in exact arithmetic; keep stage 1 as the reference does
+        return KEPT  # cannot happen in exact arithmetic; keep stage 1 as the reference does
     for a in range(d):
         for t in range(p):
             Z[t, a] = basis[rank + a, t]
@@ -178,7 +191,7 @@ def _lexicographic(A, n, p, tau, R, r, c1, c, sc):
             nrm += v[i] * v[i]
         nrm = math.sqrt(nrm)
         if nrm == 0.0:
-            return OK  # singular: keep stage 1
+            return KEPT  # singular: keep stage 1
         Te[a, a] = nrm
         for i in range(rows):
             Qe[a, i] = v[i] / nrm
@@ -224,7 +237,7 @@ def _lexicographic(A, n, p, tau, R, r, c1, c, sc):
     if status == 2:
         return NOT_CONVERGED
     if status == 1:
-        return OK  # infeasible in floating point: stage 1 stands
+        return KEPT  # infeasible in floating point: stage 1 stands
     lo = 0.0
     for t in range(p):
         s = c1[t]
@@ -235,21 +248,92 @@ def _lexicographic(A, n, p, tau, R, r, c1, c, sc):
     if lo < -1e-9 * size:
         for t in range(p):
             c[t] = c1[t]
-        return OK
+        return KEPT
     for t in range(p):
         if c[t] < 0.0:
             c[t] = 0.0
     return OK
 
 
-@nb.njit(**_JIT)
-def _fit(Na, Nb, T, Fx, s, tau, codes, anchor, mu, full_rank, limit, out_w, out_r, sc):
+@nb.njit(**_INLINE)
+def _second_stage(A, n, p, tau, R, r, c1, c, sc):
+    """:func:`_lexicographic` on the face of the cone that holds stage 1's fit.
+
+    With ``y = A c1`` and the dual ``w = A^T (tau - y) <= 0``, every stage-1 minimiser
+    ``c`` has ``c^T w = y^T (tau - y) = 0``, so ``c_j = 0`` wherever ``w_j < 0``: those
+    columns leave the second stage without changing its solution. Where the face's
+    columns are independent (a fit outside the cone, in general) the minimiser is
+    ``c1`` itself and no second stage runs. Writes ``c``; returns a status."""
+    AF, RF, c1F, cF, face, rb, rv = sc[8], sc[9], sc[10], sc[11], sc[12], sc[13], sc[14]
+    tn = 0.0
+    for i in range(n):
+        t = -tau[i]
+        for j in range(p):
+            t += A[i, j] * c1[j]
+        rv[i] = t
+        tn += tau[i] * tau[i]
+    tn = math.sqrt(tn)
+    pf = 0
+    for j in range(p):
+        d, an = 0.0, 0.0
+        for i in range(n):
+            d -= A[i, j] * rv[i]
+            an += A[i, j] * A[i, j]
+        if d >= -_FACE * math.sqrt(an) * tn or c1[j] != 0.0:
+            face[pf] = j
+            pf += 1
+    for j in range(pf):
+        for i in range(n):
+            AF[i, j] = A[i, face[j]]
+        for i in range(r):
+            RF[i, j] = R[i, face[j]]
+        c1F[j] = c1[face[j]]
+    for j in range(p):
+        c[j] = c1[j]
+    if _rank_rows(AF, n, pf, 1e-12, rb, rv) == pf:
+        return OK  # the minimiser is unique: c1
+    if pf == p:
+        return _lexicographic(A, n, p, tau, R, r, c1, c, sc[7])
+    st = _lexicographic(AF, n, pf, tau, RF, r, c1F, cF, sc[7])
+    for j in range(pf):
+        c[face[j]] = cF[j]
+    return st
+
+
+@nb.njit(**_INLINE)
+def _fit(
+    Na,
+    Nb,
+    T,
+    Fx,
+    s,
+    tau,
+    codes,
+    anchor,
+    mu,
+    full_rank,
+    limit,
+    out_w,
+    out_r,
+    sc,
+    warm,
+    start,
+    reuse,
+):
     """:func:`handmodel.estimation.relaxed.fit_model` for model ``codes`` at sample ``s``:
     writes the (m, 3) wrench and (n,) residual; returns ``(status, penalty, norm)``.
-    ``limit < 0``: no limit."""
-    A, W, R, c1, c, rs = sc[0], sc[1], sc[2], sc[3], sc[4], sc[5]
-    ws = sc[6]
-    lex = sc[7]
+    ``limit < 0``: no limit; :data:`STAGE1`: stage 1 only (infinite penalty).
+
+    Stage 1 starts from the passive set ``start[:p]`` (this model's at the previous
+    sample) when ``warm``, kept only if it passes the KKT test of
+    :func:`handmodel.estimation._relaxed_algebra._nnls_warm`; ``start[:p]`` is set to
+    the passive set found and ``start[-1]`` to whether the warm start held. Where
+    stage 1 has many solutions and the second stage keeps the warm one
+    (:data:`KEPT`), stage 1 is solved again cold, so a warm start never changes the
+    result. ``reuse``: stage 1 of this model at this sample is already in
+    ``sc`` (the previous call, with a limit it exceeded)."""
+    A, W, R, c1, c = sc[0], sc[1], sc[2], sc[3], sc[4]
+    info = sc[15]
     n = A.shape[0]
     m = codes.shape[0]
     col, row = 0, 0
@@ -291,8 +375,13 @@ def _fit(Na, Nb, T, Fx, s, tau, codes, anchor, mu, full_rank, limit, out_w, out_
             out_r[i] = -tau[i]
             nrm += tau[i] * tau[i]
         return OK, 0.0, math.sqrt(nrm)
-    if not _nnls(A, n, p, tau, c1, 50 * max(p, 1), ws):
-        return NOT_CONVERGED, 0.0, 0.0
+    if not reuse:
+        info[0] = 0
+        if warm and _nnls_warm(A, n, p, tau, c1, sc[6], start):
+            info[0] = 1
+        elif not _stage1(A, n, p, tau, c1, sc[6], start):
+            return NOT_CONVERGED, 0.0, 0.0
+        start[start.shape[0] - 1] = info[0] == 1
     nrm1 = 0.0
     for i in range(n):
         t = -tau[i]
@@ -301,12 +390,20 @@ def _fit(Na, Nb, T, Fx, s, tau, codes, anchor, mu, full_rank, limit, out_w, out_
         nrm1 += t * t
     nrm1 = math.sqrt(nrm1)
     penalty = 0.0
-    if limit >= 0.0 and nrm1 > limit:
+    if limit == STAGE1 or (limit >= 0.0 and nrm1 > limit):
         for j in range(p):
             c[j] = c1[j]
         penalty = np.inf
     else:
-        if _lexicographic(A, n, p, tau, R, r, c1, c, lex) != OK:
+        for _ in range(2):
+            st = _second_stage(A, n, p, tau, R, r, c1, c, sc)
+            if st != KEPT or info[0] == 0:
+                break
+            info[0] = 0  # the result depends on the warm start: solve stage 1 cold
+            start[start.shape[0] - 1] = False
+            if not _stage1(A, n, p, tau, c1, sc[6], start):
+                return NOT_CONVERGED, 0.0, 0.0
+        if st == NOT_CONVERGED:
             return NOT_CONVERGED, 0.0, 0.0
     col = 0
     for k in range(m):
@@ -330,9 +427,20 @@ def _fit(Na, Nb, T, Fx, s, tau, codes, anchor, mu, full_rank, limit, out_w, out_
             acc = 0.0
             for j in range(p):
                 acc += R[i, j] * c[j]
-            rs[i] = acc
             penalty += acc * acc
     return OK, penalty, math.sqrt(nrm)
+
+
+@nb.njit(**_JIT)
+def _stage1(A, n, p, tau, c1, ws, start):
+    """Cold stage 1 into ``c1``, its passive set into ``start``; ``False``: no
+    convergence."""
+    if not _nnls(A, n, p, tau, c1, 50 * max(p, 1), ws):
+        return False
+    passive = ws[0]
+    for j in range(p):
+        start[j] = passive[j]
+    return True
 
 
 @nb.njit(**_JIT)
@@ -377,7 +485,15 @@ def scratch(n, m):
         np.zeros((r, p)),  # R
         np.zeros(p),  # c1
         np.zeros(p),  # c
-        np.zeros(r),  # R c
+        np.zeros(r),  # R c (unused)
         ws,
         lex,
+        np.zeros((n, p)),  # AF: the face's columns
+        np.zeros((r, p)),  # RF
+        np.zeros(p),  # c1F
+        np.zeros(p),  # cF
+        np.zeros(p, np.int64),  # face
+        np.zeros((big, big)),  # rank basis
+        np.zeros(big),  # v
+        np.zeros(2, np.int64),  # info: [stage 1 from the warm start]
     )

@@ -31,7 +31,7 @@ __all__ = ["solve_friction_cone"]
 
 
 def solve_friction_cone(
-    cols: SurfaceColumns, tau: np.ndarray, mu: float, *, solver: str = "auto"
+    cols: SurfaceColumns, tau: np.ndarray, mu: float, *, solver: str = "auto", warm: bool = True
 ) -> RelaxedSolution:
     """Least-tangential forces inside the friction cones that best explain ``tau``.
 
@@ -42,6 +42,8 @@ def solve_friction_cone(
         mu: Friction coefficient, >= 0.
         solver: ``"auto"``, ``"compiled"`` or ``"reference"``
             (:mod:`handmodel.estimation.relaxed_solver`); the results agree to round-off.
+        warm: The compiled solver starts each sample from the previous sample's active
+            set (checked, the same results; ``False``: every sample from scratch).
 
     Returns:
         The per-phalanx normal and tangential forces, their residual and points.
@@ -49,7 +51,7 @@ def solve_friction_cone(
     from .relaxed_solver import friction_cone, resolve_solver
 
     if resolve_solver(solver) == "compiled":
-        return friction_cone(cols, tau, mu)
+        return friction_cone(cols, tau, mu, warm=warm)
     N, m = tau.shape[0], cols.Na.shape[2]
     model = ("friction",) * m
     wrench = np.zeros((N, m, 3))

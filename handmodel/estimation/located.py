@@ -140,6 +140,7 @@ def solve_located(
     criterion: str = "parameters",
     scale=None,
     solver: str = "auto",
+    warm: bool = True,
 ) -> RelaxedSolution:
     """Detect the phalanges in contact, locate each contact and estimate its force.
 
@@ -152,6 +153,8 @@ def solve_located(
         scale: (N,) torque scale [N m] the tolerance is also relative to (default 0).
         solver: ``"auto"``, ``"compiled"`` or ``"reference"``
             (:mod:`handmodel.estimation.relaxed_solver`); the results agree to round-off.
+        warm: The compiled solver starts each sample from the previous sample's active
+            sets (checked, the same results; ``False``: every sample from scratch).
 
     Returns:
         Forces, tangential forces, locations ``u`` and the chosen levels per phalanx.
@@ -169,7 +172,7 @@ def solve_located(
 
     if resolve_solver(solver) == "compiled":
         limits = tolerance * np.maximum(np.linalg.norm(tau, axis=1), scale) + 1e-12
-        return located(cols, tau, mu, groups, top, limits)
+        return located(cols, tau, mu, groups, top, limits, warm=warm)
     for s in range(N):
         limit = tolerance * max(np.linalg.norm(tau[s]), scale[s]) + 1e-12
         fit = _select(cols, s, tau[s], groups, top, mu, limit)

@@ -7,7 +7,9 @@ solvers compute the same thing:
 
 * ``"reference"``: the NumPy/SciPy path of :mod:`handmodel.estimation.relaxed`
   (``scipy.optimize.nnls``, SVD and QR per model and sample);
-* ``"compiled"``: the same algorithm, step for step, compiled by numba
+* ``"compiled"``: the same algorithm (with exact shortcuts and checked warm starts
+  from the previous sample, see :mod:`handmodel.estimation._relaxed_kernel`), compiled
+  by numba
   (:mod:`handmodel.estimation._relaxed_kernel` and its algebra and batch modules:
   Lawson-Hanson NNLS, Gram-Schmidt null
   spaces and the least-distance program of the second stage on preallocated scratch
@@ -90,7 +92,7 @@ def _full_rank(anchor: np.ndarray, mu: float) -> np.ndarray:
     return out
 
 
-def _run(cols, tau, mu, models, starts, top, limits, threads: bool):
+def _run(cols, tau, mu, models, starts, top, limits, threads: bool, warm: bool):
     k = _kernel()
     N, n = tau.shape
     m = cols.Na.shape[2]
@@ -116,6 +118,7 @@ def _run(cols, tau, mu, models, starts, top, limits, threads: bool):
         residual,
         chosen,
         status,
+        bool(warm),
     )
     bad = np.flatnonzero(status != k.OK)
     if len(bad):
@@ -126,19 +129,26 @@ def _run(cols, tau, mu, models, starts, top, limits, threads: bool):
     return wrench, residual, chosen
 
 
-def friction_cone(cols, tau: np.ndarray, mu: float, *, threads: bool = True):
-    """Compiled :func:`handmodel.estimation.friction.solve_friction_cone`."""
+def friction_cone(cols, tau: np.ndarray, mu: float, *, threads: bool = True, warm: bool = True):
+    """Compiled :func:`handmodel.estimation.friction.solve_friction_cone`.
+
+    Args:
+        threads: Blocks of samples on numba's threads.
+        warm: Start each sample's stage 1 from the previous sample's passive set (within
+            a block of :data:`~handmodel.estimation._relaxed_batch.BLOCK` samples),
+            checked by the KKT conditions; the results are those of the cold solve.
+    """
     from .relaxed import assemble
 
     N, m = tau.shape[0], cols.Na.shape[2]
     models = np.full((1, m), _CODES["friction"], np.int64)
     wrench, residual, _ = _run(
-        cols, tau, mu, models, np.zeros(0, np.int64), 0, np.zeros(N), threads
+        cols, tau, mu, models, np.zeros(0, np.int64), 0, np.zeros(N), threads, warm
     )
     return assemble(cols, wrench, residual, np.full((N, m), "friction", dtype=object))
 
 
-def located(cols, tau, mu, groups, top, limits, *, threads: bool = True):
+def located(cols, tau, mu, groups, top, limits, *, threads: bool = True, warm: bool = True):
     """Compiled model selection of :func:`handmodel.estimation.located.solve_located`.
 
     Args:
@@ -146,6 +156,8 @@ def located(cols, tau, mu, groups, top, limits, *, threads: bool = True):
             (:func:`handmodel.estimation.located.contact_models`).
         top: The most relaxed model.
         limits: (N,) residual under which a model explains each sample [N m].
+        threads, warm: As :func:`friction_cone` (every candidate model starts from its
+            own passive set at the previous sample).
     """
     from .relaxed import assemble
 
@@ -153,6 +165,6 @@ def located(cols, tau, mu, groups, top, limits, *, threads: bool = True):
     models = np.array([[_CODES[lv] for lv in model] for model in flat], np.int64)
     starts = np.cumsum([0] + [len(g) for g in groups]).astype(np.int64)
     wrench, residual, chosen = _run(
-        cols, tau, mu, models, starts, flat.index(tuple(top)), limits, threads
+        cols, tau, mu, models, starts, flat.index(tuple(top)), limits, threads, warm
     )
     return assemble(cols, wrench, residual, _NAMES[models[chosen]])

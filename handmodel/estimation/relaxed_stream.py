@@ -48,6 +48,10 @@ class RelaxedStreamingEstimator:
     Args:
         estimator: A :class:`~handmodel.ContactEstimator` with one of those methods, on
             a finger with a compiled planar model.
+        warm_start: Start each sample's least squares from the previous sample's
+            active sets (of every candidate model), kept only where they pass the KKT
+            conditions and solved cold otherwise: the same results, in less time where
+            consecutive samples share their contacts.
 
     Attributes:
         forces: (m,) normal force of each phalanx on the object [N] (a buffer
@@ -59,6 +63,8 @@ class RelaxedStreamingEstimator:
         tau: (n,) last ``r f - E - G`` [N m].
         levels: (m,) the chosen model's level of each phalanx (``located``; ``""``:
             not in contact), or ``"friction"`` everywhere (``friction_cone``).
+        warm_start: Whether the next :meth:`update` starts from this sample's active
+            sets (settable).
 
     Raises:
         ParameterError: Another method, or ``solver="reference"``.
@@ -66,7 +72,7 @@ class RelaxedStreamingEstimator:
         OptionalDependencyError: numba is not installed.
     """
 
-    def __init__(self, estimator: ContactEstimator) -> None:
+    def __init__(self, estimator: ContactEstimator, *, warm_start: bool = True) -> None:
         if not isinstance(estimator, ContactEstimator) or estimator.method not in _METHODS:
             raise ParameterError(
                 "RelaxedStreamingEstimator streams a ContactEstimator built with method in "
@@ -136,6 +142,10 @@ class RelaxedStreamingEstimator:
         self._residual = np.zeros((1, n))
         self._chosen = np.zeros(1, np.int64)
         self._status = np.zeros(1, np.int64)
+        # each model's stage-1 passive set at the last sample, and whether to start there
+        self._state = np.zeros((len(self._models), 4 * m + 1), bool)
+        self._warm = np.zeros(2, bool)
+        self.warm_start = bool(warm_start)
         self._F = np.zeros((self._cols.chain.K, 1))
         self._out = np.zeros((1, self._cols.M.shape[1]))
         self.forces = np.zeros(m)
@@ -191,7 +201,10 @@ class RelaxedStreamingEstimator:
             self.forces,
             self.tangential,
             self.location,
+            self._state,
+            self._warm,
         )
+        self._warm[0] = self.warm_start
         if status != self._kernel.OK:
             from ..exceptions import SolverError
 
@@ -201,3 +214,9 @@ class RelaxedStreamingEstimator:
             self.levels[:] = self._names[self._models[chosen]]
             self._last = chosen
         return self.forces
+
+    @property
+    def warm_started(self) -> bool:
+        """Whether the last sample's chosen model was solved from the previous sample's
+        active set (its KKT conditions held there) rather than from scratch."""
+        return bool(self._state[int(self._chosen[0]), -1]) and self._last >= 0

@@ -19,7 +19,8 @@ Last, the per-sample step of
 :class:`~handmodel.estimation.relaxed_stream.RelaxedStreamingEstimator`, cold and warm,
 on random postures and on a smooth path: median and 99th percentile, wall clock and
 the thread's CPU time (on a loaded machine the wall clock's tail is the scheduler's),
-with the reference's one-sample ``estimate`` in the same run.
+with the compiled call alone inside the warm step ("kernel") and the reference's
+one-sample ``estimate`` in the same run.
 
     .venv/bin/python benchmarks/bench_relaxed.py [--samples 200] [--repeat 3]
         [--batch 20000] [--reference 300] [--stream 5000]
@@ -197,6 +198,29 @@ def _steps(stream, q, f, g) -> tuple[np.ndarray, np.ndarray]:
     return wall * 1e6, cpu * 1e6
 
 
+def _kernel_calls(stream, q, f, g) -> tuple[np.ndarray, np.ndarray]:
+    """Wall and thread-CPU time [us] of the compiled call alone inside each warm
+    ``stream.update`` (the columns and the solve; the rest of the step is Python)."""
+    kernel = stream._kernel
+    real = kernel.stream_step
+    wall, cpu = [], []
+
+    def timed(*a):
+        t0, c0 = time.perf_counter(), time.thread_time()
+        out = real(*a)
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.thread_time() - c0)
+        return out
+
+    stream._kernel = type("Timed", (), {"stream_step": staticmethod(timed), "OK": kernel.OK})
+    try:
+        for s in range(len(q)):
+            stream.update(q[s], f, g)
+    finally:
+        stream._kernel = kernel
+    return np.array(wall) * 1e6, np.array(cpu) * 1e6
+
+
 def streaming(finger, args) -> None:
     from handmodel.estimation.relaxed_stream import RelaxedStreamingEstimator
 
@@ -224,6 +248,7 @@ def streaming(finger, args) -> None:
                 ref.estimate(q[s : s + 1], 8.0, g)
                 wall[s], cpu[s] = time.perf_counter() - t0, time.thread_time() - c0
             rows.append(("reference", wall * 1e6, cpu * 1e6))
+            rows.insert(2, ("kernel", *_kernel_calls(stream, q, 8.0, g)))
             for start, wall, cpu in rows:
                 w50, w99 = np.percentile(wall, [50, 99])
                 c50, c99 = np.percentile(cpu, [50, 99])

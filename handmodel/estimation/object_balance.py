@@ -63,6 +63,7 @@ import numpy as np
 from .. import _linalg
 from .._validation import as_real
 from ..exceptions import InputError, ParameterError, SolverError, UnknownNameError
+from ._object_unknowns import finger_unknowns
 from .estimator import ContactEstimator, gravity_input
 from .held_object import HeldObject, object_rows
 from .problem import EstimationProblem
@@ -333,7 +334,10 @@ class ObjectBalanceEstimator:
                 f"{[p.size for p in ps]}; give every finger the same samples",
                 "problems",
             )
-        blocks = [self._unknowns(k, p) for k, p in zip(self.estimators, ps)]
+        blocks = [
+            finger_unknowns(self.estimators[k], p, self.friction)
+            for k, p in zip(self.estimators, ps)
+        ]
         m = sum(p.A.shape[2] for p in ps)
         n_p = sum(blk[0].shape[2] for blk in blocks)
         n_t = sum(p.A.shape[1] for p in ps)
@@ -384,27 +388,6 @@ class ObjectBalanceEstimator:
             plane_normal=self.plane_normal,
             single=all(p.single for p in ps),
         )
-
-    def _unknowns(self, k: str, p: EstimationProblem):
-        """One finger's unknowns: torque columns (N, n, p) [m], force vectors on the
-        object per unit unknown (N, p, 3), their points (N, p, 3) [m], and the (m, p)
-        maps to normal and tangential forces."""
-        m_f = p.A.shape[2]
-        if self.friction is None:
-            return p.A, p.directions, p.points, np.eye(m_f), np.zeros((m_f, m_f))
-        from .relaxed import surface_columns
-
-        mu = self.friction
-        sc = surface_columns(self.estimators[k].finger, p.q, self.estimators[k].surfaces, p.A)
-        us = sc.anchor[None, None, :]
-        Ns = (1 - us) * sc.Na + us * sc.Nb  # (N, n, m)
-        cols = np.stack([Ns + mu * sc.T, Ns - mu * sc.T], axis=-1).reshape(*Ns.shape[:2], -1)
-        vec = np.stack([sc.normals + mu * sc.tangents, sc.normals - mu * sc.tangents], axis=2)
-        pts = sc.a + sc.anchor[None, :, None] * (sc.b - sc.a)
-        pts = np.repeat(pts, 2, axis=1)
-        wn = np.kron(np.eye(m_f), [[1.0, 1.0]])
-        wt = np.kron(np.eye(m_f), [[mu, -mu]])
-        return cols, vec.reshape(len(p.q), -1, 3), pts, wn, wt
 
     def _sigmas(self, A: np.ndarray, g: np.ndarray, N: int, r: int) -> np.ndarray:
         """(N, R) row deviations: torques, then object forces [N] and moments [N m]."""

@@ -1,18 +1,37 @@
-"""A free object in the two SoftHand fingers: how much the object's balance helps.
+"""A free object held by several fingers: how much the object's balance reduces the error.
 
-Each case is a MuJoCo grasp (:mod:`handmodel.sim.mujoco.free_object`): a cylinder on a
-free joint, held by a weld during the tendon ramp, then released with the gripper palm
-down (gravity ``+z`` in the palm frame) and held until at rest; at rest only the
-phalanges hold it (the true contact forces balance its weight to about 1e-7 N; the cases
-that do not come to rest are listed and left out). Estimators, on the last sample:
+**Default: per grasp family**, the joint posterior over every finger's contact
+explanations (:class:`handmodel.estimation.object_posterior.ObjectPosteriorEstimator`,
+the ``"auto"`` model of each finger with its shipped or uninformative prior) with the
+object's balance (known mass and centre of mass; and with the force equations only,
+the pose unknown) against the same posterior without it (``balance=False``: each
+finger's own ``auto`` posterior). Families:
+
+* ``MuJoCo, centred``: the gripper rig with the cylinder on a free joint
+  (:mod:`handmodel.sim.mujoco.free_object`), released palm down (gravity ``+z`` in the
+  palm frame) and held until at rest; radius 25-35 mm, axis at 0.5 or 0.8 radius above
+  the finger bases, midway between the fingers, 0.1 or 0.2 kg, friction 1;
+* ``MuJoCo, off-centre``: the same, the axis 1-3 mm off the midline (the fingers close
+  unequally); the cases that do not come to rest are left out (counted);
+* ``model, gripper ...``: synthetic grasps through the model
+  (:func:`handmodel.sim.held_contacts.balanced_contacts`): random postures of the two
+  gripper fingers, each phalanx touching with probability 0.6 (``all touching``: 1),
+  contacts anywhere on the palmar segments (``u ~ U[0.1, 0.9]``), tangential ratios
+  ``~ U[-0.5, 0.5]``, forces that hold a 0.05 kg (``light``), 0.5 kg (``heavy``) or
+  0.2 kg object exactly, torque noise 3e-4 N m; palm down;
+* ``model, hand 3 fingers``: the same on the bundled five-finger hand's thumb, index and
+  middle fingers (3D: six balance equations), gravity ``+y`` in the palm frame.
+
+**``--least-squares``**: the earlier table on 36 centred MuJoCo grasps (radius 20-35 mm,
+0.05-0.2 kg): each finger alone (``paper``, ``located``, ``friction_cone``) and the
+non-negative least squares of :class:`handmodel.estimation.object_balance.ObjectBalanceEstimator`:
 
 * each finger alone: ``paper``, ``located`` (default options, and with
   ``criterion="contacts"``, ``friction=1``, the best relaxed setting of
   ``benchmarks/bench_auto.py``), ``friction_cone`` with ``friction=1`` (the simulated
   coefficient);
 * ``paper + object``: the paper's contact model (one midpoint normal force per phalanx)
-  with the object's balance (known mass, its simulated centre of mass) as equalities,
-  :class:`handmodel.estimation.object_balance.ObjectBalanceEstimator`;
+  with the object's balance (known mass, its simulated centre of mass) as equalities;
 * ``paper + object forces``: the same without the moment equation;
 * ``paper + object (loose)``: the object's rows weighted by a 20 % mass and 5 mm centre
   uncertainty against 1 mN m of torque noise;
@@ -25,9 +44,10 @@ Metrics: median over the cases of eq. (21), ``|est - true| / |true|`` over the s
 normal forces of the grasp (true: MuJoCo's contact force on each phalanx projected on its
 palmar normal); detection: the fraction of (case, phalanx) pairs whose contact state
 (normal force above 0.05 N) is right; consistent: the fraction of cases the estimator
-calls valid (per finger) or consistent (with the object). Rerun:
+calls valid (per finger) or consistent (with the object; for the posterior: the
+balance's chi-squared test of ``ObjectPosteriorEstimate.consistent``). Rerun:
 
-    .venv/bin/python benchmarks/bench_free_object.py [--quick]
+    .venv/bin/python benchmarks/bench_free_object.py [--quick] [--least-squares]
 """
 
 from __future__ import annotations
@@ -38,6 +58,7 @@ import sys
 import time
 
 import numpy as np
+from _object_families import families_table
 
 import handmodel as hm
 from handmodel.estimation.object_balance import HeldObject, ObjectBalanceEstimator
@@ -118,16 +139,14 @@ def estimates(fr) -> tuple[dict[str, tuple[np.ndarray, bool]], np.ndarray]:
     return out, true
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="1 case instead of 36")
-    args = ap.parse_args(argv)
+def least_squares(quick: bool) -> None:
+    """The earlier table: per-finger estimators and the least-squares object balance."""
     rel: dict[str, list[float]] = {}
     det: dict[str, list[bool]] = {}
     cons: dict[str, list[bool]] = {}
     skipped, balance = [], []
     t0 = time.perf_counter()
-    todo = cases(args.quick)
+    todo = cases(quick)
     for obj, mass in todo:
         fr = run_free_grasp(obj, mass, SETTINGS)
         rec = fr.record
@@ -161,9 +180,20 @@ def main(argv=None) -> int:
                 f"{np.mean(cons[name]):>18.2f}"
             )
     print(
-        "rerun: .venv/bin/python benchmarks/bench_free_object.py"
-        + (" --quick" if args.quick else "")
+        "rerun: .venv/bin/python benchmarks/bench_free_object.py --least-squares"
+        + (" --quick" if quick else "")
     )
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="a few cases per family")
+    ap.add_argument("--least-squares", action="store_true", help="the earlier least-squares table")
+    args = ap.parse_args(argv)
+    if args.least_squares:
+        least_squares(args.quick)
+    else:
+        families_table(args.quick)
     return 0
 
 

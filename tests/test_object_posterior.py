@@ -31,6 +31,9 @@ def estimators():
 
 
 def _solve(estimators, grasp, prior, *, balance, noise=1e-7, **kw):
+    """The joint posterior on a grasp whose contacts are the prior's candidates: no
+    candidate error (``ratio_std = location_std = 0``)."""
+    kw = {"ratio_std": 0.0, "location_std": 0.0, **kw}
     est = ObjectPosteriorEstimator(
         estimators,
         HeldObject(grasp.mass, grasp.center),
@@ -161,6 +164,8 @@ def test_bad_options(estimators):
         ObjectPosteriorEstimator(estimators, held, balance_std=(0.0, 1e-3))
     with pytest.raises(ParameterError, match="balance_std"):
         ObjectPosteriorEstimator(estimators, held, balance_std=(1.0,))
+    with pytest.raises(ParameterError, match="ratio_std"):
+        ObjectPosteriorEstimator(estimators, held, ratio_std=-0.1)
     with pytest.raises(ParameterError, match="candidates"):
         ObjectPosteriorEstimator(estimators, held, candidates=0)
     with pytest.raises(ParameterError, match="draws"):
@@ -175,3 +180,60 @@ def test_bad_options(estimators):
         ObjectPosteriorEstimator(estimators, 0.1)
     with pytest.raises(ParameterError, match="mass"):
         balanced_contacts(estimators, Q, PALM_DOWN, -1.0, np.random.default_rng(0))
+
+
+def test_candidate_error_covariance_against_perturbed_contacts():
+    """The balance rows' covariance from ratios and positions off the candidates', by
+    Monte Carlo: draw the true ratios ``gamma + e_g`` and positions ``u + e_u``, rebuild
+    every contact's direction and point, and take the rows ``B n`` of the perturbed
+    grasp (``object_rows`` from scratch) at fixed forces."""
+    from handmodel.estimation._object_joint import balance_rows
+
+    rng = np.random.default_rng(8)
+    m = 4
+    a, seg = rng.normal(0, 0.03, (m, 3)), rng.normal(0, 0.02, (m, 3))
+    nrm = rng.normal(size=(m, 3))
+    tan = np.cross(nrm, rng.normal(size=(m, 3)))
+    tan /= np.linalg.norm(tan, axis=1, keepdims=True)
+    gam, u = rng.uniform(-0.5, 0.5, m), rng.uniform(0.1, 0.9, m)
+    n = rng.uniform(0.3, 2.0, m)
+    touching = np.array([True, True, False, True])
+    c, w = rng.normal(0, 0.02, 3), np.array([0.0, 0.0, 1.0])
+    rs, ls = 0.2, 0.1
+    B, b, model = balance_rows(
+        (a + u[:, None] * seg)[None], (nrm + gam[:, None] * tan)[None], tan[None], seg[None],
+        touching[None], n[None], c, w, None, True, rs, ls,
+    )  # fmt: skip
+    S = 20000
+    eg, eu = rng.normal(0, rs, (S, m)), rng.normal(0, ls, (S, m))
+    pts = a + (u + eu)[..., None] * seg
+    dirs = nrm + (gam + eg)[..., None] * tan
+    Bs, _, _ = object_rows(pts, dirs, np.broadcast_to(c, (S, 3)), np.zeros((S, 3)), None)
+    rows = np.einsum("srm,m->sr", Bs, n * touching)
+    np.testing.assert_allclose(b[0], np.concatenate([-w, np.zeros(3)]))
+    np.testing.assert_allclose(rows.mean(axis=0), B[0] @ n, atol=0.02 * np.abs(rows).max())
+    emp = np.cov(rows.T)
+    scale = np.sqrt(np.outer(np.diag(emp), np.diag(emp)))
+    np.testing.assert_allclose(model[0] / scale, emp / scale, atol=0.04)
+
+
+def test_center_from_contacts_is_exact_on_a_round_object():
+    from handmodel.estimation.held_object import center_from_contacts
+
+    rng = np.random.default_rng(6)
+    c = np.array([0.01, -0.02, 0.05])
+    dirs = rng.normal(size=(4, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    pts = c + 0.03 * dirs  # on a 30 mm sphere; normals point inward or out alike
+    signs = np.array([1.0, -1.0, 1.0, -1.0])[:, None]
+    np.testing.assert_allclose(center_from_contacts(pts, signs * dirs), c, atol=1e-14)
+    # a cylinder along y: contacts anywhere along the axis, the centre in their plane
+    ang = rng.uniform(0, 2 * np.pi, 3)
+    radial = np.stack([np.cos(ang), np.zeros(3), np.sin(ang)], axis=1)
+    along = np.array([[0, 0.004, 0], [0, 0.004, 0], [0, 0.004, 0]])
+    got = center_from_contacts(c + 0.025 * radial + along, -radial, (0, 1, 0))
+    np.testing.assert_allclose(got, c + along[0], atol=1e-14)
+    with pytest.raises(ParameterError, match="parallel"):
+        center_from_contacts(pts[:2], np.array([[1.0, 0, 0], [1.0, 0, 0]]))
+    with pytest.raises(hm.exceptions.InputError, match="zero"):
+        center_from_contacts(pts[:2], np.zeros((2, 3)))

@@ -37,6 +37,8 @@ class Candidates:
         direction: (K, m, 3) force on the object per newton of normal force.
         point: (K, m, 3) its point of application, base frame [m].
         u: (K, m) position on the palmar segment (NaN off the subset).
+        tangent: (K, m, 3) unit tangent of each segment (base frame).
+        segment: (K, m, 3) each segment's end minus its start [m].
         mass: Posterior mass of the finger's own posterior the K candidates hold.
     """
 
@@ -49,6 +51,8 @@ class Candidates:
     direction: np.ndarray
     point: np.ndarray
     u: np.ndarray
+    tangent: np.ndarray
+    segment: np.ndarray
     mass: float
 
 
@@ -80,7 +84,46 @@ def candidates(cols, i: int, tau: np.ndarray, prior, noise, K: int) -> Candidate
     uu = np.nan_to_num(u)[..., None]
     point = cols.a[i][None] + uu * (cols.b[i] - cols.a[i])[None]
     mass = float(np.exp(logsumexp(lw[top]) - logsumexp(lw)))
-    return Candidates(lw[top], orth, mean, cov, touching, ratio, direction, point, u, mass)
+    tangent = np.broadcast_to(cols.tangents[i], (K, m, 3))
+    segment = np.broadcast_to(cols.b[i] - cols.a[i], (K, m, 3))
+    return Candidates(
+        lw[top], orth, mean, cov, touching, ratio, direction, point, u, tangent, segment, mass
+    )
+
+
+def balance_rows(
+    point, direction, tangent, segment, touching, mean, center, weight,
+    plane_normal, moments, ratio_std, location_std,
+):  # fmt: skip
+    """The balance rows of J joint explanations and the candidates' own error.
+
+    Args: (J, m, 3) points, directions, unit tangents and segments (end - start) of
+    every phalanx, (J, m) touching and mean normal forces [N], (3,) centre [m] and
+    weight [N], the plane, the moment rows, the ratio and position deviations.
+
+    Returns:
+        ``B`` (J, r, m), ``b`` (J, r) (:func:`~.held_object.object_rows`, the columns
+        off the subset zero) and the (J, r, r) covariance of ``B n`` from the ratios
+        and positions off the candidates' by ``ratio_std`` and ``location_std``: to
+        first order (exactly, both enter linearly) a ratio off by ``e`` adds ``e n_k``
+        tangential newtons at ``p_k``, a position off by ``e`` moves ``p_k`` by
+        ``e (b_k - a_k)`` (a moment only), at the forces ``mean``.
+    """
+    J = len(point)
+    cj = np.broadcast_to(center, (J, 3))
+    zero = np.zeros((J, 3))
+    B, b, _ = object_rows(
+        point, direction, cj, np.broadcast_to(weight, (J, 3)), plane_normal, moments
+    )
+    B = B * touching[:, None, :]  # the forces off the subset are 0
+    Bt = object_rows(point, tangent, cj, zero, plane_normal, moments)[0]
+    Bu = object_rows(cj[:, None, :] + segment, direction, cj, zero, plane_normal, moments)[0]
+    Bu[:, : (3 if plane_normal is None else 2)] = 0.0  # a moved point: moments only
+    load = (mean * touching) ** 2  # (J, m) [N^2]
+    model = np.einsum("jrm,jm,jsm->jrs", Bt, ratio_std**2 * load, Bt) + np.einsum(
+        "jrm,jm,jsm->jrs", Bu, location_std**2 * load, Bu
+    )
+    return B, b, model
 
 
 @dataclass(frozen=True)
@@ -107,6 +150,8 @@ def joint_posterior(
     plane_normal: np.ndarray | None,
     moments: bool,
     *,
+    ratio_std: float,
+    location_std: float,
     balance: bool,
     level: float,
     draws: int,
@@ -127,26 +172,23 @@ def joint_posterior(
     touching, ratio = np.zeros((J, m), bool), np.zeros((J, m))
     direction, point = np.zeros((J, m, 3)), np.zeros((J, m, 3))
     u = np.full((J, m), np.nan)
+    tangent, segment = np.zeros((J, m, 3)), np.zeros((J, m, 3))
     lw = np.zeros(J)
     for f, c in enumerate(cands):
         s, h = slice(off[f], off[f + 1]), idx[:, f]
         mean[:, s], cov[:, s, s] = c.mean[h], c.cov[h]
         touching[:, s], ratio[:, s], u[:, s] = c.touching[h], c.ratio[h], c.u[h]
         direction[:, s], point[:, s] = c.direction[h], c.point[h]
+        tangent[:, s], segment[:, s] = c.tangent[h], c.segment[h]
         lw += c.log_weight[h] - (c.log_orthant[h] if balance else 0.0)
-    B, b, _ = object_rows(
-        point,
-        direction,
-        np.broadcast_to(center, (J, 3)),
-        np.broadcast_to(weight, (J, 3)),
-        plane_normal,
-        moments,
-    )
-    B = B * touching[:, None, :]  # the forces off the subset are 0
+    B, b, model = balance_rows(
+        point, direction, tangent, segment, touching, mean, center, weight,
+        plane_normal, moments, ratio_std, location_std,
+    )  # fmt: skip
     r = B.shape[1]
     v = b - np.einsum("jrm,jm->jr", B, mean)
     BP = np.einsum("jrm,jmk->jrk", B, cov)
-    S = np.einsum("jrk,jsk->jrs", BP, B) + np.diag(sigma**2)
+    S = np.einsum("jrk,jsk->jrs", BP, B) + np.diag(sigma**2) + model
     Sinv = np.linalg.inv(S)
     chi2 = np.einsum("jr,jrs,js->j", v, Sinv, v)
     if balance:

@@ -15,7 +15,7 @@ import numpy.typing as npt
 from .._validation import as_real
 from ..exceptions import InputError, ParameterError
 
-__all__ = ["HeldObject", "object_rows"]
+__all__ = ["HeldObject", "center_from_contacts", "object_rows"]
 
 
 # ---------------------------------------------------------------------- the object
@@ -129,3 +129,66 @@ def object_rows(
         b.append(np.zeros((len(points), len(m_axes))))
         names = names + m_names
     return np.concatenate(B, axis=1), np.concatenate(b, axis=1), names
+
+
+def center_from_contacts(
+    points: npt.ArrayLike,
+    normals: npt.ArrayLike,
+    plane_normal: npt.ArrayLike | None = None,
+    *,
+    max_condition: float = 1e6,
+) -> np.ndarray:
+    """A round object's centre from its contacts: the point nearest every normal's line.
+
+    On a sphere or a cylinder (its axis along ``plane_normal``) every contact normal
+    passes through the centre (the axis); the least-squares point
+    ``c = argmin sum_k |(I - n_k n_k^T)(c - p_k)|^2`` is it, exactly when the contacts are
+    on the surface. Any other shape: an estimate (its deviation a pose uncertainty,
+    ``HeldObject.center_sigma``).
+
+    Args:
+        points: (k, 3) contact points, base frame [m].
+        normals: (k, 3) contact normals (any sign, nonzero).
+        plane_normal: The grasp plane's normal: the centre is sought in the contacts'
+            plane (mean of the points along it), the normals' components along it
+            dropped; ``None``: in 3D.
+        max_condition: Normals closer to parallel than this condition number of the
+            normal equations are an error.
+
+    Returns:
+        (3,) the centre [m].
+
+    Raises:
+        InputError: Bad shapes, non-finite values, or zero normals.
+        ParameterError: The normals are (nearly) parallel: they do not locate a centre.
+    """
+    p = as_real(points, "points")
+    n = as_real(normals, "normals")
+    if p.ndim != 2 or p.shape[1] != 3 or n.shape != p.shape or len(p) == 0:
+        raise InputError(
+            f"points and normals must both be (k, 3), k >= 1; got {p.shape} and {n.shape}",
+            "points",
+        )
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(n))):
+        raise InputError("points or normals hold NaN or inf", "points")
+    axis = None
+    if plane_normal is not None:
+        axis = as_real(plane_normal, "plane_normal")
+        axis = axis / np.linalg.norm(axis)
+        n = n - np.outer(n @ axis, axis)
+    length = np.linalg.norm(n, axis=1)
+    if np.any(length == 0):
+        raise InputError("a contact normal is zero (or along the plane's normal)", "normals")
+    n = n / length[:, None]
+    proj = np.eye(3)[None] - n[:, :, None] * n[:, None, :]  # (k, 3, 3)
+    A, rhs = proj.sum(axis=0), np.einsum("kij,kj->i", proj, p)
+    if axis is not None:  # the plane's direction: the points' mean along it
+        A = A + np.outer(axis, axis)
+        rhs = rhs + axis * (p @ axis).mean()
+    cond = np.linalg.cond(A)
+    if not np.isfinite(cond) or cond > max_condition:
+        raise ParameterError(
+            f"the contact normals are (nearly) parallel (condition {cond:.1e}): they do "
+            "not locate the object's centre; give it (HeldObject.center)"
+        )
+    return np.linalg.solve(A, rhs)

@@ -32,11 +32,17 @@ their products, at most ``max_explanations`` (fewer candidates per finger for mo
 fingers).
 
 **Noise.** Torques: each finger's :class:`~handmodel.estimation.posterior.TorqueNoise`
-(by default its prior's). Balance rows: the force rows' deviation
-``sqrt((mass_sigma |g|)^2 + balance_std[0]^2)`` [N], the moment rows'
+(by default its prior's). Balance rows: ``Sigma_obj`` is diagonal with the force rows'
+deviation ``sqrt((mass_sigma |g|)^2 + balance_std[0]^2)`` [N] and the moment rows'
 ``sqrt((center_sigma m |g|)^2 + balance_std[1]^2)`` [N m] (``HeldObject`` sigmas: the
-object's mass and pose uncertainty; ``balance_std``: the model's error, e.g. contact
-points between the candidate positions).
+object's mass and pose uncertainty; ``balance_std``: what nothing else accounts for),
+plus the candidates' own error: the true ratio and position of a contact lie between
+the candidates, so each force's direction is off by about ``ratio_std`` tangential
+newtons per newton and its point by ``location_std`` of its segment, which adds
+``sum_k m_k^2 (ratio_std^2 t_k t_k^T + location_std^2 s_k s_k^T)`` to the rows'
+covariance (``t_k``, ``s_k``: the rows of a unit tangential force and of the moment of
+moving the point along the segment; ``m_k`` the finger's own mean force under ``h``,
+a plug-in value).
 
 **Checks.** ``balance_residual``: the posterior mean of ``B n - b`` [N], [N m];
 ``balance_chi2``: ``v^T S^-1 v`` of the most probable explanation (``r`` degrees of
@@ -166,7 +172,11 @@ class ObjectPosteriorEstimator:
         priors: ``{finger: ContactPrior}`` (default: each finger's ``"auto"`` prior,
             :func:`handmodel.estimation.methods.auto.prior_for`).
         noise: ``{finger: TorqueNoise}`` (default: each prior's).
-        balance_std: ``(force [N], moment [N m])`` model error of the balance rows.
+        balance_std: ``(force [N], moment [N m])`` error of the balance rows that no
+            contact accounts for (> 0).
+        ratio_std: Error of the candidates' tangential ratios [-] (>= 0): the true
+            ratio between two candidates.
+        location_std: Error of the candidates' positions on the segment [-] (>= 0).
         candidates: Explanations kept per finger (>= 1).
         max_explanations: Bound on the joint explanations (their product).
         balance: Use the balance (``False``: measure it only).
@@ -188,6 +198,8 @@ class ObjectPosteriorEstimator:
         priors: Mapping | None = None,
         noise: Mapping | None = None,
         balance_std: tuple[float, float] = (0.05, 0.005),
+        ratio_std: float = 0.2,
+        location_std: float = 0.1,
         candidates: int = 32,
         max_explanations: int = 4096,
         balance: bool = True,
@@ -226,6 +238,14 @@ class ObjectPosteriorEstimator:
         if len(bs) != 2:
             raise ParameterError(f"balance_std must be (force [N], moment [N m]), got {bs!r}")
         self.balance_std = (_positive("balance_std[0]", bs[0]), _positive("balance_std[1]", bs[1]))
+        for name, v in (("ratio_std", ratio_std), ("location_std", location_std)):
+            if (
+                isinstance(v, bool)
+                or not isinstance(v, (int, float))
+                or not (np.isfinite(v) and v >= 0)
+            ):
+                raise ParameterError(f"{name} must be a finite number >= 0, got {v!r}")
+        self.ratio_std, self.location_std = float(ratio_std), float(location_std)
         self.candidates = _count("candidates", candidates, 1)
         self.max_explanations = _count("max_explanations", max_explanations, 1)
         self.balance = bool(balance)
@@ -275,6 +295,7 @@ class ObjectPosteriorEstimator:
         gnorm = np.linalg.norm(g_arr, axis=1)
         s_f = np.hypot(h.mass_sigma * gnorm, self.balance_std[0])
         s_m = np.hypot(h.center_sigma * h.mass * gnorm, self.balance_std[1])
+        rows: tuple[str, ...]
         if self.plane_normal is None:
             rows = ("force x", "force y", "force z", "moment x", "moment y", "moment z")
             n_f = 3
@@ -329,6 +350,8 @@ class ObjectPosteriorEstimator:
                     problem.sigma[i],
                     self.plane_normal,
                     self.moments,
+                    ratio_std=self.ratio_std,
+                    location_std=self.location_std,
                     balance=self.balance,
                     level=self.level,
                     draws=self.draws,
@@ -363,3 +386,38 @@ class ObjectPosteriorEstimator:
     def estimate(self, q, f, g=None) -> ObjectPosteriorEstimate:
         """Build and solve (see :meth:`build`, :meth:`solve`)."""
         return self.solve(self.build(q, f, g))
+
+    def contact_center(
+        self, problem: ObjectPosteriorProblem, estimate: ObjectPosteriorEstimate
+    ) -> np.ndarray:
+        """(N, 3) the object's centre from an estimate's contacts [m], base frame: the
+        point nearest the palmar normals at the phalanges likely touching (probability
+        > 0.5, at their mean position ``location``), exact for a round object
+        (:func:`~handmodel.estimation.held_object.center_from_contacts`); e.g. from the
+        fingers alone (``balance=False``), for a :class:`HeldObject` whose pose is not
+        known (give it a ``center_sigma``).
+
+        Raises:
+            ParameterError: A sample whose likely contacts do not locate a centre.
+        """
+        from .held_object import center_from_contacts
+
+        prob = np.atleast_2d(estimate.probability)
+        loc = np.atleast_2d(estimate.location)
+        out = np.empty((len(prob), 3))
+        for i in range(len(prob)):
+            pts, nrm, j = [], [], 0
+            for k in self.estimators:
+                c = problem.surfaces[k]
+                for jj in range(c.Na.shape[2]):
+                    if prob[i, j] > 0.5 and np.isfinite(loc[i, j]):
+                        pts.append(c.a[i, jj] + loc[i, j] * (c.b[i, jj] - c.a[i, jj]))
+                        nrm.append(c.normals[i, jj])
+                    j += 1
+            if len(pts) < 2:
+                raise ParameterError(
+                    f"sample {i}: fewer than two likely contacts; they do not locate the "
+                    "object's centre"
+                )
+            out[i] = center_from_contacts(np.array(pts), np.array(nrm), self.plane_normal)
+        return out

@@ -116,20 +116,22 @@ def balanced_contacts(
     if nrm is not None:
         nrm = nrm / np.linalg.norm(nrm)
     for _ in range(int(tries)):
-        touching, u, gam = [], [], []
+        touching: list[np.ndarray] = []
+        u: list[np.ndarray] = []
+        gam: list[np.ndarray] = []
         for k in names:
             m = cols[k].Na.shape[2]
-            t = rng.random(m) < touch
+            t = np.asarray(rng.random(m) < touch)
             if not t.any():
                 t[rng.integers(m)] = True
             touching.append(t)
             if grid is None:
-                u.append(rng.uniform(0.1, 0.9, m))
-                gam.append(rng.uniform(-mu, mu, m))
+                u.append(np.asarray(rng.uniform(0.1, 0.9, m)))
+                gam.append(np.asarray(rng.uniform(-mu, mu, m)))
             else:  # the grid's candidates: the estimators' hypotheses hold
                 u.append(_pick(grid.locations, grid.location_weights, rng))
                 gam.append(_pick(grid.ratios, grid.ratio_weights, rng))
-        t_all, u_all, g_all = map(np.concatenate, (touching, u, gam))
+        t_all, u_all, g_all = np.concatenate(touching), np.concatenate(u), np.concatenate(gam)
         d = np.concatenate(
             [cols[k].normals[0] + gk[:, None] * cols[k].tangents[0] for k, gk in zip(names, gam)]
         )
@@ -143,10 +145,10 @@ def balanced_contacts(
             p[None, t_all], d[None, t_all], center[None], mass * g[None], nrm, moments=True
         )
         B, b = B[0], b[0]
-        n0 = rng.uniform(*force_range, int(t_all.sum()))
+        n0 = rng.uniform(force_range[0], force_range[1], int(t_all.sum()))
         corr, *_ = np.linalg.lstsq(B, b - B @ n0, rcond=None)
         n_t = n0 + corr
-        if np.linalg.norm(B @ n_t - b) > 1e-9 * max(1.0, np.linalg.norm(b)):
+        if np.linalg.norm(B @ n_t - b) > 1e-9 * max(1.0, float(np.linalg.norm(b))):
             continue  # these directions cannot hold the object
         if n_t.min() < min_force:
             continue

@@ -1,4 +1,4 @@
-"""One finger's unknowns in the object's balance (:mod:`.object_balance`)."""
+"""Shared by the object-balance estimators: one finger's unknowns, the fingers' inputs."""
 
 from __future__ import annotations
 
@@ -36,3 +36,37 @@ def finger_unknowns(estimator: ContactEstimator, p: EstimationProblem, friction:
     wn = np.kron(np.eye(m_f), [[1.0, 1.0]])
     wt = np.kron(np.eye(m_f), [[mu, -mu]])
     return cols, vec.reshape(len(p.q), -1, 3), pts, wn, wt
+
+
+def finger_coordinates(estimators, hand, q) -> dict:
+    """``{finger: q_f}`` from ``{finger: q_f}`` (every finger, no other) or, with a
+    ``Hand``, the hand's vector.
+
+    Raises:
+        UnknownNameError: ``q`` names a finger the estimators do not have, or misses one.
+        InputError: A vector without a Hand.
+    """
+    from collections.abc import Mapping
+
+    from ..exceptions import InputError, UnknownNameError
+
+    if isinstance(q, Mapping):
+        for k in q:
+            if k not in estimators:
+                raise UnknownNameError("finger", k, estimators, "in q")
+        for k in estimators:
+            if k not in q:
+                raise UnknownNameError("finger", k, q, "q needs every finger")
+        return dict(q)
+    if hand is not None:
+        return hand.finger_coordinates(q)
+    raise InputError("q must be {finger: q_f} (the estimator has no Hand)", "q")
+
+
+def split_columns(columns, values) -> dict:
+    """``{finger: values[..., its columns]}`` for ``(finger, link)`` columns."""
+    arr = np.asarray(values)
+    out: dict[str, list[int]] = {}
+    for j, (k, _) in enumerate(columns):
+        out.setdefault(k, []).append(j)
+    return {k: arr[..., idx] for k, idx in out.items()}

@@ -63,7 +63,7 @@ import numpy as np
 from .. import _linalg
 from .._validation import as_real
 from ..exceptions import InputError, ParameterError, SolverError, UnknownNameError
-from ._object_unknowns import finger_unknowns
+from ._object_unknowns import finger_coordinates, finger_unknowns, split_columns
 from .estimator import ContactEstimator, gravity_input
 from .held_object import HeldObject, object_rows
 from .problem import EstimationProblem
@@ -167,11 +167,7 @@ class ObjectBalanceEstimate:
 
     def per_finger(self, values=None) -> dict[str, np.ndarray]:
         """``{finger: values[..., its columns]}`` (default: the forces)."""
-        arr = self.forces if values is None else np.asarray(values)
-        out: dict[str, list[int]] = {}
-        for j, (k, _) in enumerate(self.columns):
-            out.setdefault(k, []).append(j)
-        return {k: arr[..., idx] for k, idx in out.items()}
+        return split_columns(self.columns, self.forces if values is None else values)
 
 
 # ---------------------------------------------------------------------- estimator
@@ -297,18 +293,7 @@ class ObjectBalanceEstimator:
                 misses one.
             InputError: Bad shapes or values.
         """
-        if isinstance(q, Mapping):
-            for k in q:
-                if k not in self.estimators:
-                    raise UnknownNameError("finger", k, self.estimators, "in q")
-            for k in self.estimators:
-                if k not in q:
-                    raise UnknownNameError("finger", k, q, "q needs every finger")
-            qs = dict(q)
-        elif self.hand is not None:
-            qs = self.hand.finger_coordinates(q)
-        else:
-            raise InputError("q must be {finger: q_f} (the estimator has no Hand)", "q")
+        qs = finger_coordinates(self.estimators, self.hand, q)
         problems = {k: e.build(qs[k], f, g) for k, e in self.estimators.items()}
         return self.assemble(problems, g)
 

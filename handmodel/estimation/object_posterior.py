@@ -60,6 +60,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..exceptions import InputError, ParameterError, UnknownNameError
+from ._object_unknowns import finger_coordinates, split_columns
 from .estimator import ContactEstimator, gravity_input
 from .held_object import HeldObject
 from .problem import EstimationProblem
@@ -135,11 +136,7 @@ class ObjectPosteriorEstimate:
 
     def per_finger(self, values=None) -> dict[str, np.ndarray]:
         """``{finger: values[..., its columns]}`` (default: the forces)."""
-        arr = self.forces if values is None else np.asarray(values)
-        out: dict[str, list[int]] = {}
-        for j, (k, _) in enumerate(self.columns):
-            out.setdefault(k, []).append(j)
-        return {k: arr[..., idx] for k, idx in out.items()}
+        return split_columns(self.columns, self.forces if values is None else values)
 
 
 def _positive(name: str, v) -> float:
@@ -272,18 +269,7 @@ class ObjectPosteriorEstimator:
         """
         from .methods._relaxed import columns
 
-        if isinstance(q, Mapping):
-            for k in q:
-                if k not in self.estimators:
-                    raise UnknownNameError("finger", k, self.estimators, "in q")
-            for k in self.estimators:
-                if k not in q:
-                    raise UnknownNameError("finger", k, q, "q needs every finger")
-            qs = dict(q)
-        elif self.hand is not None:
-            qs = self.hand.finger_coordinates(q)
-        else:
-            raise InputError("q must be {finger: q_f} (the estimator has no Hand)", "q")
+        qs = finger_coordinates(self.estimators, self.hand, q)
         problems = {k: e.build(qs[k], f, g) for k, e in self.estimators.items()}
         N = next(iter(problems.values())).size
         if any(p.size != N for p in problems.values()):

@@ -37,7 +37,9 @@ def run_chunked(args, meta_of) -> int:
         raise ParameterError("--chunk-size reads a log file (--log), not a bag: drop one")
     if not args.log:
         raise ParameterError("give the log: --log FILE (CSV or NPZ)")
-    target = load_target(args.model, params=getattr(args, "params", None))
+    target = getattr(args, "loaded_target", None)  # already loaded by the command
+    if target is None:
+        target = load_target(args.model, params=getattr(args, "params", None))
     if target.model is None:
         raise ModelFileError(
             f"--model {args.model}: give a model file (TOML), not a URDF: it holds the "

@@ -28,8 +28,7 @@ import inspect
 
 import numpy as np
 
-from ..exceptions import FingerError, OptionalDependencyError, ParameterError
-from ..model.backends.planar import PlanarChain
+from ..exceptions import ParameterError
 from ._point import point_estimate
 from .estimator import ContactEstimator
 from .streaming import StreamingEstimator
@@ -67,20 +66,11 @@ class AutoStreamingEstimator:
                 "AutoStreamingEstimator streams a ContactEstimator built with method='auto'"
             )
         from . import posterior_compiled as pc
+        from ._compiled_stream_checks import check_compiled_stream
 
-        if estimator.options["solver"] == "reference":
-            raise ParameterError(
-                "AutoStreamingEstimator runs the compiled posterior; build the estimator "
-                "with solver='auto' or 'compiled'"
-            )
-        if pc.compiled_reason():
-            raise OptionalDependencyError("numba", "fast", "AutoStreamingEstimator")
-        fg = estimator.finger
-        if not isinstance(fg.backend, PlanarChain):
-            raise FingerError(
-                f"finger {fg.name!r} has no compiled planar model ({fg.planar_reason}); "
-                "estimate it with ContactEstimator.estimate one sample at a time instead"
-            )
+        fg = check_compiled_stream(
+            estimator, "AutoStreamingEstimator", "posterior", pc.compiled_reason()
+        )
         from ._relaxed_columns import PlanarColumns
         from .methods.auto import noise_for, prior_for
         from .posterior import contact_posterior

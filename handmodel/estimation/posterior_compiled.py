@@ -59,15 +59,9 @@ def resolve(solver: str) -> str:
         ParameterError: Unknown solver.
         OptionalDependencyError: ``"compiled"`` without numba.
     """
-    from .relaxed_solver import check_solver
+    from .relaxed_solver import choose_solver
 
-    check_solver(solver)
-    if solver == "reference":
-        return solver
-    reason = compiled_reason()
-    if reason and solver == "compiled":
-        raise OptionalDependencyError("numba", "fast", "solver='compiled'")
-    return "reference" if reason else "compiled"
+    return choose_solver(solver, compiled_reason)
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,8 @@ and the ``levels`` may differ.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from ..exceptions import OptionalDependencyError, ParameterError, SolverError
@@ -69,13 +71,24 @@ def resolve_solver(solver: str) -> str:
         ParameterError: Unknown solver.
         OptionalDependencyError: ``"compiled"`` without numba.
     """
+    return choose_solver(solver, compiled_reason)
+
+
+def choose_solver(solver: str, reason: Callable[[], str]) -> str:
+    """``"compiled"`` or ``"reference"``: what ``solver`` runs, given ``reason()`` (why
+    the compiled path cannot run here; empty when it can).
+
+    Raises:
+        ParameterError: Unknown solver.
+        OptionalDependencyError: ``"compiled"`` without numba.
+    """
     check_solver(solver)
     if solver == "reference":
         return solver
-    reason = compiled_reason()
-    if reason and solver == "compiled":
+    why = reason()
+    if why and solver == "compiled":
         raise OptionalDependencyError("numba", "fast", "solver='compiled'")
-    return "reference" if reason else "compiled"
+    return "reference" if why else "compiled"
 
 
 def _full_rank(anchor: np.ndarray, mu: float) -> np.ndarray:

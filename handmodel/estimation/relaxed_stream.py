@@ -26,8 +26,7 @@ import math
 
 import numpy as np
 
-from ..exceptions import FingerError, OptionalDependencyError, ParameterError
-from ..model.backends.planar import PlanarChain
+from ..exceptions import ParameterError
 from .estimator import ContactEstimator
 from .streaming import StreamingEstimator
 
@@ -78,21 +77,12 @@ class RelaxedStreamingEstimator:
                 "RelaxedStreamingEstimator streams a ContactEstimator built with method in "
                 f"{', '.join(_METHODS)}; for 'paper' or 'nnls' use StreamingEstimator"
             )
+        from ._compiled_stream_checks import check_compiled_stream
         from .relaxed_solver import _CODES, _NAMES, _full_rank, compiled_reason
 
-        if estimator.options["solver"] == "reference":
-            raise ParameterError(
-                "RelaxedStreamingEstimator runs the compiled solver; build the estimator "
-                "with solver='auto' or 'compiled'"
-            )
-        if compiled_reason():
-            raise OptionalDependencyError("numba", "fast", "RelaxedStreamingEstimator")
-        fg = estimator.finger
-        if not isinstance(fg.backend, PlanarChain):
-            raise FingerError(
-                f"finger {fg.name!r} has no compiled planar model ({fg.planar_reason}); "
-                "estimate it with ContactEstimator.estimate one sample at a time instead"
-            )
+        fg = check_compiled_stream(
+            estimator, "RelaxedStreamingEstimator", "solver", compiled_reason()
+        )
         from . import _relaxed_batch as kernel
         from ._relaxed_columns import PlanarColumns
 

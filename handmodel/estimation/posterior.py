@@ -224,6 +224,15 @@ def _chunks(N: int, prior: ContactPrior, noise: TorqueNoise):
 
 
 # ---------------------------------------------------------------------- posterior
+def _check_options(level: float, draws: int, point: str) -> None:
+    """The draws' options, checked (both solvers' rules)."""
+    if not (0 < level < 1):
+        raise ParameterError(f"level must be in (0, 1), got {level}")
+    if int(draws) < 10:
+        raise ParameterError(f"draws must be >= 10, got {draws}")
+    check_point(point)
+
+
 def contact_posterior(
     cols: SurfaceColumns,
     tau: np.ndarray,
@@ -254,11 +263,7 @@ def contact_posterior(
     Raises:
         ParameterError: A prior for another number of phalanges, or bad options.
     """
-    if not (0 < level < 1):
-        raise ParameterError(f"level must be in (0, 1), got {level}")
-    if int(draws) < 10:
-        raise ParameterError(f"draws must be >= 10, got {draws}")
-    check_point(point)
+    _check_options(level, draws, point)
     _check(cols, tau, prior, noise)
     N, m = len(tau), prior.phalanges
     S = int(draws)

@@ -28,8 +28,8 @@ import numpy as np
 from ..exceptions import OptionalDependencyError, ParameterError
 from ._hypotheses import _Key
 from ._hypotheses import groups as hypothesis_groups
-from ._point import check_point, point_estimate
-from .posterior import Posterior, _check
+from ._point import point_estimate
+from .posterior import Posterior, _check, _check_options
 from .prior import ContactPrior
 from .relaxed import SurfaceColumns
 from .torque_noise import TorqueNoise
@@ -186,12 +186,8 @@ def compiled_posterior(
         ParameterError: A prior for another number of phalanges, or bad options.
         OptionalDependencyError: numba is not installed.
     """
-    if not (0 < level < 1):
-        raise ParameterError(f"level must be in (0, 1), got {level}")
-    if int(draws) < 10:
-        raise ParameterError(f"draws must be >= 10, got {draws}")
+    _check_options(level, draws, point)
     _check(cols, tau, prior, noise)
-    check_point(point)
     if compiled_reason():
         raise OptionalDependencyError("numba", "fast", "the compiled posterior")
     kern = _kernel()

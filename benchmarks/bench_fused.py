@@ -20,7 +20,9 @@ against the same step followed by the NumPy redo (p50 and p99 wall time).
 
 A profile of the one-thread fused estimate follows: input validation, the kernel call
 alone (outputs preallocated), the rest (allocation, the NumPy redo of the samples at a
-joint stop, packaging into the ``Estimate``).
+joint stop, packaging into the ``Estimate``); then the kernel stage by stage (its loop
+compiled with only its first stages, ``benchmarks/_kernel_stages.py``; skip with
+``--no-stages``), and, for scale, a plain copy of the inputs (the memory traffic floor).
 
 Times are the best of ``--repeat`` runs: CPU time of this process for the one-thread
 rows (what one core does, whatever the machine's load) and wall time for every row
@@ -56,6 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--stop-samples", type=int, default=200, help="samples and steps of numpy-redo rows"
     )
+    parser.add_argument("--no-stages", action="store_true", help="skip the stage profile")
     args = parser.parse_args(argv)
     import numba
 
@@ -99,6 +102,12 @@ def main(argv: list[str] | None = None) -> int:
         ("input validation", best(lambda: fast._inputs(h, f, G), args.repeat)[0]),
         ("kernel call, outputs preallocated", kernel_only),
     ]
+    stages = []
+    if not args.no_stages:
+        from _kernel_stages import stage_times
+
+        stages = stage_times(group, qc, fc, G, args.repeat)
+    copy_in = best(lambda: (qc.copy(), fc.copy()), args.repeat)[0]
     # the open finger on its lower stops
     from handmodel.estimation.compiled_stream import CompiledStream
 
@@ -171,16 +180,28 @@ def main(argv: list[str] | None = None) -> int:
     rest = one[2] - sum(t for _, t in profile)
     for label, t in [*profile, ("the rest: allocation, stop samples, packaging", rest)]:
         print(f"  {label:48s} {t:7.3f} s  {100 * t / one[2]:5.1f} %")
+    if stages:
+        print()
+        print("the kernel by stage, 1 thread, outputs preallocated (ns per sample, CPU):")
+        prev = 0.0
+        for label, t in stages:
+            print(f"  {label:48s} {1e9 * t / N:7.1f} total {1e9 * (t - prev) / N:7.1f} stage")
+            prev = t
+    print(f"  {'for scale: a copy of the inputs q, f':48s} {1e9 * copy_in / N:7.1f}")
+    print(f"  {'for scale: the closed form':48s} {1e9 * ref_cpu / N:7.1f}")
     print()
     print("goals:")
     print(f"  fused estimate, one core: CPU time / closed form <= 1.0: {one[2] / ref_cpu:.2f}")
     print(f"  fused estimate >= 5e6 samples/s on one core (CPU): {N / one[2]:.3g}")
     for label, _k, _cpu, wall in rows[3:]:
-        print(f"  {label}: {one[3] / wall:.2f}x the one-thread wall rate")
+        print(
+            f"  {label}: {one[3] / wall:.2f}x the one-thread wall rate, wall / closed form "
+            f"{wall / ref_wall:.2f}, {N / wall:.3g} samples/s (wall)"
+        )
     print()
     print(
         f"rerun: .venv/bin/python benchmarks/bench_fused.py --samples {N} --repeat {args.repeat} "
-        f"--stop-samples {Nb}"
+        f"--stop-samples {Nb}{' --no-stages' if args.no_stages else ''}"
     )
     return 0
 

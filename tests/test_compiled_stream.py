@@ -64,7 +64,7 @@ def test_layout_of_the_packing_is_the_kernels():
 
 def test_cos_third_is_the_trigonometric_value():
     """The Newton-refined root equals cos(acos(r) / 3) to an ulp or two, and is a root."""
-    from handmodel.estimation._paper_kernel import _cos_third
+    from handmodel.estimation._kernel_condition import _cos_third
 
     for r in np.concatenate([np.linspace(0.0, 1.0, 2001), [1e-300, 0.5, 1 - 1e-16]]):
         ref = math.cos(math.acos(r) / 3)

@@ -235,3 +235,31 @@ def test_bad_input_is_rejected_as_by_the_numpy_path():
         est.estimate(np.zeros((4, 3)), np.ones(3))
     with pytest.raises(hm.InputError, match="g has 2 rows"):
         est.estimate(np.zeros((4, 3)), 1.0, np.zeros((2, 3)))
+
+
+def test_stage_and_parallel_block_edges_on_one_and_two_threads(rng):
+    """Batches ending inside a stage block (64 samples) and spanning parallel blocks
+    (1024) equal the NumPy path, on one and two threads, bit for bit across threads."""
+    import numba
+
+    from handmodel.estimation import _paper_kernel
+
+    finger = softhand.finger()
+    fast = hm.ContactEstimator(finger, P.ligament(), P.r)
+    slow = hm.ContactEstimator(finger, P.ligament(), P.r, kernel="numpy")
+    before = numba.get_num_threads()
+    sub, block = _paper_kernel.SUB, _paper_kernel.BLOCK
+    try:
+        for N in (1, sub - 1, sub + 1, block + sub + 3, 2 * block + 1):
+            q = _postures(finger, rng, N)
+            f = rng.uniform(0.5, 20.0, N)
+            g = rng.normal(size=(N, 3))
+            runs = []
+            for k in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS)}):
+                numba.set_num_threads(k)
+                runs.append(fast.estimate(q, f, g))
+                _assert_same(runs[-1], slow.estimate(q, f, g))
+            for fld in ("forces", "raw", "tau", "residual", "condition"):
+                np.testing.assert_array_equal(getattr(runs[0], fld), getattr(runs[-1], fld))
+    finally:
+        numba.set_num_threads(before)

@@ -55,6 +55,11 @@ SOLVED, FALLBACK = 0, 1
 FEAS, FEAS_AMB = 1e-12, 1e-6
 #: ``upper - lower <= RTOL max(1, upper)``: determined (``solve_at_stops``'s ``rtol``).
 RTOL = 1e-9
+#: Scratch lengths (floats, integers) of :func:`_nnls_ws`, :func:`_bounds_ws` and
+#: :func:`stop_sample` (its own 33 floats and 3 integers, then the larger of the two).
+NNLS_F, NNLS_I = 33, 6
+BOUNDS_F, BOUNDS_I = 51, 9
+STOP_F, STOP_I = 33 + max(NNLS_F, BOUNDS_F), 3 + max(NNLS_I, BOUNDS_I)
 
 
 @nb.njit(**_JIT)
@@ -118,17 +123,21 @@ def _orth(M, n, j, Q, k, v):
 
 @nb.njit(**_JIT)
 def _nnls(M, n, nv, b, x):
+    """:func:`_nnls_ws` with its own scratch."""
+    return _nnls_ws(M, n, nv, b, x, np.empty(NNLS_F), np.empty(NNLS_I, np.int64))
+
+
+@nb.njit(**_JIT)
+def _nnls_ws(M, n, nv, b, x, wf, wi):
     """scipy's NNLS steps on ``M`` (n, nv), ``b`` (n,) into ``x`` (nv,); FALLBACK on a
-    close call or on running out of iterations (scipy raises there)."""
-    idx = np.empty(6, np.int64)
+    close call or on running out of iterations (scipy raises there). ``wf``, ``wi``:
+    scratch of :data:`NNLS_F` floats and :data:`NNLS_I` integers."""
+    idx = wi[:6]
     for j in range(nv):
         idx[j] = j
-    w = np.zeros(6)
-    z = np.zeros(3)
-    Q = np.zeros((3, 3))
-    R = np.zeros((3, 3))
-    r = np.zeros(3)
-    vs = np.zeros(3)
+    wf[:NNLS_F] = 0.0
+    w, z, r, vs = wf[:6], wf[6:9], wf[9:12], wf[12:15]
+    Q, R = wf[15:24].reshape((3, 3)), wf[24:33].reshape((3, 3))
     x[:nv] = 0.0
     cmax = 0.0
     for j in range(nv):
@@ -280,14 +289,21 @@ def _solve_basis(M, n, cols, K, B, Y):
 
 @nb.njit(**_JIT)
 def _bounds(M, n, nv, b, lo, hi, unb):
+    """:func:`_bounds_ws` with its own scratch."""
+    return _bounds_ws(M, n, nv, b, lo, hi, unb, np.empty(BOUNDS_F), np.empty(BOUNDS_I, np.int64))
+
+
+@nb.njit(**_JIT)
+def _bounds_ws(M, n, nv, b, lo, hi, unb, wf, wi):
     """Least ``lo`` and greatest ``hi`` of ``x_j`` (j < n) over ``{x >= 0 : M x = b}``
-    and whether it is unbounded above (``unb``); FALLBACK on a close call."""
+    and whether it is unbounded above (``unb``); FALLBACK on a close call. ``wf``,
+    ``wi``: scratch of :data:`BOUNDS_F` floats and :data:`BOUNDS_I` integers."""
     for j in range(n):
         lo[j], hi[j], unb[j] = np.inf, -np.inf, False
-    cols = np.zeros(3, np.int64)
-    ents = np.zeros(6, np.int64)
-    Y = np.zeros((3, 7))
-    B = np.empty((3, 10))
+    wi[:BOUNDS_I] = 0
+    wf[:21] = 0.0
+    cols, ents = wi[:3], wi[3:9]
+    Y, B = wf[:21].reshape((3, 7)), wf[21:51].reshape((3, 10))
     nb_ = 0
     for a0 in range(nv):
         for a1 in range(a0 + 1 if n > 1 else nv, nv if n > 1 else nv + 1):
@@ -352,11 +368,17 @@ def _bounds(M, n, nv, b, lo, hi, unb):
 
 
 @nb.njit(**_JIT)
-def stop_sample(A, n, tau, at, x_out, reaction, resid, lower, upper, det):
+def stop_sample(A, n, tau, at, x_out, reaction, resid, lower, upper, det, wf, wi):
     """The sample at a stop (``at`` its (n,) codes, ``tau`` (n,) [N m], ``A`` its n x n
     map row-major [m]) into ``x_out`` (forces [N]), ``reaction`` [N m], ``resid``
-    [N m], ``lower``, ``upper`` [N] and ``det`` (each (n,)); SOLVED or FALLBACK."""
-    M = np.zeros((3, 6))
+    [N m], ``lower``, ``upper`` [N] and ``det`` (each (n,)); SOLVED or FALLBACK.
+    ``wf``, ``wi``: scratch of :data:`STOP_F` floats and :data:`STOP_I` integers (a
+    step allocates nothing)."""
+    wf[:STOP_F] = 0.0
+    M = wf[:18].reshape((3, 6))
+    x, fit, lo, hi = wf[18:24], wf[24:27], wf[27:30], wf[30:33]
+    unb = wi[:3]
+    ws_f, ws_i = wf[33:STOP_F], wi[3:STOP_I]
     for i in range(n):
         for j in range(n):
             M[i, j] = A[i * n + j]
@@ -365,8 +387,7 @@ def stop_sample(A, n, tau, at, x_out, reaction, resid, lower, upper, det):
         if at[i] != 0:
             M[i, nv] = at[i]  # the column of rho = -code x >= 0 (lower), <= 0 (upper)
             nv += 1
-    x = np.zeros(6)
-    if _nnls(M, n, nv, tau, x) != SOLVED:
+    if _nnls_ws(M, n, nv, tau, x, ws_f, ws_i) != SOLVED:
         return FALLBACK
     c = n
     for i in range(n):
@@ -375,7 +396,6 @@ def stop_sample(A, n, tau, at, x_out, reaction, resid, lower, upper, det):
         if at[i] != 0:
             reaction[i] = -at[i] * x[c]
             c += 1
-    fit = np.zeros(3)
     k = 0.0
     for i in range(n):
         acc = 0.0
@@ -391,10 +411,7 @@ def stop_sample(A, n, tau, at, x_out, reaction, resid, lower, upper, det):
         k = 1.0
     for i in range(n):
         fit[i] /= k
-    lo = np.zeros(3)
-    hi = np.zeros(3)
-    unb = np.zeros(3, np.bool_)
-    if _bounds(M, n, nv, fit, lo, hi, unb) != SOLVED:
+    if _bounds_ws(M, n, nv, fit, lo, hi, unb, ws_f, ws_i) != SOLVED:
         return FALLBACK
     for j in range(n):
         if unb[j]:

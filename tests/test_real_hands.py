@@ -240,7 +240,7 @@ def test_branching_fix_chain_is_accepted_by_from_urdf(tmp_path):
 
 
 def test_hand_errors_suggest_the_hand_keywords():
-    from handmodel.model.hand import _hand_fix
+    from handmodel.model._hand_fingers import hand_fix as _hand_fix
 
     msg = "give tip=..., or pass tip=(0.02, 0, 0); give phalanges=['a']"
     out = _hand_fix(msg, "index")

@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import re
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -44,11 +43,11 @@ import numpy as np
 from .._validation import as_batch
 from ..description import urdf as _urdf
 from ..description.limits import URDFLimits
-from ..exceptions import FingerError, ParameterError, UnknownNameError
+from ..exceptions import ParameterError, UnknownNameError
 from ..terms import transmission as _transmission
 from ..terms.transmission import HandTransmission
-from . import closing as _closing
 from . import shared as _shared
+from ._hand_fingers import build_fingers, held_joints
 from .coupling import Coupling
 from .finger import Finger
 from .hand_spec import HandLayout, HandSpec
@@ -57,94 +56,6 @@ from .plugins import SynergyPlugin
 from .roles import CouplingRoles, CouplingSplit
 
 __all__ = ["Hand", "HandLayout", "HandSpec"]
-
-
-def _build_fingers(
-    robot, full: Coupling, flexion, spec: HandSpec, split, reasons: Mapping[str, str]
-) -> dict[str, Finger]:
-    """One :class:`Finger` per flexion chain, sharing the hand coupling ``full``, each
-    on its closing side (:mod:`handmodel.model.closing`: given, synergy, limits, facing
-    the other fingers, default), its held joints reported with ``reasons``."""
-    tips = spec.tips if isinstance(spec.tips, Mapping) else {label: spec.tips for label in flexion}
-    given = {k: _closing.Closing.coerce(v, f"closing[{k!r}]") for k, v in spec.closing.items()}
-    for key, named in (
-        ("contacts", spec.contacts),
-        ("tips", tips),
-        ("phalanges", spec.phalanges),
-        ("closing", given),
-    ):
-        unknown = set(named) - set(flexion)
-        if unknown:
-            raise UnknownNameError("finger", sorted(unknown)[0], flexion, f"in {key}=")
-
-    def build(label, side):
-        try:
-            return Finger.from_description(
-                robot,
-                spec.contacts.get(label),
-                coupling=full,
-                chain=list(flexion[label]),
-                name=label,
-                tip=tips.get(label),
-                phalanges=spec.phalanges.get(label),
-                closing=side,
-                held_reasons=reasons,
-            )
-        except FingerError as e:
-            message = _hand_fix(str(e), label)
-            raise type(e)(f"finger {label!r}: {message}", joint=e.joint, link=e.link) from e
-
-    fingers = {label: build(label, given.get(label)) for label in flexion}
-    for label, f in list(fingers.items()):
-        side = _decided(f, fingers, split, given.get(label))
-        if side.sign != f.closing.sign:
-            fingers[label] = build(label, side)
-        else:
-            f.closing = side
-    return fingers
-
-
-def _decided(f: Finger, fingers: Mapping[str, Finger], split, given) -> _closing.Closing:
-    """A finger's closing side with the hand's evidence (synergy, other fingers)."""
-    synergy = _closing.vote(np.sign(split.ratios(f.coupling)))
-    q0 = np.zeros(f.n)
-    points = f.contact_points(q0)
-    normals = f.contact_directions(q0) * f.closing.sign  # the s = +1 normals
-    others = [g.contact_points(np.zeros(g.n)) for k, g in fingers.items() if g is not f]
-    facing = _closing.facing_vote(
-        points, normals, np.concatenate(others) if others else np.zeros((0, 3))
-    )
-    return _closing.decide(given, f.lower, f.upper, synergy=synergy, facing=facing)
-
-
-def _hand_fix(message: str, label: str) -> str:
-    """A finger's error message with its suggested keywords as :meth:`Hand.from_urdf`
-    takes them: ``tip=X`` -> ``tips={label: X}``, ``phalanges=[...]`` ->
-    ``phalanges={label: [...]}``, ``contacts={...}`` -> ``contacts={label: {...}}``."""
-    key = repr(label)
-    message = re.sub(r"\btip=(\([^)]*\)|'[^']*'|\.\.\.)", rf"tips={{{key}: \1}}", message)
-    message = re.sub(r"\bphalanges=(\[[^\]]*\])", rf"phalanges={{{key}: \1}}", message)
-    return re.sub(r"\bcontacts=(\{[^}]*\})", rf"contacts={{{key}: \1}}", message)
-
-
-def _held(coupling: Coupling, inputs, reasons, split, rest):
-    """``{joint: value}`` [rad] of every joint no coordinate moves (inputs aside), at
-    its true value in ``coupling``, and ``{joint: reason}``."""
-    values, why = {}, {}
-    for i, j in enumerate(coupling.joint_names):
-        if j in inputs or np.any(coupling.S[i] != 0):
-            continue
-        values[j] = float(coupling.c[i])
-        m = split.rigid.get(j)
-        if j in reasons:
-            why[j] = reasons[j]
-        elif j in rest:
-            why[j] = "moves no finger's phalanges"
-        elif m is not None:
-            why[j] = f"follows {m.master!r} (<mimic>), which is held"
-        else:
-            why[j] = "moves no finger's phalanges"
-    return values, why
 
 
 # ---------------------------------------------------------------------- the hand
@@ -327,13 +238,13 @@ class Hand:
         for j, m in layout.followers.items():
             locked[j] = values[j] = m.multiplier * values[m.master] + m.offset
         full = layout.split.coupling(values)
-        fingers = _build_fingers(robot, full, layout.flexion, spec, layout.split, layout.reasons)
+        fingers = build_fingers(robot, full, layout.flexion, spec, layout.split, layout.reasons)
         # every finger's coordinates in the hand coupling, each once (a coordinate
         # several fingers share, one motor across fingers, is one column)
         coords = list(_shared.hand_coordinates(fingers))
         rest = {c: 0.0 for c in full.coordinate_names if c not in coords}
         coupling = full.select(coords, rest)  # free joints of no finger: held at 0
-        locked, reasons = _held(coupling, spec.inputs, layout.reasons, layout.split, rest)
+        locked, reasons = held_joints(coupling, spec.inputs, layout.reasons, layout.split, rest)
         hand = cls(
             robot,
             fingers,

@@ -150,7 +150,10 @@ def __getattr__(name: str) -> Any:
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY) | {"__version__"})
+    """The public names (what ``__all__`` and the lazy table hold) and dunders, without
+    this module's own imports."""
+    private = {"Any", "TYPE_CHECKING", "annotations", "importlib"}
+    return sorted((set(globals()) - private) | set(_LAZY) | {"__version__"})
 
 
 __all__ = [

@@ -92,7 +92,12 @@ def check_finite(arr: np.ndarray, name: str) -> None:
     """Raise :class:`InputError` naming the first non-finite entry of ``arr``."""
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
-        where = "index " + ", ".join(str(int(i)) for i in bad)
+        if arr.ndim == 2:  # (samples, columns)
+            where = f"sample {int(bad[0])}, column {int(bad[1])}"
+        elif arr.ndim == 1:
+            where = f"entry {int(bad[0])}"
+        else:
+            where = "index [" + ", ".join(str(int(i)) for i in bad) + "]"
         raise InputError(
             f"{name} holds a non-finite value ({arr[tuple(bad)]}) at {where}; "
             "remove or repair that sample",

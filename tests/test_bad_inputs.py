@@ -441,3 +441,11 @@ def test_view_hold_must_be_finite(capsys, hold):
 def test_reproduce_out_under_a_file(tmp_path, capsys):
     assert cli.main(["reproduce", "fig3", "--out", _under_a_file(tmp_path)]) == 2
     assert "is a file, not a folder" in capsys.readouterr().err
+
+
+def test_a_non_finite_posture_is_named_by_sample_and_column(softhand_finger):
+    est = hm.ContactEstimator(softhand_finger, DEFAULTS.ligament(), DEFAULTS.r)
+    with pytest.raises(hm.InputError, match="at sample 0, column 1"):
+        est.estimate([0.1, np.nan, 0.2], 8.0)
+    with pytest.raises(hm.InputError, match="at sample 2, column 0"):
+        est.estimate([[0.1, 0.2, 0.2]] * 2 + [[np.inf, 0.2, 0.2]], 8.0)

@@ -4,6 +4,7 @@ against their model; missing extras named before any work."""
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 
 import numpy as np
@@ -286,17 +287,34 @@ def test_plot_without_matplotlib_says_so_before_reading(monkeypatch, tmp_path, c
 
 
 @pytest.mark.parametrize("command", ["estimate", "calibrate"])
-def test_sensing_extra_is_named_before_any_work(monkeypatch, tmp_path, capsys, command):
+def test_sensing_extra_is_named_for_an_imu_log_only(
+    monkeypatch, tmp_path, capsys, command, softhand_finger
+):
+    """Postures from IMUs need the filter's package, named before any work and any
+    write; encoders need no filter, whatever ``--filter`` says."""
+    from handmodel.sensing import logs, synthetic
+
     _hide(monkeypatch, "vqf")
+    t = np.arange(30) / 100.0
+    q = np.linspace([0.1, 0.1, 0.1], [0.3, 0.4, 0.5], 30)
+    f = np.linspace(3.0, 6.0, 30)
+    imu = logs.write_log(
+        tmp_path / "imu.csv", synthetic.synthetic_log(softhand_finger, t, q, f, G)
+    )
+    enc = tmp_path / "enc.csv"
+    full = synthetic.synthetic_log(softhand_finger, t, q, f, G, encoders=True)
+    logs.write_log(enc, dataclasses.replace(full, imus=(), acc=None, gyr=None))
     out = tmp_path / "out.toml"
-    argv = [command, "--model", HAND, "--log", tmp_path / "missing.csv", "--out", out]
-    rc, _, err = _run(argv, capsys)
+    argv = [command, "--model", FINGER, "--out", out]
+    rc, _, err = _run([*argv, "--log", imu], capsys)
     assert rc == 2 and not out.exists()
     assert "'vqf'" in err and "pip install 'handmodel[sensing]'" in err
-    assert "--filter mahony needs nothing more" in err and "missing.csv" not in err
-    # the filter that needs nothing more goes on to the work (and finds the log missing)
-    rc, _, err = _run([*argv, "--filter", "mahony"], capsys)
-    assert rc == 2 and "missing.csv" in err
+    assert "--filter mahony needs nothing more" in err
+    rc, _, err = _run([*argv, "--log", imu, "--filter", "mahony"], capsys)
+    assert "'vqf'" not in err  # the filter that needs nothing more goes on to the work
+    if command == "estimate":
+        rc, _, err = _run([*argv, "--log", enc], capsys)
+        assert rc == 0 and out.exists(), err
 
 
 def test_calibrate_plot_needs_matplotlib_up_front(monkeypatch, tmp_path, capsys):
@@ -312,3 +330,29 @@ def test_every_command_is_one_module_and_plot_is_registered():
     parser = cli.build_parser()
     sub = next(a for a in parser._actions if a.dest == "command")
     assert {"info", "estimate", "calibrate", "view", "plot"} <= set(sub.choices)
+
+
+def test_a_library_warning_is_one_line_on_stderr(monkeypatch, capsys):
+    """No file name, line number or source line of the library in a command's output."""
+    import warnings
+
+    from handmodel.cli import info
+    from handmodel.exceptions import LimitsWarning
+
+    def run(args):
+        warnings.warn("joint 'j1': limits contradict\n its leader's", LimitsWarning, stacklevel=1)
+        return 0
+
+    monkeypatch.setattr(info, "run", run)
+    rc, _, err = _run(["info", FINGER], capsys)
+    assert rc == 0
+    assert (
+        err == "handmodel: warning (LimitsWarning): joint 'j1': limits contradict its leader's\n"
+    )
+
+
+def test_a_log_given_as_the_model_is_named_as_a_log(tmp_path, capsys):
+    log = tmp_path / "log.csv"
+    log.write_text("time [s],force [N]\n0,1\n")
+    rc, _, err = _run(["info", log], capsys)
+    assert rc == 2 and "log or forces file (CSV), not a model" in err and ".toml" in err

@@ -26,7 +26,7 @@ from handmodel.estimation.methods.auto import PosteriorDetails, prior_for
 from handmodel.estimation.posterior import TorqueNoise, contact_posterior, log_evidence
 from handmodel.estimation.prior import BUNDLED_PRIORS, ContactPrior, bundled_prior
 from handmodel.estimation.relaxed import surface_columns
-from handmodel.exceptions import ParameterError
+from handmodel.exceptions import HandModelWarning, ParameterError
 
 P = softhand.DEFAULTS
 
@@ -275,7 +275,8 @@ def test_the_default_prior_is_the_shipped_one_of_the_finger(softhand_finger):
     long = softhand.finger(L=0.02)
     assert prior_for(long).source == bundled_prior("softhand_long").source
     other = softhand.finger(L=0.05)
-    assert prior_for(other).source.startswith("uninformative")
+    with pytest.warns(HandModelWarning, match=r"no shipped prior .*\[50.0, 50.0, 50.0\] mm"):
+        assert prior_for(other).source.startswith("uninformative")
 
 
 # ---------------------------------------------------------------------- the prior

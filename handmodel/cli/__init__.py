@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 
 from ..exceptions import HandModelError, SolverError
 
@@ -57,6 +58,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning as ``handmodel: warning (Category): message`` on stderr, one line."""
+    text = " ".join(str(message).split())
+    print(f"handmodel: warning ({category.__name__}): {text}", file=file or sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the process exit code (see the module docstring)."""
     parser = build_parser()
@@ -65,7 +72,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():  # the library's warnings as one line each
+            warnings.showwarning = _show_warning
+            return int(args.func(args) or 0)
     except HandModelError as e:
         message = " ".join(str(e).split())  # one line, whatever the message holds
         print(f"handmodel {args.command}: error: {message}", file=sys.stderr)

@@ -174,9 +174,15 @@ def refuse_unshared(args, target) -> None:
         return
     extra = _given(args, (*_HYPOTHESIS_OPTIONS, *_URDF_OPTIONS))
     if extra:
+        fix = (
+            "drop the option"
+            if str(args.model).lower().endswith(".toml")
+            else "drop the option and give a model file (TOML: transmission, motor, "
+            "elastic terms; see 'handmodel info') instead of the URDF"
+        )
         raise ParameterError(
-            f"{' '.join(extra)}: for a hand whose fingers share a coordinate; "
-            f"{args.model} has none (drop the option)"
+            f"{' '.join(extra)}: only for a hand whose fingers share a coordinate; "
+            f"{args.model} has none ({fix})"
         )
 
 

@@ -132,6 +132,30 @@ class Target:
         return {name: self.model.estimator(method, finger=finger, **options)}
 
 
+#: Files people pass as ``--model`` by mistake, and what they are.
+_NOT_MODELS = {
+    ".csv": "log or forces file (CSV)",
+    ".npz": "log (NPZ)",
+    ".bag": "ROS bag",
+    ".mcap": "ROS 2 bag",
+    ".json": "JSON file",
+    ".png": "image",
+}
+
+
+def check_model_path(path: Path) -> None:
+    """Refuse, by its suffix, a file that is not a model (a log, a bag, an image).
+
+    Raises:
+        ModelFileError: It is one (the message says what it looks like).
+    """
+    kind = _NOT_MODELS.get(path.suffix.lower())
+    if kind is not None:
+        raise ModelFileError(
+            f"{path}: a {kind}, not a model; give a model file (.toml) or a URDF (.urdf, .xacro)"
+        )
+
+
 def load_target(path: str, package_dirs=(), params: str | None = None) -> Target:
     """Load ``--model``: a model file (``.toml``) or a URDF.
 
@@ -158,6 +182,7 @@ def load_target(path: str, package_dirs=(), params: str | None = None) -> Target
             return Target(str(path), model, dict(hand.fingers), hand)
         finger = model.finger()
         return Target(str(path), model, {finger.name: finger})
+    check_model_path(p)
     if params:
         raise ModelFileError(
             f"--params needs a model file (TOML), not the URDF {path}: the parameters "

@@ -126,7 +126,6 @@ def run(args) -> int:
     from ..modelfile.elastic import elastic_table
     from ..modelfile.hand_terms import join_elastic
 
-    require_sensing("calibrate", args.filter)
     check_writable(args.out, what="--out")  # both targets before any work or any write
     if args.plot:
         require("matplotlib", "plot", "handmodel calibrate --plot")
@@ -134,6 +133,8 @@ def run(args) -> int:
         check_writable(args.plot, what="--plot")
     angle = min_angle(args.min_angle)
     target, log = load(args)
+    if log.theta is None:  # postures from the IMUs: the filter's package is needed
+        require_sensing("calibrate", args.filter)
     params = target.model.elastic_params
     kind = None if params is None else params.get("type")
     if kind not in ("softhand_ligament", "linear_spring", "custom"):

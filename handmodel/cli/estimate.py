@@ -128,13 +128,14 @@ def run(args) -> int:
     shared = _shared.shared_target(args)  # one motor across fingers: its own path
     if shared is not None:
         return _shared.run(args, shared)
-    require_sensing("estimate", args.filter)
     check_writable(args.out, what="--out")  # before the work, not after it
     if getattr(args, "chunk_size", None) is not None:
         from ._chunked import run_chunked
 
         return run_chunked(args, _meta)
     target, log = load(args)
+    if log.theta is None:  # postures from the IMUs: the filter's package is needed
+        require_sensing("estimate", args.filter)
     if target.model.elastic_params is None:
         raise ModelFileError(
             f"{args.model}: no [elastic] table; pass --params PARAMS.toml from "

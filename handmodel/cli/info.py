@@ -197,7 +197,10 @@ def _info_urdf(path: Path, package_dirs) -> int:
 
 def run(args) -> int:
     """Describe the file's finger(s); returns the exit code."""
+    from ._target import check_model_path
+
     path = Path(args.path)
+    check_model_path(path)
     if path.suffix.lower() == ".toml":
         return _info_model(path)
     return _info_urdf(path, args.package_dir)

@@ -20,13 +20,14 @@ file or a :class:`~handmodel.estimation.prior.ContactPrior` chooses one.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ...exceptions import ParameterError
+from ...exceptions import HandModelWarning, ParameterError
 from ..problem import RelaxedDetails
 from ._relaxed import columns
 from .method import Method, Option, Solution
@@ -133,6 +134,20 @@ def prior_for(finger: Finger, prior=None) -> ContactPrior:
         if p.lengths is not None and len(p.lengths) == len(lengths):
             if np.all(np.abs(np.asarray(p.lengths) - lengths) <= 5e-4):
                 return p
+    shipped = ", ".join(
+        f"{d} {np.round(np.asarray(_shipped(d).lengths) * 1e3, 1).tolist()}"
+        for d in BUNDLED_PRIORS
+        if _shipped(d).lengths is not None
+    )
+    warnings.warn(
+        f"method='auto' on finger {finger.name!r}: no shipped prior has its phalanx "
+        f"lengths ({np.round(lengths * 1e3, 1).tolist()} mm; shipped: {shipped} mm), so "
+        f"it uses ContactPrior.uninformative({finger.m}) (ranges only, 1 N force scale); "
+        "fit one to simulated grasps of this finger (handmodel.sim.fit_prior) and pass "
+        "prior=... for calibrated probabilities",
+        HandModelWarning,
+        stacklevel=2,
+    )
     return ContactPrior.uninformative(finger.m)
 
 

@@ -144,7 +144,11 @@ def test_bad_input_is_named(tmp_path, capsys):
 
     finger = bundled("softhand_finger.toml")
     assert _run("--model", finger, "--log", theta, "--out", out, "--grasp") != 0
-    assert "--grasp: for a hand whose fingers share a coordinate" in capsys.readouterr().err
+    assert "--grasp: only for a hand whose fingers share a coordinate" in capsys.readouterr().err
+    urdf = bundled("softhand_finger.urdf")  # a finger's URDF with --r: give a model file
+    assert _run("--model", urdf, "--log", theta, "--out", out, "--r", "0.008") != 0
+    err = capsys.readouterr().err
+    assert "--r: only for a hand whose fingers share" in err and "give a model file" in err
     assert not out.exists()
 
 

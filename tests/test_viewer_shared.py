@@ -144,4 +144,4 @@ def test_view_refuses_the_hypothesis_for_a_hand_sharing_nothing(capsys):
 
     finger = bundled("softhand_finger.toml")
     assert cli_main(["view", "--model", str(finger), "--no-serve", "--out", "x.html", "--grasp"])
-    assert "--grasp: for a hand whose fingers share a coordinate" in capsys.readouterr().err
+    assert "--grasp: only for a hand whose fingers share a coordinate" in capsys.readouterr().err

@@ -14,28 +14,17 @@ Times are from one run of this script on a shared machine; compare them to each 
 from __future__ import annotations
 
 import argparse
-import time
 import warnings
 from pathlib import Path
 
 import numpy as np
+from _timing import best
 
 import handmodel as hm
 
 ROOT = Path(__file__).resolve().parents[1]
 GRIPPER = ROOT / "tests" / "data" / "one_motor_gripper.urdf"
 ROBOTIQ = ROOT.parent / "shared" / "hands" / "third_party" / "robotiq_2f85"
-
-
-def best(fn, repeat: int) -> tuple[float, float]:
-    """Least (wall, CPU) seconds of ``repeat`` calls."""
-    wall, cpu = [], []
-    for _ in range(repeat):
-        t0, c0 = time.perf_counter(), time.process_time()
-        fn()
-        wall.append(time.perf_counter() - t0)
-        cpu.append(time.process_time() - c0)
-    return min(wall), min(cpu)
 
 
 def cases():
@@ -73,7 +62,7 @@ def rows(label: str, hand, hyp, samples: int, repeat: int, rng) -> list[str]:
     }
     out = []
     for step, fn in steps.items():
-        wall, cpu = best(fn, repeat)
+        cpu, wall = best(fn, repeat)
         scale = 1e6 / samples
         out.append(f"{label:<20} {step:<28} {wall * scale:>10.1f} {cpu * scale:>10.1f}")
     return out

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..exceptions import LogFormatError
-from .logs import UNITS
+from .logs import UNITS, tendon_force
 from .tables import Table, TableLimits, read_table
 
 __all__ = ["CoordinateLog", "coordinate_log", "read_coordinate_log"]
@@ -65,16 +65,9 @@ class CoordinateLog:
         Raises:
             LogFormatError: Current only and no motor constant.
         """
-        if self.force is not None:
-            return self.force
-        if motor is None:
-            raise LogFormatError(
-                "the log has motor current only: give the motor constant ([motor] alpha "
-                "in the model file, or --alpha)",
-                self.path,
-                column="current",
-            )
-        return np.asarray(motor.force(self.current), float)
+        return tendon_force(
+            self.force, self.current, motor, self.path, "in the model file, or --alpha"
+        )
 
 
 def _si(table: Table, name: str, kind: str) -> np.ndarray:

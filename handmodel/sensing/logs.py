@@ -199,16 +199,7 @@ class Log:
 
     def tendon_force(self, motor=None) -> np.ndarray:
         """Tendon force [N]: the ``force`` column, else ``motor.force(current)``."""
-        if self.force is not None:
-            return self.force
-        if motor is None:
-            raise LogFormatError(
-                "the log has motor current only: give the motor constant ([motor] alpha "
-                "in the model file)",
-                self.path,
-                column="current",
-            )
-        return np.asarray(motor.force(self.current), float)
+        return tendon_force(self.force, self.current, motor, self.path)
 
     def header_and_data(self) -> tuple[list[str], np.ndarray]:
         """The log as CSV header entries and an (N, C) SI array."""
@@ -406,3 +397,20 @@ def write_log(path: str | os.PathLike, log: Log, meta: Mapping[str, object] | No
     """Write a :class:`Log` (CSV, or NPZ for a ``.npz`` path) atomically, in SI units."""
     header, data = log.header_and_data()
     return write_table(path, header, data, {**dict(log.meta), **dict(meta or {})}, fmt="%.17g")
+
+
+def tendon_force(force, current, motor, path, hint: str = "in the model file") -> np.ndarray:
+    """Tendon force [N] of a log: its ``force`` column, else ``motor.force(current)``.
+
+    Raises:
+        LogFormatError: Current only and no motor constant (``hint``: where to give it).
+    """
+    if force is not None:
+        return force
+    if motor is None:
+        raise LogFormatError(
+            f"the log has motor current only: give the motor constant ([motor] alpha {hint})",
+            path,
+            column="current",
+        )
+    return np.asarray(motor.force(current), float)

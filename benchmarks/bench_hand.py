@@ -26,9 +26,13 @@ machine's scheduling) and CPU time of the thread (what the step costs):
 Rows at the stops: the open hand, every coordinate on its lower limit and a small tendon
 force (uniform in [0, 2] N), where each finger's balance gains its stop reactions as
 unknowns (:mod:`handmodel.estimation.stops`). ``compiled`` rows solve them in the
-kernel; ``numpy redo`` rows time what the kernel did before it solved stops: the same
-compiled call, then each finger at a stop redone by its NumPy path (least squares and
-linear programmes), on ``--stop-samples`` samples and steps.
+kernel, the force bounds from the previous sample's bases checked by the optimality
+conditions (``warm starts``, the default) or by enumerating every basis at every
+sample (``enumeration``: the path before the warm starts, ``warm_stops=False``);
+``numpy redo`` rows time what the kernel did before it solved stops: the same compiled
+call, then each finger at a stop redone by its NumPy path (least squares and linear
+programmes), on ``--stop-samples`` samples and steps. The at-stops goal lines give the
+warm stream step's p50 and p99, wall and CPU, against the 50 us goal.
 
 Times of batch rows are the best of ``--repeat`` runs (CPU time for one-thread rows, wall
 time for all; BLAS held to one thread). Absolute rates move with the machine's load,
@@ -155,12 +159,32 @@ def main(argv: list[str] | None = None) -> int:
             e = he.estimators[k]
             e.solve(e.build(qa[:Nb, s], fa[:Nb], G))
 
+    group = he.fused_group()
+
+    def enumerated_batch():
+        group.warm_stops = False
+        try:
+            return he.estimate(qa, fa, G)
+        finally:
+            group.warm_stops = True
+
     numba.set_num_threads(1)
     stop_rows = [
-        ("open hand at stops, compiled", N, *best(lambda: he.estimate(qa, fa, G), args.repeat)),
-        ("open hand at stops, numpy redo", Nb, *best(redo_batch, 1)),
+        ("at stops, compiled, warm starts", N, *best(lambda: he.estimate(qa, fa, G), args.repeat)),
+        ("at stops, compiled, enumeration", N, *best(enumerated_batch, args.repeat)),
+        ("at stops, numpy redo", Nb, *best(redo_batch, 1)),
     ]
     numba.set_num_threads(threads)
+    warm_batch, enum_batch = he.estimate(qa, fa, G), enumerated_batch()
+    warm_agree = max(
+        float(
+            np.nanmax(
+                np.abs(np.asarray(getattr(warm_batch[k], fld)) - getattr(enum_batch[k], fld))
+            )
+        )
+        for k in hand.fingers
+        for fld in ("forces", "reaction")
+    )
     check = he.estimate(qa[:Nb], fa[:Nb], G)
     stop_agree = max(
         float(np.nanmax(np.abs(np.asarray(getattr(check[k], fld)) - getattr(ref, fld))))
@@ -169,6 +193,7 @@ def main(argv: list[str] | None = None) -> int:
         for fld in ("forces", "reaction")
     )
     at_stop = compiled_at = CompiledStream(he)
+    enumerating = CompiledStream(he, warm_stops=False)
 
     def redo_step(qi, fi, g):
         at_stop.step(qi, fi, g)
@@ -177,6 +202,7 @@ def main(argv: list[str] | None = None) -> int:
 
     stream_rows += [
         ("at stops, CompiledStream.step", *latencies(compiled_at.step, qa[:S], fa[:S], 0, True)),
+        ("at stops, step, enumeration", *latencies(enumerating.step, qa[:S], fa[:S], 0, True)),
         ("at stops, step + numpy redo", *latencies(redo_step, qa[:Nb], fa[:Nb], 0, True)),
     ]
 
@@ -202,8 +228,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{head} {'hand-samples/s (CPU)':>21s}")
     for label, n_s, cpu, _wall in stop_rows:
         print(f"{label:36s} {n_s:7d} {cpu:7.3f} {n_s / cpu:21.4g}")
-    speedup = (stop_rows[1][2] / stop_rows[1][1]) / (stop_rows[0][2] / stop_rows[0][1])
+    speedup = (stop_rows[2][2] / stop_rows[2][1]) / (stop_rows[0][2] / stop_rows[0][1])
     print(f"  compiled stops {speedup:.3g}x the numpy redo's rate; agree to {stop_agree:.1e}")
+    print(
+        f"  warm starts {stop_rows[1][2] / stop_rows[0][2]:.3g}x the enumeration's rate; "
+        f"forces and reactions agree to {warm_agree:.1e}"
+    )
     print()
     cols_head = "".join(f"{c:>10s}" for c in ("p50 wall", "p99 wall", "p50 CPU", "p99 CPU"))
     print(f"{'stream, one hand step':36s}{cols_head}")
@@ -214,12 +244,21 @@ def main(argv: list[str] | None = None) -> int:
     one = next(r for r in rows if r[0].startswith("hand, one compiled call, 1"))
     best_wall = min(r[3] for r in rows if r[0].startswith("hand, one"))
     w99, c99 = (np.percentile(x, 99) * 1e6 for x in stream_rows[2][1:])
+    (sw50, sw99), (sc50, sc99) = (np.percentile(x, [50, 99]) * 1e6 for x in stream_rows[3][1:])
     print()
     print("goals:")
     print(f"  hand batch >= 1e6 hand-samples/s, one core (CPU): {N / one[2]:.3g}")
     print(f"  hand batch >= 1e6 hand-samples/s, best wall rate: {N / best_wall:.3g}")
     print(f"  stream step (gc frozen) <= 50 us at p99, wall: {w99:.1f} us")
     print(f"  stream step (gc frozen) <= 50 us at p99, CPU: {c99:.1f} us")
+    print(
+        f"  at stops, stream step (gc frozen) <= 50 us at p99, wall: {sw99:.1f} us "
+        f"(p50 {sw50:.1f} us) {'met' if sw99 <= 50 else 'NOT met'}"
+    )
+    print(
+        f"  at stops, stream step (gc frozen) <= 50 us at p99, CPU: {sc99:.1f} us "
+        f"(p50 {sc50:.1f} us) {'met' if sc99 <= 50 else 'NOT met'}"
+    )
     print()
     print(
         f"rerun: .venv/bin/python benchmarks/bench_hand.py --samples {N} --steps {S} "

@@ -31,7 +31,7 @@ from ._kernel_math import nonneg as _nonneg
 from ._kernel_math import sincos as _sincos
 from ._kernel_math import tanh as _tanh
 from ._stop_kernel import JIT as _JIT
-from ._stop_kernel import SOLVED, STOP_F, STOP_I, stop_sample
+from ._stop_kernel import SOLVED, STOP_F, STOP_I, WARM_W, stop_sample
 
 #: Elastic field kinds understood by the kernel.
 ELASTIC_NONE, ELASTIC_LIGAMENT, ELASTIC_LINEAR, ELASTIC_GIVEN = 0, 1, 2, 3
@@ -139,7 +139,7 @@ def _make_finger(NC: int, upto: int = 9):
         the number of flagged samples."""
         (forces, raw, clipped, tau, resid, at, cond_o, ill_o, ool_o, valid_o,
          flag_o, A_out, react_o, range_o, det_o) = out  # fmt: skip
-        F, ci, si, b, A, x, wb, fb, sf, si_ = scr
+        F, ci, si, b, A, x, wb, fb, sf, si_, ws = scr
         n = NC if NC else H[fi, H_N]
         m = n  # square maps only (:func:`.fused.unsupported_reason`)
         nI, L = H[fi, H_NI], H[fi, H_L]
@@ -319,7 +319,7 @@ def _make_finger(NC: int, upto: int = 9):
                     so = stop_sample(A, n, tau[s, qo : qo + n], at[s, qo : qo + n],
                                      x, react_o[s, qo : qo + n], resid[s, qo : qo + n],
                                      range_o[s, mo : mo + m, 0], range_o[s, mo : mo + m, 1],
-                                     det_o[s, mo : mo + m], sf, si_)  # fmt: skip
+                                     det_o[s, mo : mo + m], sf, si_, ws[fi])  # fmt: skip
                     if so == SOLVED:
                         fl = STOP
                         alldet = True
@@ -358,9 +358,11 @@ def _finger(s0, s1, fi, H, HF, IP, FP, q, f, g, E_in, gmode, out, scr):
 
 
 @nb.njit(**_JIT)
-def _block(s0, s1, q, f, g, E_in, H, HF, IP, FP, gmode, sizes, out):
+def _block(s0, s1, q, f, g, E_in, H, HF, IP, FP, gmode, sizes, out, ws):
     """Every finger at samples ``s0 <= s < s1``, with scratch buffers of the lengths
-    ``sizes``; returns the count of flagged (sample, finger) pairs."""
+    ``sizes`` and ``ws`` (F, :data:`WARM_W`) the fingers' warm-start rows of the stop
+    solver (carried from sample to sample); returns the count of flagged (sample,
+    finger) pairs."""
     w = max(1, min(SUB, s1 - s0))  # scratch columns: one stage block, or fewer samples
     F = np.empty((sizes[0], w))
     ci = np.empty((sizes[1], w))
@@ -372,7 +374,7 @@ def _block(s0, s1, q, f, g, E_in, H, HF, IP, FP, gmode, sizes, out):
     fb = np.empty((4, w), np.bool_)
     sf = np.empty(STOP_F)  # the stop solver's scratch
     si_ = np.empty(STOP_I, np.int64)
-    scr = (F, ci, si, b, A, x, wb, fb, sf, si_)
+    scr = (F, ci, si, b, A, x, wb, fb, sf, si_, ws)
     count = 0
     for a in range(s0, s1, w):
         e = min(s1, a + w)
@@ -384,14 +386,19 @@ def _block(s0, s1, q, f, g, E_in, H, HF, IP, FP, gmode, sizes, out):
 # every kernel is its own Python function: numba's disk cache keys a function's
 # compiled versions by its name and signature, not by options such as ``parallel``
 @nb.njit(parallel=True, **_JIT)
-def paper_batch(q, f, g, E_in, H, HF, IP, FP, gmode, sizes, out):
+def paper_batch(q, f, g, E_in, H, HF, IP, FP, gmode, sizes, out, warm):
     """Every finger of every sample, blocks of samples on numba's threads; returns the
-    count of flagged (sample, finger) pairs (:data:`REDO` or :data:`FAR`)."""
+    count of flagged (sample, finger) pairs (:data:`REDO` or :data:`FAR`). ``warm``:
+    the stop solver starts each sample from the bases of the previous one in its block
+    (False: it enumerates every basis; the results are the same to round-off)."""
     N = q.shape[0]
     flagged = 0
     for blk in nb.prange((N + BLOCK - 1) // BLOCK):
         s0, s1 = blk * BLOCK, min(N, (blk + 1) * BLOCK)
-        flagged += _block(s0, s1, q, f, g, E_in, H, HF, IP, FP, gmode, sizes, out)
+        ws = np.zeros((H.shape[0], WARM_W), np.int64)
+        if not warm:
+            ws[:, 0] = -1
+        flagged += _block(s0, s1, q, f, g, E_in, H, HF, IP, FP, gmode, sizes, out, ws)
     return flagged
 
 
@@ -427,13 +434,14 @@ frames_batch = nb.njit(parallel=True, **_JIT)(_frames)  # the frames of a batch
 @nb.njit(**_JIT)
 def paper_step(
     q, f, g, E_in, H, HF, IP, FP, gmode, sizes,
-    o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, o11, o12, o13, o14,
+    o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, o11, o12, o13, o14, ws,
 ):  # fmt: skip
     """:func:`paper_batch` on the calling thread (a one-sample streaming step: no thread
     start), with the outputs as separate arguments (a call from Python types arrays
-    faster than a tuple of them)."""
+    faster than a tuple of them); ``ws`` (F, :data:`WARM_W`) the stop solver's
+    warm-start rows, kept by the caller from step to step."""
     out = (o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, o11, o12, o13, o14)
-    count = _block(0, q.shape[0], q, f, g, E_in, H, HF, IP, FP, gmode, sizes, out)
+    count = _block(0, q.shape[0], q, f, g, E_in, H, HF, IP, FP, gmode, sizes, out, ws)
     for s in range(q.shape[0]):  # off the stops: no reaction, determined, range the forces
         for fi in range(H.shape[0]):
             if o10[s, fi] & STOP:

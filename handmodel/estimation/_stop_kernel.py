@@ -10,10 +10,10 @@ sample of a finger with ``n <= 3`` coordinates and a square contact map ``A`` [m
   so that where the solution is not unique the same one is picked; the least squares on
   each passive set by a QR factorisation (modified Gram-Schmidt, twice);
 * the least and greatest force of each phalanx over ``{x >= 0 : M x = M x*}`` (the two
-  linear programmes of the NumPy path) exactly, by enumerating the basic solutions
-  (every set of ``n`` independent columns, at most 20) and the extreme rays of the
-  recession cone (a basis and one more column): the optimum of a bounded linear
-  programme is at a vertex, and it is unbounded exactly when a ray raises the force.
+  linear programmes of the NumPy path) exactly, by :mod:`._stop_bounds`: from the bases
+  that proved the previous sample's bounds (a warm-start row kept by the caller, checked
+  by the optimality conditions) or, when they no longer prove them, by enumerating the
+  basic solutions and the extreme rays of the recession cone.
 
 Every decision (a dual sign, an argmax, a step length, the independence of a column,
 the feasibility of a basic solution, the gap ``upper - lower`` against its tolerance)
@@ -22,9 +22,9 @@ is taken only with a margin of :data:`AMB` relative to its scale (round-off is a
 the NumPy path, so that both paths always agree. Units: torques [N m], forces [N].
 
 numba's disk cache of :mod:`._paper_kernel` holds these functions compiled into its
-own and is keyed by that file alone: after editing this one, delete the ``*.nbi`` and
-``*.nbc`` files of ``_paper_kernel`` in ``__pycache__`` (an installed release has both
-files new).
+own and is keyed by that file alone: after editing this one (or :mod:`._stop_bounds`),
+delete the ``*.nbi`` and ``*.nbc`` files of ``_paper_kernel`` in ``__pycache__`` (an
+installed release has both files new).
 """
 
 from __future__ import annotations
@@ -34,32 +34,32 @@ import math
 import numba as nb
 import numpy as np
 
-#: Compilation options of the compiled kernels: ``fastmath`` only where results move
-#: by an ulp (fused multiply-adds, reciprocals): no flag that assumes finite values or
-#: ignores the sign of zero, which the flags use.
-JIT: dict = {
-    "cache": True,
-    "error_model": "numpy",
-    "nogil": True,
-    "boundscheck": False,
-    "fastmath": {"contract", "arcp"},
-}
+from ._jit import JIT
+from ._stop_bounds import (
+    AMB,
+    BOUNDS_F,
+    BOUNDS_I,
+    FALLBACK,
+    SOLVED,
+    WARM_W,
+    bounds_all,
+    bounds_warm,
+)
+from ._stop_bounds import FEAS as FEAS  # the bounds' names, re-exported from their former home
+from ._stop_bounds import FEAS_AMB as FEAS_AMB
+from ._stop_bounds import _bounds as _bounds
+from ._stop_bounds import _solve_basis as _solve_basis
+
 _JIT = JIT
 
-#: Relative margin of every decision (see the module docstring).
-AMB = 1e-11
-#: Returned by :func:`stop_sample`: solved; left to the NumPy path.
-SOLVED, FALLBACK = 0, 1
-#: Feasibility of a basic solution: accepted above ``-FEAS``, ambiguous down to ``-FEAS_AMB``
-#: (relative to its largest entry; HiGHS accepts a violation of 1e-7).
-FEAS, FEAS_AMB = 1e-12, 1e-6
 #: ``upper - lower <= RTOL max(1, upper)``: determined (``solve_at_stops``'s ``rtol``).
 RTOL = 1e-9
-#: Scratch lengths (floats, integers) of :func:`_nnls_ws`, :func:`_bounds_ws` and
-#: :func:`stop_sample` (its own 33 floats and 3 integers, then the larger of the two).
+#: Scratch lengths (floats, integers) of :func:`_nnls_ws` and :func:`stop_sample` (its
+#: own 33 floats and 3 integers, then the larger of the NNLS's and the bounds').
 NNLS_F, NNLS_I = 33, 6
-BOUNDS_F, BOUNDS_I = 51, 9
 STOP_F, STOP_I = 33 + max(NNLS_F, BOUNDS_F), 3 + max(NNLS_I, BOUNDS_I)
+
+__all__ = ["AMB", "FALLBACK", "JIT", "SOLVED", "WARM_W", "stop_sample"]
 
 
 @nb.njit(**_JIT)
@@ -160,7 +160,7 @@ def _nnls_ws(M, n, nv, b, x, wf, wi):
         for j in range(nv):
             xs += abs(x[j])
         wscale = cmax * (math.sqrt(rn) + cmax * xs)
-        _ls(M, n, idx, indz, b, z, Q, R)  # Q of the passive set (its z is x)
+        # Q, R hold the factors of the passive set idx[:indz]: its last least squares
         # the duals of the columns that are independent of the passive set (scipy tries
         # dependent ones and rejects them: they never enter, whatever their dual's sign)
         wmax = 0.0
@@ -248,132 +248,14 @@ def _nnls_ws(M, n, nv, b, x, wf, wi):
 
 
 @nb.njit(**_JIT)
-def _solve_basis(M, n, cols, K, B, Y):
-    """``Y[:, :K]`` solving ``M[:, cols] Y = B[:, n : n + K]`` (the right-hand sides
-    placed there by the caller) by Gaussian elimination with partial pivoting on ``B``
-    (3, 3 + K); returns ``|det|`` over the product of the column norms (0: singular)."""
-    vol = 1.0
-    for c in range(n):
-        nrm = 0.0
-        for i in range(n):
-            B[i, c] = M[i, cols[c]]
-            nrm += B[i, c] * B[i, c]
-        if not nrm > 0:
-            return 0.0
-        vol /= math.sqrt(nrm)
-    W = n + K
-    for c in range(n):
-        p = c
-        for i in range(c + 1, n):
-            if abs(B[i, c]) > abs(B[p, c]):
-                p = i
-        if p != c:
-            for t in range(W):
-                B[c, t], B[p, t] = B[p, t], B[c, t]
-        piv = B[c, c]
-        vol *= abs(piv)
-        if piv == 0.0:
-            return 0.0
-        for i in range(c + 1, n):
-            fct = B[i, c] / piv
-            for t in range(c, W):
-                B[i, t] -= fct * B[c, t]
-    for r in range(K):
-        for c in range(n - 1, -1, -1):
-            acc = B[c, n + r]
-            for t in range(c + 1, n):
-                acc -= B[c, t] * Y[t, r]
-            Y[c, r] = acc / B[c, c]
-    return vol
-
-
-@nb.njit(**_JIT)
-def _bounds(M, n, nv, b, lo, hi, unb):
-    """:func:`_bounds_ws` with its own scratch."""
-    return _bounds_ws(M, n, nv, b, lo, hi, unb, np.empty(BOUNDS_F), np.empty(BOUNDS_I, np.int64))
-
-
-@nb.njit(**_JIT)
-def _bounds_ws(M, n, nv, b, lo, hi, unb, wf, wi):
-    """Least ``lo`` and greatest ``hi`` of ``x_j`` (j < n) over ``{x >= 0 : M x = b}``
-    and whether it is unbounded above (``unb``); FALLBACK on a close call. ``wf``,
-    ``wi``: scratch of :data:`BOUNDS_F` floats and :data:`BOUNDS_I` integers."""
-    for j in range(n):
-        lo[j], hi[j], unb[j] = np.inf, -np.inf, False
-    wi[:BOUNDS_I] = 0
-    wf[:21] = 0.0
-    cols, ents = wi[:3], wi[3:9]
-    Y, B = wf[:21].reshape((3, 7)), wf[21:51].reshape((3, 10))
-    nb_ = 0
-    for a0 in range(nv):
-        for a1 in range(a0 + 1 if n > 1 else nv, nv if n > 1 else nv + 1):
-            for a2 in range(a1 + 1 if n > 2 else nv, nv if n > 2 else nv + 1):
-                cols[0], cols[1], cols[2] = a0, a1, a2
-                # right-hand sides: b, then -M_e of each column e off the basis (rays)
-                K = 1
-                for i in range(n):
-                    B[i, n] = b[i]
-                for e in range(nv):
-                    inb = False
-                    for c in range(n):
-                        if cols[c] == e:
-                            inb = True
-                    if not inb:
-                        ents[K] = e
-                        for i in range(n):
-                            B[i, n + K] = -M[i, e]
-                        K += 1
-                vol = _solve_basis(M, n, cols, K, B, Y)
-                if vol <= 1e-13:
-                    continue
-                if vol <= 1e-9:
-                    return FALLBACK
-                ys = 0.0
-                ymin = np.inf
-                for c in range(n):
-                    ys = max(ys, abs(Y[c, 0]))
-                    ymin = min(ymin, Y[c, 0])
-                if ymin >= -FEAS * ys:
-                    nb_ += 1
-                    for j in range(n):
-                        v = 0.0
-                        for c in range(n):
-                            if cols[c] == j:
-                                v = Y[c, 0]
-                        lo[j] = min(lo[j], v)
-                        hi[j] = max(hi[j], v)
-                elif ymin >= -FEAS_AMB * ys:
-                    return FALLBACK
-                for r in range(1, K):  # rays: the basis and column e
-                    e = ents[r]
-                    ds = 1.0
-                    dmin = np.inf
-                    for c in range(n):
-                        ds = max(ds, abs(Y[c, r]))
-                        dmin = min(dmin, Y[c, r])
-                    if dmin < -FEAS_AMB * ds:
-                        continue
-                    if dmin < -FEAS * ds:
-                        return FALLBACK
-                    for j in range(n):
-                        dj = 1.0 if j == e else 0.0
-                        for c in range(n):
-                            if cols[c] == j:
-                                dj = Y[c, r]
-                        if dj > 1e-9 * ds:
-                            unb[j] = True
-                        elif dj > 1e-12 * ds:
-                            return FALLBACK
-    return SOLVED if nb_ > 0 else FALLBACK
-
-
-@nb.njit(**_JIT)
-def stop_sample(A, n, tau, at, x_out, reaction, resid, lower, upper, det, wf, wi):
+def stop_sample(A, n, tau, at, x_out, reaction, resid, lower, upper, det, wf, wi, warm):
     """The sample at a stop (``at`` its (n,) codes, ``tau`` (n,) [N m], ``A`` its n x n
     map row-major [m]) into ``x_out`` (forces [N]), ``reaction`` [N m], ``resid``
     [N m], ``lower``, ``upper`` [N] and ``det`` (each (n,)); SOLVED or FALLBACK.
     ``wf``, ``wi``: scratch of :data:`STOP_F` floats and :data:`STOP_I` integers (a
-    step allocates nothing)."""
+    step allocates nothing). ``warm``: the finger's warm-start row (:data:`WARM_W`
+    integers, kept from sample to sample; ``warm[0] = -1``: bounds by enumeration
+    only), which changes no result beyond round-off, only how fast it comes."""
     wf[:STOP_F] = 0.0
     M = wf[:18].reshape((3, 6))
     x, fit, lo, hi = wf[18:24], wf[24:27], wf[27:30], wf[30:33]
@@ -411,7 +293,7 @@ def stop_sample(A, n, tau, at, x_out, reaction, resid, lower, upper, det, wf, wi
         k = 1.0
     for i in range(n):
         fit[i] /= k
-    if _bounds_ws(M, n, nv, fit, lo, hi, unb, ws_f, ws_i) != SOLVED:
+    if not _bounds_of(M, n, nv, fit, lo, hi, unb, ws_f, ws_i, at, warm):
         return FALLBACK
     for j in range(n):
         if unb[j]:
@@ -424,3 +306,25 @@ def stop_sample(A, n, tau, at, x_out, reaction, resid, lower, upper, det, wf, wi
             return FALLBACK
         det[j] = gap <= RTOL
     return SOLVED
+
+
+@nb.njit(**_JIT)
+def _bounds_of(M, n, nv, b, lo, hi, unb, wf, wi, at, warm):
+    """The force bounds (:mod:`._stop_bounds`) from the warm-start row when its records
+    were made for these stop codes and still prove them, else by enumeration (which
+    records anew); whether solved."""
+    off = warm[0] < 0
+    if warm[0] == 1:
+        same = True
+        for i in range(n):
+            same = same and warm[1 + i] == at[i]
+        if same and bounds_warm(M, n, nv, b, lo, hi, unb, wf, wi, warm) == SOLVED:
+            return True
+    if bounds_all(M, n, nv, b, lo, hi, unb, wf, wi, warm) != SOLVED:
+        warm[0] = -1 if off else 0
+        return False
+    if off:
+        warm[0] = -1
+    for i in range(n):
+        warm[1 + i] = at[i]
+    return True

@@ -40,6 +40,10 @@ class CompiledStream:
         estimator: A :class:`~handmodel.ContactEstimator` or a
             :class:`~handmodel.HandEstimator` whose fingers all run the compiled kernel
             (``kernel == "numba"``).
+        warm_stops: At a joint stop, bound each force from the bases that proved the
+            previous step's bounds, checked by the optimality conditions, enumerating
+            every basis only when they no longer prove them (True, the default); False:
+            enumerate at every step (the former path; the same results to round-off).
 
     Attributes:
         names: The fingers, in the order of the buffers.
@@ -58,7 +62,9 @@ class CompiledStream:
     A finger at a joint stop (``n <= 3``) is solved in the compiled code as
     :mod:`handmodel.estimation.stops` solves it (the stop reactions as unknowns), so the
     step stays fast on an open hand resting on its stops; the few close calls are
-    redone by the NumPy path.
+    redone by the NumPy path. The stop solver keeps, per finger, the bases that proved
+    the last step's force bounds (:mod:`handmodel.estimation._stop_bounds`): a hint
+    only, every step's result is checked and is the same whatever came before.
 
     Every attribute is a buffer overwritten by the next :meth:`step`.
 
@@ -67,7 +73,7 @@ class CompiledStream:
             message names it and says why).
     """
 
-    def __init__(self, estimator) -> None:
+    def __init__(self, estimator, warm_stops: bool = True) -> None:
         from .hand import HandEstimator
 
         if isinstance(estimator, ContactEstimator):
@@ -109,6 +115,9 @@ class CompiledStream:
         self.at_limit, self.reaction = o[5][0], o[12][0]
         self.force_range, self.determined = o[13][0], o[14][0]
         self._step = group._k.paper_step
+        self._warm = np.zeros((len(self._ests), group._k.WARM_W), np.int64)
+        if not warm_stops:
+            self._warm[:, 0] = -1
         self._columns = None
         if self._hand is not None:
             order = np.concatenate([np.arange(self._hand.n)[self._hand.slices[k]] for k in ests])
@@ -160,7 +169,7 @@ class CompiledStream:
         flagged = self._step(
             self._q, self._f, self._g, E_in, pk.H, pk.HF, pk.IP, pk.FP, pk.gmode, pk.sizes,
             o[0], o[1], o[2], o[3], o[4], o[5], o[6], o[7], o[8], o[9], o[10], o[11],
-            o[12], o[13], o[14],
+            o[12], o[13], o[14], self._warm,
         )  # fmt: skip
         if self._large:
             self._large_maps()

@@ -159,10 +159,18 @@ class FusedGroup:
     Args:
         estimators: :class:`~handmodel.ContactEstimator` s the kernel supports
             (:func:`unsupported_reason` empty for each).
+
+    Attributes:
+        warm_stops: The stop solver bounds the forces of a sample at a joint stop from
+            the bases that proved the previous sample's bounds, checked by the
+            optimality conditions (True, the default), or by enumerating every basis
+            (False: the former path, for comparison; the results are the same to
+            round-off).
     """
 
     def __init__(self, estimators: Sequence[ContactEstimator]) -> None:
         self._k = _kernel_module()
+        self.warm_stops = True
         self.estimators = tuple(estimators)
         self._source = [self._key(e) for e in self.estimators]
         self._packs: dict = {}
@@ -219,8 +227,9 @@ class FusedGroup:
         pk = packed
         E_in = self.elastic_in(q)
         return self._k.paper_batch(
-            q, f, g2, E_in, pk.H, pk.HF, pk.IP, pk.FP, pk.gmode, pk.sizes, out
-        )
+            q, f, g2, E_in, pk.H, pk.HF, pk.IP, pk.FP, pk.gmode, pk.sizes, out,
+            bool(self.warm_stops),
+        )  # fmt: skip
 
     def estimates(self, q: np.ndarray, f: np.ndarray, gs: np.ndarray | None) -> list[Estimate]:
         """One batched :class:`Estimate` per estimator for validated samples.

@@ -29,7 +29,12 @@ reduced cost of ``x_j`` (``j`` the ``p``-th basic column) along ``e`` is ``Y_e[p
 Reduced costs within :data:`TIE` of zero (an edge along which the force stays put, as
 the triangular maps give structurally) count as optimal either way: the value moves by
 round-off along them. Both functions agree to round-off wherever both solve
-(``tests/test_compiled_stops.py``). Units: torques [N m], forces [N].
+(``tests/test_compiled_stops.py``, ``tests/test_stop_warm.py``). Units: torques [N m],
+forces [N].
+
+numba's disk cache of :mod:`._paper_kernel` holds these functions compiled into its
+own and is keyed by that file alone: after editing this one, delete the ``*.nbi`` and
+``*.nbc`` files of ``_paper_kernel`` in ``__pycache__``.
 """
 
 from __future__ import annotations

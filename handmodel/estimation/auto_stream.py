@@ -13,6 +13,13 @@ the Monte Carlo means are drawn as the batch's (seeded by the sample's torques, 
 last bits may differ from the batch's: then so do the draws).
 ``benchmarks/bench_auto_speed.py`` times a step.
 
+With a temporal prior (``temporal=TemporalPrior(hazard, dt, "filter")``, or the
+estimator's own ``temporal`` option) each step is the causal filter of
+:mod:`handmodel.estimation.temporal` instead: the sample's weights from itself and the
+samples before it (the NumPy posterior path on the stream's columns;
+``benchmarks/bench_temporal.py`` gives its cost per sample); :meth:`reset` starts a
+new log.
+
 Example::
 
     est = ContactEstimator(finger, ligament, r, method="auto")
@@ -31,6 +38,7 @@ import numpy as np
 from ..exceptions import ParameterError
 from ._point import point_estimate
 from .estimator import ContactEstimator
+from .relaxed import SurfaceColumns
 from .streaming import StreamingEstimator
 
 __all__ = ["AutoStreamingEstimator"]
@@ -42,6 +50,9 @@ class AutoStreamingEstimator:
     Args:
         estimator: A :class:`~handmodel.ContactEstimator` with ``method="auto"`` (solver
             ``"auto"`` or ``"compiled"``), on a finger with a compiled planar model.
+        temporal: A :class:`~handmodel.estimation.temporal.TemporalPrior` of mode
+            ``"filter"`` (a stream is causal), or ``None``: the estimator's ``temporal``
+            option (``None`` there too: every sample on its own).
 
     Attributes:
         forces: (m,) posterior point estimate (mean, median or geometric median: the
@@ -55,12 +66,13 @@ class AutoStreamingEstimator:
         tau: (n,) last ``r f - E - G`` [N m].
 
     Raises:
-        ParameterError: Another method, or ``solver="reference"``.
+        ParameterError: Another method, ``solver="reference"``, or a smoothing temporal
+            prior.
         FingerError: The finger has no compiled planar model.
         OptionalDependencyError: numba is not installed.
     """
 
-    def __init__(self, estimator: ContactEstimator) -> None:
+    def __init__(self, estimator: ContactEstimator, temporal=None) -> None:
         if not isinstance(estimator, ContactEstimator) or estimator.method != "auto":
             raise ParameterError(
                 "AutoStreamingEstimator streams a ContactEstimator built with method='auto'"
@@ -128,6 +140,7 @@ class AutoStreamingEstimator:
         self.probability = np.zeros(m)
         self.tau = self._tau[0]
         self._masks = np.arange(2**m)
+        self._filter = _temporal_filter(temporal or opts["temporal"], prior, noise, opts, top)
 
     @property
     def log_evidence(self) -> float:
@@ -158,6 +171,8 @@ class AutoStreamingEstimator:
         self._maps(self._out[0], self._Na, self._Nb, self._T)
         B = self._B[0]
         B[:, :m], B[:, m : 2 * m], B[:, 2 * m :] = self._Na[0], self._Nb[0], self._T[0]
+        if self._filter is not None:
+            return self._filtered()
         outs = self._outs + self._kept
         self._run(self._B, self._tau, self._hyp, self._std, self._logw, self._opts, outs)
         if self._point == "mean":
@@ -170,3 +185,47 @@ class AutoStreamingEstimator:
         for j in range(m):
             self.probability[j] = min(max(float(sub[(self._masks >> j) & 1 == 1].sum()), 0.0), 1.0)
         return self.forces
+
+    def reset(self) -> None:
+        """Start a new log: the temporal filter forgets the samples before (no effect
+        without a temporal prior)."""
+        if self._filter is not None:
+            self._filter.reset()
+
+    def _filtered(self) -> np.ndarray:
+        """The temporal filter's step on the columns and torques in the buffers."""
+        z = np.zeros((1, self.m, 3))
+        cols = SurfaceColumns(
+            self._Na, self._Nb, self._T, np.zeros_like(self._Na), z, z, z, z, z[0, :, 0]
+        )
+        post = self._filter.update(cols, self._tau)
+        self.forces[:], self.tangential[:] = post.forces[0], post.tangential[0]
+        self.probability[:], self.interval[:] = post.probability[0], post.interval[0]
+        self.subsets[:] = post.subsets[0]
+        self._outs[4][0] = post.log_evidence[0]
+        return self.forces
+
+
+def _temporal_filter(temporal, prior, noise, opts, top: float):
+    """The stream's :class:`~handmodel.estimation.temporal.TemporalFilter`, or ``None``."""
+    if temporal is None:
+        return None
+    from .temporal import TemporalFilter, TemporalPrior
+
+    if not isinstance(temporal, TemporalPrior):
+        raise ParameterError(f"temporal must be a TemporalPrior or None, got {temporal!r}")
+    if temporal.mode != "filter":
+        raise ParameterError(
+            "AutoStreamingEstimator is causal: give TemporalPrior(hazard, dt, mode='filter') "
+            "(smoothing needs the whole log: ContactEstimator.estimate with temporal=...)"
+        )
+    return TemporalFilter(
+        prior,
+        noise,
+        temporal,
+        level=opts["level"],
+        draws=opts["draws"],
+        top=int(top),
+        seed=opts["seed"],
+        point=opts["point"] or prior.point,
+    )

@@ -121,7 +121,9 @@ class _Fitted:
     cov: np.ndarray  # (Nc, H, k, k)
 
 
-def _fit_chunk(cols: SurfaceColumns, sl: slice, tau, prior: ContactPrior, std) -> list[_Fitted]:
+def _fit_chunk(
+    cols: SurfaceColumns, sl: slice, tau, prior: ContactPrior, std, prune: float = _PRUNE
+) -> list[_Fitted]:
     tw = tau / std  # (Nc, n)
     n = tau.shape[1]
     const = -0.5 * (n * math.log(2 * math.pi) + 2 * np.sum(np.log(std)) + np.sum(tw * tw, 1))
@@ -170,7 +172,7 @@ def _fit_chunk(cols: SurfaceColumns, sl: slice, tau, prior: ContactPrior, std) -
         if b is None:
             continue
         ub, top, exact = b
-        todo = ub > best[:, None] - _PRUNE
+        todo = ub > best[:, None] - prune
         todo[rows, top] = False
         lw = np.full(ub.shape, -np.inf)  # pruned: less than e^-10 of the best each
         s_i, h_i = np.nonzero(todo)
@@ -205,12 +207,14 @@ def _check(cols: SurfaceColumns, tau, prior: ContactPrior, noise: TorqueNoise) -
 
 
 def _fit_mixture(
-    cols: SurfaceColumns, sl: slice, tau, prior: ContactPrior, noise
+    cols: SurfaceColumns, sl: slice, tau, prior: ContactPrior, noise, prune: float = _PRUNE
 ) -> list[_Fitted]:
-    """:func:`_fit_chunk` for every component of the noise, weighted by its probability."""
+    """:func:`_fit_chunk` for every component of the noise, weighted by its probability
+    (``prune``: the margin below a component's best hypothesis under which a hypothesis
+    gets weight 0, in log)."""
     out = []
     for std, log_w in noise.components(tau.shape[1]):
-        for f in _fit_chunk(cols, sl, tau, prior, std):
+        for f in _fit_chunk(cols, sl, tau, prior, std, prune):
             f.log_weight[...] += log_w
             out.append(f)
     return out
@@ -263,6 +267,29 @@ def contact_posterior(
     Raises:
         ParameterError: A prior for another number of phalanges, or bad options.
     """
+    return _posterior(
+        cols, tau, prior, noise, level=level, draws=draws, top=top, seed=seed, point=point
+    )
+
+
+def _posterior(
+    cols: SurfaceColumns,
+    tau: np.ndarray,
+    prior: ContactPrior,
+    noise: TorqueNoise,
+    *,
+    level: float,
+    draws: int,
+    top: int,
+    seed: int,
+    point: str,
+    prune: float = _PRUNE,
+    reweigh=None,
+) -> Posterior:
+    """:func:`contact_posterior`; ``reweigh(sl, lw)``, if given, returns the log
+    weights (Nc, C H) of the (noise component, hypothesis) pairs of samples ``sl``
+    from the per-sample ones ``lw`` (what the draws and subsets are then of: e.g. a
+    temporal posterior's, :mod:`handmodel.estimation.temporal`)."""
     _check_options(level, draws, point)
     _check(cols, tau, prior, noise)
     N, m = len(tau), prior.phalanges
@@ -276,7 +303,11 @@ def contact_posterior(
         "mass": np.zeros(N),
     }
     for sl in _chunks(N, prior, noise):
-        _chunk_posterior(cols, sl, tau[sl], prior, noise, S, top, seed, out)
+        fits = _fit_mixture(cols, sl, tau[sl], prior, noise, prune)
+        lw = np.concatenate([f.log_weight for f in fits], axis=1)  # (Nc, C H)
+        if reweigh is not None:
+            lw = reweigh(sl, lw)
+        _chunk_posterior(fits, lw, sl, tau[sl], prior, S, top, seed, out)
     n, u, gam = out["n"], out["u"], out["g"]
     masks = np.arange(2**m)
     probability = np.stack(
@@ -329,9 +360,8 @@ def _random(tau: np.ndarray, seed: int, S: int):
     return uc, z, ug
 
 
-def _chunk_posterior(cols, sl, tau, prior, noise, S, top, seed, out) -> None:
-    fits = _fit_mixture(cols, sl, tau, prior, noise)
-    lw = np.concatenate([f.log_weight for f in fits], axis=1)  # (Nc, H)
+def _chunk_posterior(fits, lw, sl, tau, prior, S, top, seed, out) -> None:
+    """The draws of samples ``sl`` from the log weights ``lw`` (Nc, C H) of ``fits``."""
     Nc, H = lw.shape
     logz = logsumexp(lw, axis=1)
     w = np.exp(lw - logz[:, None])

@@ -16,6 +16,13 @@ lengths (within 0.5 mm) as the estimator's (the bundled SoftHand finger, or its 
 variant), else :meth:`ContactPrior.uninformative` (ranges only, 1 N force scale); a
 design name of :data:`~handmodel.estimation.prior.BUNDLED_PRIORS`, a path to a prior
 file or a :class:`~handmodel.estimation.prior.ContactPrior` chooses one.
+
+The temporal prior: ``temporal=None`` (default) estimates every sample on its own;
+a :class:`~handmodel.estimation.temporal.TemporalPrior` (hazard [1/s], sample
+interval [s], ``"smooth"`` or ``"filter"``) treats the batch as one log in time order
+whose contact explanation persists between samples
+(:mod:`handmodel.estimation.temporal`; the NumPy path whatever ``solver`` says; the
+samples whose torques are not finite are left out of the chain).
 """
 
 from __future__ import annotations
@@ -120,6 +127,17 @@ def _check_point(value) -> str:
     return check_point(value)
 
 
+def _check_temporal(value):
+    from ..temporal import TemporalPrior
+
+    if not isinstance(value, TemporalPrior):
+        raise ParameterError(
+            "temporal must be a handmodel.estimation.temporal.TemporalPrior(hazard [1/s], "
+            f"dt [s], mode) or None (every sample on its own); got {value!r}"
+        )
+    return value
+
+
 def prior_for(finger: Finger, prior=None) -> ContactPrior:
     """The prior ``"auto"`` uses for ``finger`` (see the module docstring)."""
     from ..prior import BUNDLED_PRIORS, ContactPrior, bundled_prior
@@ -179,17 +197,19 @@ def solve(problem: EstimationProblem, estimator: ContactEstimator) -> Solution:
     prior = prior_for(estimator.finger, opts["prior"])
     noise = noise_for(prior, opts["torque_noise"])
     cols = columns(problem, estimator)
-    run = compiled_posterior if resolve(opts["solver"]) == "compiled" else contact_posterior
-    post = run(
-        cols,
-        problem.tau,
-        prior,
-        noise,
-        level=opts["level"],
-        draws=opts["draws"],
-        seed=opts["seed"],
-        point=opts["point"] or prior.point,
-    )
+    draw = {
+        "level": opts["level"],
+        "draws": opts["draws"],
+        "seed": opts["seed"],
+        "point": opts["point"] or prior.point,
+    }
+    if opts["temporal"] is not None:
+        from ..temporal import temporal_posterior
+
+        post = temporal_posterior(cols, problem.tau, prior, noise, opts["temporal"], **draw)
+    else:
+        run = compiled_posterior if resolve(opts["solver"]) == "compiled" else contact_posterior
+        post = run(cols, problem.tau, prior, noise, **draw)
     # the torques of the forces returned, at the points returned (for the mean: the
     # posterior mean torque, as forces * location is E[n u])
     where = np.where(np.isfinite(post.location), post.location, cols.anchor[None, :])
@@ -247,6 +267,12 @@ METHOD = Method(
             "point",
             "point estimate of the forces: mean, median or geomedian (None: the prior's)",
             check=_check_point,
+        ),
+        Option(
+            "temporal",
+            "TemporalPrior (hazard [1/s], dt [s], smooth or filter): the batch is one log "
+            "whose contact explanation persists (None: every sample on its own)",
+            check=_check_temporal,
         ),
     ),
     details=PosteriorDetails,

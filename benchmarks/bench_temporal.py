@@ -2,8 +2,8 @@
 
 Each held-out grasp (:mod:`handmodel.sim.dataset`, split ``held_out``) is one run of
 the MuJoCo gripper; its samples of one finger (the rows of one ``run`` with one
-gravity direction in the finger's frame: the run's two fingers) in time order are one
-log, ``dt`` apart (the data set's ``every``, 0.1 s; samples the rig did not settle on
+gravity in the finger's frame: the run's two fingers, :func:`logs`) in time order are
+one log, ``dt`` apart (the data set's ``every``, 0.1 s; samples the rig did not settle on
 are missing from it). Per design and estimator:
 
 * **error**: median relative error, eq. (21), of the stacked in-plane force vectors
@@ -22,7 +22,7 @@ are missing from it). Per design and estimator:
 ``--hazard`` [1/s] is the temporal prior's rate of redraws of the contact
 explanation.
 
-    .venv/bin/python benchmarks/bench_temporal.py --data out/dataset [--hazard 1] [--runs 0]
+    .venv/bin/python benchmarks/bench_temporal.py --data out/dataset [--hazard 0.3 1 3] [--runs 0]
 """
 
 from __future__ import annotations
@@ -46,12 +46,15 @@ DT = 0.1
 
 
 def logs(s: dataset.GraspSamples) -> list[np.ndarray]:
-    """The row indices of each log (one run, one finger), in time order."""
+    """The row indices of each log (one run, one finger), in time order: a run's rows
+    are its first finger's samples then its second's, each with its own gravity in
+    the finger's frame (the same to the last bits within a finger) and a tendon force
+    that ramps up from the start."""
     out = []
     for run in np.unique(s.run):
         rows = np.flatnonzero(s.run == run)
-        g = s.g[rows]
-        new = np.r_[True, np.any(np.abs(np.diff(g, axis=0)) > 1e-12, axis=1)]
+        turned = np.any(np.diff(s.g[rows], axis=0) != 0, axis=1)
+        new = np.r_[True, turned | (np.diff(s.f[rows]) < 0)]
         for part in np.split(rows, np.flatnonzero(new)[1:]):
             out.append(part)
     return out
@@ -93,14 +96,14 @@ def score(est, s, parts) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--data", type=Path, default=Path("out/dataset"))
-    ap.add_argument("--hazard", type=float, default=1.0, help="redraw rate [1/s]")
+    ap.add_argument("--hazard", type=float, nargs="+", default=[1.0], help="redraw rates [1/s]")
     ap.add_argument("--runs", type=int, default=0, help="first N logs per design (0: all)")
     ap.add_argument("--draws", type=int, default=200, help="posterior draws per sample")
     args = ap.parse_args(argv)
     import os
 
-    print(f"load average {os.getloadavg()[0]:.1f}; hazard {args.hazard:g} /s, dt {DT} s")
-    head = f"{'design':14s} {'estimator':10s} {'logs':>4s} {'N':>5s} {'median rel':>10s} "
+    print(f"load average {os.getloadavg()[0]:.1f}; dt {DT} s; hazard [1/s] in the name")
+    head = f"{'design':14s} {'estimator':16s} {'logs':>4s} {'N':>5s} {'median rel':>10s} "
     print(head + f"{'detect':>7s} {'cover90':>8s} {'jump [N]':>9s} {'truth':>7s} {'CPU us':>8s}")
     for design in dataset.DESIGNS:
         path = args.data / f"{design}_held_out.npz"
@@ -112,11 +115,10 @@ def main(argv=None) -> int:
         if args.runs:
             parts = parts[: args.runs]
         fg = s.finger()
-        specs = {
-            "per-sample": None,
-            "filtered": TemporalPrior(args.hazard, DT, "filter"),
-            "smoothed": TemporalPrior(args.hazard, DT, "smooth"),
-        }
+        specs: dict[str, TemporalPrior | None] = {"per-sample": None}
+        for h in args.hazard:
+            specs[f"filtered h={h:g}"] = TemporalPrior(h, DT, "filter")
+            specs[f"smoothed h={h:g}"] = TemporalPrior(h, DT, "smooth")
         for label, temporal in specs.items():
             est = hm.ContactEstimator(
                 fg,
@@ -130,11 +132,13 @@ def main(argv=None) -> int:
             est.estimate(s.q[:3], s.f[:3], s.g[:3])  # priors read, caches built
             m = score(est, s, parts)
             print(
-                f"{design:14s} {label:10s} {len(parts):4d} {m['N']:5d} {m['median']:10.3f} "
+                f"{design:14s} {label:16s} {len(parts):4d} {m['N']:5d} {m['median']:10.3f} "
                 f"{m['detection']:7.3f} {m['coverage']:8.3f} {m['jump']:9.4f} "
                 f"{m['true_jump']:7.4f} {m['us']:8.0f}"
             )
-    extra = f" --hazard {args.hazard:g}" + (f" --runs {args.runs}" if args.runs else "")
+    extra = " --hazard " + " ".join(f"{h:g}" for h in args.hazard)
+    extra += f" --runs {args.runs}" if args.runs else ""
+    extra += f" --draws {args.draws}" if args.draws != 200 else ""
     print(f"\nrerun: {sys.executable} benchmarks/bench_temporal.py --data {args.data}{extra}")
     return 0
 

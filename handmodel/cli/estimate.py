@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..estimation.methods import method_names
-from ..exceptions import ModelFileError
+from ..exceptions import LogFormatError, ModelFileError, ParameterError
 from . import _shared
 from ._common import BLOCK, bar, load, measure
 from ._target import estimate, require_sensing
@@ -69,8 +69,70 @@ def register(sub) -> None:
         help="read, estimate and write an encoder log N samples at a time (bounded "
         "memory for long logs; the forces file is the same)",
     )
+    p.add_argument(
+        "--temporal",
+        choices=("smooth", "filter"),
+        help="with --method auto: the log is one grasp in time order whose contact "
+        "explanation (which phalanges touch, where) persists between samples: 'smooth' "
+        "weighs each sample by the whole log, 'filter' by the samples up to it (as a "
+        "stream); the sample interval from the log's time column",
+    )
+    p.add_argument(
+        "--hazard",
+        type=float,
+        metavar="RATE",
+        help="with --temporal: rate of changes of the contact explanation [1/s] "
+        f"(default {DEFAULT_HAZARD:g}; inf: every sample on its own)",
+    )
     _shared.add_arguments(p)
     p.set_defaults(func=run)
+
+
+#: The ``--hazard`` of ``--temporal`` unless given [1/s].
+DEFAULT_HAZARD = 1.0
+
+
+def _check_temporal(args) -> None:
+    """``--temporal`` and ``--hazard`` together, with ``auto`` on a whole log."""
+    temporal = getattr(args, "temporal", None)
+    if temporal is None:
+        if getattr(args, "hazard", None) is not None:
+            raise ParameterError("--hazard sets the --temporal prior: add --temporal smooth")
+        return
+    if args.method != "auto":
+        raise ParameterError(
+            f"--temporal is a prior of --method auto, not of --method {args.method}: drop one"
+        )
+    if getattr(args, "chunk_size", None) is not None:
+        raise ParameterError(
+            "--temporal weighs the samples of the whole log together: drop --chunk-size"
+        )
+
+
+def temporal_prior(args, time: np.ndarray):
+    """The :class:`~handmodel.estimation.temporal.TemporalPrior` of ``--temporal`` on a
+    log of sample times ``time`` [s] (its interval: their median step), or ``None``.
+
+    Raises:
+        LogFormatError: Fewer than two samples, or times that do not increase.
+    """
+    if getattr(args, "temporal", None) is None:
+        return None
+    from ..estimation.temporal import TemporalPrior
+
+    step = np.diff(np.asarray(time, float))
+    if len(step) == 0:
+        raise LogFormatError(
+            "--temporal weighs a log's samples together; this log has one sample: drop --temporal"
+        )
+    if not np.all(step > 0):  # the log readers refuse these already: a log built in code
+        bad = int(np.flatnonzero(~(step > 0))[0]) + 1
+        raise LogFormatError(
+            f"--temporal needs the log's 'time [s]' column to increase (sample {bad} "
+            "does not): fix the log's time stamps"
+        )
+    hazard = DEFAULT_HAZARD if args.hazard is None else args.hazard
+    return TemporalPrior(float(hazard), float(np.median(step)), args.temporal)
 
 
 def forces_table(target, meas, est, rows=slice(None)) -> tuple[list[str], np.ndarray]:
@@ -103,14 +165,16 @@ def forces_table(target, meas, est, rows=slice(None)) -> tuple[list[str], np.nda
     return [c[0] for c in cols], np.column_stack([c[1] for c in cols])
 
 
-def _estimate_blocks(target, meas, estimators, n: int) -> tuple[list[str], np.ndarray, int]:
-    """Header, rows and invalid count, estimating :data:`BLOCK` samples at a time."""
+def _estimate_blocks(
+    target, meas, estimators, n: int, block: int = BLOCK
+) -> tuple[list[str], np.ndarray, int]:
+    """Header, rows and invalid count, estimating ``block`` samples at a time."""
     header: list[str] = []
     blocks: list[np.ndarray] = []
     nbad = 0
     with bar(n, "estimating") as b:
-        for s in range(0, n, BLOCK):
-            sl = slice(s, min(s + BLOCK, n))
+        for s in range(0, n, max(block, 1)):
+            sl = slice(s, min(s + block, n))
             res = estimate(target, estimators, meas.q[sl], meas.f[sl], meas.g[sl])
             header, rows = forces_table(target, meas, res, sl)
             blocks.append(rows)
@@ -125,8 +189,14 @@ def run(args) -> int:
     from .._io import check_writable
     from ..sensing.logs import write_table
 
+    _check_temporal(args)
     shared = _shared.shared_target(args)  # one motor across fingers: its own path
     if shared is not None:
+        if getattr(args, "temporal", None) is not None:
+            raise ParameterError(
+                f"--temporal is a prior of --method auto; {args.model}'s fingers share "
+                "one motor and are estimated together: drop --temporal"
+            )
         return _shared.run(args, shared)
     check_writable(args.out, what="--out")  # before the work, not after it
     if getattr(args, "chunk_size", None) is not None:
@@ -142,11 +212,19 @@ def run(args) -> int:
             "'handmodel calibrate'"
         )
     options = {} if args.friction is None else {"friction": args.friction}
-    estimators = target.estimators(args.method, **options)
     meas = measure(target, log, args.filter)
+    temporal = temporal_prior(args, meas.time)
+    if temporal is not None:
+        options["temporal"] = temporal
+    estimators = target.estimators(args.method, **options)
     N = log.n_samples
-    header, data, nbad = _estimate_blocks(target, meas, estimators, N)
-    write_table(args.out, header, data, _meta(args, target, log.meta, meas.source))
+    # a temporal prior weighs the whole log at once
+    block = BLOCK if temporal is None else N
+    header, data, nbad = _estimate_blocks(target, meas, estimators, N, block)
+    meta = _meta(args, target, log.meta, meas.source)
+    if temporal is not None:
+        meta["temporal"] = f"{temporal.mode}, hazard {temporal.hazard:g} 1/s, dt {temporal.dt:g} s"
+    write_table(args.out, header, data, meta)
     print(f"{N} samples, {N - nbad} valid, {nbad} flagged invalid; wrote {args.out}")
     return 0
 

@@ -20,7 +20,10 @@ are missing from it). Per design and estimator:
   runs on it), so the ratios compare like with like.
 
 ``--hazard`` [1/s] is the temporal prior's rate of redraws of the contact
-explanation.
+explanation. ``--stream N``: then the wall time of one
+:class:`~handmodel.estimation.auto_stream.AutoStreamingEstimator` step (p50, p99)
+over N samples of the SoftHand logs, per sample (compiled) and filtered (the NumPy
+path).
 
     .venv/bin/python benchmarks/bench_temporal.py --data out/dataset [--hazard 0.3 1 3] [--runs 0]
 """
@@ -93,12 +96,36 @@ def score(est, s, parts) -> dict:
     }
 
 
+def stream_steps(s, parts, hazard: float, steps: int) -> list[tuple[str, float, float]]:
+    """p50 and p99 wall time [us] of a stream step, per sample and filtered."""
+    from handmodel.estimation.auto_stream import AutoStreamingEstimator
+
+    rows = np.concatenate(parts)[:steps]
+    est = hm.ContactEstimator(s.finger(), P.ligament(), P.r, method="auto")
+    out = []
+    for label, temporal in (
+        ("per-sample (compiled)", None),
+        (f"filtered h={hazard:g}", TemporalPrior(hazard, DT, "filter")),
+    ):
+        stream = AutoStreamingEstimator(est, temporal=temporal)
+        stream.update(s.q[rows[0]], s.f[rows[0]], s.g[rows[0]])  # warm-up
+        times = np.empty(len(rows))
+        for i, r in enumerate(rows):
+            t0 = time.perf_counter()
+            stream.update(s.q[r], s.f[r], s.g[r])
+            times[i] = time.perf_counter() - t0
+        p50, p99 = np.percentile(times, [50, 99]) * 1e6
+        out.append((label, float(p50), float(p99)))
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--data", type=Path, default=Path("out/dataset"))
     ap.add_argument("--hazard", type=float, nargs="+", default=[1.0], help="redraw rates [1/s]")
     ap.add_argument("--runs", type=int, default=0, help="first N logs per design (0: all)")
     ap.add_argument("--draws", type=int, default=200, help="posterior draws per sample")
+    ap.add_argument("--stream", type=int, default=0, help="time N stream steps (0: none)")
     args = ap.parse_args(argv)
     import os
 
@@ -136,7 +163,14 @@ def main(argv=None) -> int:
                 f"{m['detection']:7.3f} {m['coverage']:8.3f} {m['jump']:9.4f} "
                 f"{m['true_jump']:7.4f} {m['us']:8.0f}"
             )
+    if args.stream:
+        s = dataset.load_samples(args.data / "softhand_held_out.npz")
+        print(f"\nAutoStreamingEstimator step, softhand, {args.stream} samples: wall [us]")
+        print(f"{'stream':24s} {'p50':>8s} {'p99':>8s}")
+        for label, p50, p99 in stream_steps(s, logs(s), args.hazard[0], args.stream):
+            print(f"{label:24s} {p50:8.0f} {p99:8.0f}")
     extra = " --hazard " + " ".join(f"{h:g}" for h in args.hazard)
+    extra += f" --stream {args.stream}" if args.stream else ""
     extra += f" --runs {args.runs}" if args.runs else ""
     extra += f" --draws {args.draws}" if args.draws != 200 else ""
     print(f"\nrerun: {sys.executable} benchmarks/bench_temporal.py --data {args.data}{extra}")

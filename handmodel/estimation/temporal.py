@@ -137,6 +137,15 @@ def _log_rates(rho: float) -> tuple[float, float]:
     return stay, move
 
 
+def _lse(a: np.ndarray) -> float:
+    """``log sum exp`` of a 1-D array (``-inf`` if every entry is): SciPy's, without its
+    per-call overhead, for the per-sample loops."""
+    top = a.max()
+    if top == -np.inf:
+        return -math.inf
+    return float(top + math.log(np.exp(a - top).sum()))
+
+
 def forward(
     loglik: np.ndarray, log_prior: np.ndarray, rho: float, start: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -165,7 +174,7 @@ def forward(
         for t in range(N):
             pred = log_prior if prev is None else np.logaddexp(stay + prev, move + log_prior)
             a = pred + loglik[t]
-            c = logsumexp(a)
+            c = _lse(a)
             if not np.isfinite(c):
                 raise SolverError(
                     f"sample {t}: no contact explanation the temporal prior allows explains "
@@ -186,7 +195,7 @@ def backward(loglik: np.ndarray, log_prior: np.ndarray, rho: float) -> np.ndarra
     with np.errstate(invalid="ignore"):
         for t in range(N - 2, -1, -1):
             x = loglik[t + 1] + beta[t + 1]
-            b = np.logaddexp(stay + x, move + logsumexp(log_prior + x))
+            b = np.logaddexp(stay + x, move + _lse(log_prior + x))
             beta[t] = b - b.max()
     return beta
 
@@ -251,7 +260,7 @@ def temporal_posterior(
         return TemporalFilter(
             prior,
             noise,
-            replace(temporal),
+            temporal,
             level=level,
             draws=draws,
             top=top,

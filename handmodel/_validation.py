@@ -74,6 +74,29 @@ def as_samples(x, count: int, name: str) -> np.ndarray:
     return arr
 
 
+def as_tendon_force(f, count: int, name: str = "f") -> np.ndarray:
+    """Return a tendon force [N], scalar or (N,), as a float array of shape (count,).
+
+    A tendon pulls: ``f >= 0``; ``f = 0`` (a slack tendon) is allowed.
+
+    Raises:
+        InputError: Not real numbers of that shape, NaN or inf (:func:`as_samples`), or
+            a negative force (the first such sample is named).
+    """
+    arr = as_samples(f, count, name)
+    negative = arr < 0
+    if np.any(negative):
+        s = int(np.argmax(negative))
+        where = f"sample {s}" if arr.ndim and count > 1 else "the sample"
+        raise InputError(
+            f"{name} is negative ({arr[s]:.6g} N) at {where}: a tendon pulls and cannot "
+            f"push; give tendon forces >= 0 [N] (0: a slack tendon), e.g. clip the "
+            "measured force at zero or drop that sample",
+            name,
+        )
+    return arr
+
+
 def as_vectors(x, count: int, name: str, width: int = 3) -> np.ndarray:
     """Return a (width,) or (count, width) argument as a float array of shape (count, width)."""
     arr, single = as_batch(x, width, name)

@@ -208,6 +208,13 @@ class HandModelWarning(UserWarning):
     rule, but something in it is suspect."""
 
 
+class CompileNotice(HandModelWarning):
+    """Information, not a problem: numba is compiling handmodel's kernels for this
+    machine, which takes 20 to 90 s once; the result is cached on disk, so later runs
+    start at once. Silence it with
+    ``warnings.filterwarnings("ignore", category=CompileNotice)``."""
+
+
 class LimitsWarning(HandModelWarning):
     """A file's joint limits contradict its own couplings; the contradicting limits are
     ignored (see :func:`handmodel.model.finger.Finger`'s ``lower``/``upper``).

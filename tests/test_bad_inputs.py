@@ -364,7 +364,7 @@ def _gripper_log(tmp_path, current, theta1=None):
 
 @pytest.mark.parametrize(
     "current, theta1, nan_forces",
-    [(1e300, None, False), (-1e300, None, False), (0.3, 1e308, True), (0.3, 1e200, False)],
+    [(1e300, None, False), (0.3, 1e308, True), (0.3, 1e200, False)],
 )
 def test_estimate_flags_an_overflowing_row_and_view_reads_the_file(
     tmp_path, current, theta1, nan_forces

@@ -64,7 +64,8 @@ def test_estimator_own_error_or_sound_result(estimators, method, q, f, g):
     try:
         res = est.estimate(q, f, g)
     except hm.HandModelError:
-        assert not (np.all(np.isfinite(q)) and np.isfinite(f) and _finite(g))
+        # refused: NaN or inf anywhere, or a negative tendon force (a tendon pulls)
+        assert not (np.all(np.isfinite(q)) and np.isfinite(f) and f >= 0 and _finite(g))
         return
     _check_estimate(res)
     for s in range(len(q)):  # batch equal to per-sample

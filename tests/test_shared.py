@@ -172,7 +172,11 @@ def test_underdetermined_reports_what_the_torques_determine(gripper):
     assert np.all(res.underdetermined) and not np.any(res.valid)
     assert not np.any(res.determined)
     np.testing.assert_allclose(res.residual, 0.0, atol=1e-12)
-    assert np.all(res.forces >= 0)
+    # undetermined forces are NaN, as in the forces file; one solution by its name
+    assert np.all(np.isnan(res.forces))
+    one = res.details.nnls_forces
+    assert np.all(one >= 0)
+    np.testing.assert_allclose(np.einsum("ni,ni->n", np.stack([a[0] for a in A]), one), tau[:, 0])
     for s in range(2):
         a = A[s][0]  # one equation a . lambda = tau, lambda >= 0: each in [0, tau / a_k]
         assert np.all(a > 0)
@@ -270,7 +274,13 @@ def test_robotiq_loads_with_its_motor_shared_by_every_chain(path, capsys):
     hand = _robotiq(path)
     assert hand.coordinate_names == ("finger_joint",)
     assert hand.shared == {"finger_joint": tuple(hand.fingers)}
-    assert len(hand.fingers) == 4  # two fingers, each with its inner-knuckle bar
+    # two fingers named from their links; the inner-knuckle bars (the linkage's passive
+    # links, nothing below them) are not fingers
+    assert list(hand.fingers) == ["left", "right"]
+    assert hand.linkages == {
+        "left_inner_knuckle": "left_inner_knuckle_joint",
+        "right_inner_knuckle": "right_inner_knuckle_joint",
+    }
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", LimitsWarning)
         assert cli.main(["info", str(path), "--package-dir", str(path.parent)]) == 0

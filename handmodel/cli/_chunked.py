@@ -17,8 +17,8 @@ import itertools
 import sys
 from pathlib import Path
 
-from ..exceptions import ModelFileError, ParameterError
-from ._common import bar
+from ..exceptions import LogFormatError, ModelFileError, ParameterError
+from ._common import bar, method_options
 from ._target import estimate, load_target
 from ._target import measure as measure_chunk
 
@@ -30,8 +30,8 @@ def run_chunked(args, meta_of) -> int:
         args: The parsed ``estimate`` arguments (``chunk_size`` set).
         meta_of: ``meta_of(args, target, log_meta, source)``: the forces file's metadata.
     """
-    from ..sensing.chunks import LogChunks, write_table_chunks
-    from .estimate import forces_table
+    from ..sensing.chunks import LogChunks, shifted, write_table_chunks
+    from .estimate import forces_table, report
 
     if getattr(args, "bag", None):
         raise ParameterError("--chunk-size reads a log file (--log), not a bag: drop one")
@@ -56,25 +56,28 @@ def run_chunked(args, meta_of) -> int:
             f"--chunk-size needs encoder angles (theta{{j}} columns) in {args.log}; an IMU "
             "log is filtered over the whole log: drop --chunk-size"
         )
-    options = {} if args.friction is None else {"friction": args.friction}
-    estimators = target.estimators(args.method, **options)
+    estimators = target.estimators(args.method, **method_options(args))
     model = target.model
     motor = None if "force" in chunks.names else model.motor()
-    state = {"n": 0, "bad": 0}
+    state = {"n": 0, "bad": 0, "loose": 0}
 
     def blocks():
         for log in chunks:
             log.check_phalanges(target.m, f"{args.model} has {target.m} phalanges")
-            meas = measure_chunk(target, log, args.filter, model.gravity, motor)
+            try:
+                meas = measure_chunk(target, log, args.filter, model.gravity, motor)
+            except LogFormatError as e:  # its row counted from the start of the file
+                raise shifted(e, state["n"]) from None
             res = estimate(target, estimators, meas.q, meas.f, meas.g)
             header, rows = forces_table(target, meas, res)
             state["n"] += len(rows)
             state["bad"] += int((~res.valid).sum())
+            state["loose"] += int((res.valid & ~res.consistent).sum())
             yield header, rows
 
     npz = Path(args.out).suffix.lower() == ".npz"
     rows = chunks.n_samples if npz else None
-    meta = meta_of(args, target, chunks.meta, "encoders")
+    meta = meta_of(args, target, chunks.meta, "encoders", estimators)
     # a progress bar on a terminal (its total: an NPZ's header, a pass over a CSV's lines)
     shown = sys.stderr.isatty()
     with bar(chunks.n_samples, "estimating") if shown else contextlib.nullcontext() as b:
@@ -82,8 +85,7 @@ def run_chunked(args, meta_of) -> int:
         header, first = next(it)  # the header comes with the first block's rows
         data = itertools.chain([first], (block for _, block in it))
         write_table_chunks(args.out, header, data, meta, rows=rows)
-    N, bad = state["n"], state["bad"]
-    print(f"{N} samples, {N - bad} valid, {bad} flagged invalid; wrote {args.out}")
+    report(state["n"], state["bad"], state["loose"], args.out)
     return 0
 
 

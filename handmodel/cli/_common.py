@@ -33,6 +33,44 @@ def bar(total: int, desc: str) -> Iterator[Any]:
         it.close()
 
 
+#: The command-line flag of each method option the CLI takes, and its argument.
+OPTION_FLAGS = {"friction": ("--friction", "MU")}
+
+
+def method_options(args) -> dict[str, Any]:
+    """The method options of ``--method`` from their flags (``--friction``), checked
+    with the flags' names: a required option without its flag, or a value the method
+    refuses, is reported as ``--friction``, not as the library's ``friction=``.
+
+    Raises:
+        ParameterError: A required option's flag is missing, or its value is refused.
+    """
+    from ..estimation.methods import get_method
+
+    entry = get_method(args.method)
+    options: dict[str, Any] = {}
+    for name, (flag, metavar) in OPTION_FLAGS.items():
+        value = getattr(args, name, None)
+        opt = entry.option(name)
+        if opt is None:  # another method's option: validated and unused, as in Python
+            if value is not None:
+                options[name] = value
+            continue
+        if value is None:
+            if opt.required:
+                raise ParameterError(
+                    f"--method {args.method} needs {flag} {metavar} ({opt.summary}), "
+                    f"e.g. {flag} 0.5"
+                )
+            continue
+        try:
+            options[name] = opt.value(value)
+        except ParameterError as e:
+            said = str(e).removeprefix(f"{name} ")  # "friction must be ..." -> "must be ..."
+            raise ParameterError(f"{flag} {value}: {said}") from e
+    return options
+
+
 def load(args):
     """``(target, log)`` from ``--model`` (a finger or a hand), ``--params`` and ``--log``."""
     from ..sensing.logs import read_log

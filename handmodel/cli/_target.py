@@ -209,6 +209,8 @@ class Combined:
     Attributes:
         forces, raw: (N, m) [N].
         valid: (N,) every finger's estimate valid.
+        consistent: (N,) every finger's forces explain its torques
+            (:attr:`~handmodel.estimation.problem.Estimate.consistent`).
         ill_conditioned, out_of_limits, at_limit, clipped: (N,) any finger flagged
             (``at_limit``: a coordinate on a joint stop).
         condition: (N,) the largest condition number of the fingers.
@@ -218,6 +220,7 @@ class Combined:
     forces: np.ndarray
     raw: np.ndarray
     valid: np.ndarray
+    consistent: np.ndarray
     ill_conditioned: np.ndarray
     out_of_limits: np.ndarray
     at_limit: np.ndarray
@@ -242,6 +245,7 @@ def estimate(target: Target, estimators: Mapping[str, Any], q, f, g) -> Combined
         forces=cat("forces"),
         raw=cat("raw"),
         valid=each("valid", np.all),
+        consistent=each("consistent", np.all),
         ill_conditioned=each("ill_conditioned", np.any),
         out_of_limits=each("out_of_limits", np.any),
         at_limit=np.any(cat("at_limit") != 0, axis=1),

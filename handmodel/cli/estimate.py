@@ -9,7 +9,7 @@ import numpy as np
 from ..estimation.methods import method_names
 from ..exceptions import ModelFileError
 from . import _shared
-from ._common import BLOCK, bar, load, measure
+from ._common import BLOCK, bar, load, measure, method_options
 from ._target import estimate, require_sensing
 
 #: The method ``estimate`` runs unless ``--method`` says otherwise.
@@ -25,7 +25,9 @@ def register(sub) -> None:
         help="estimate contact forces for every sample of a log",
         description="Posture and tendon force from a log, then the contact force on each "
         "phalanx; writes a CSV with one row per log sample (invalid samples flagged: "
-        "valid = 0, and their forces may be nan or their residual inf). "
+        "valid = 0, and their forces may be nan or their residual inf; consistent = 0 "
+        "where the forces leave more than 10 percent of the joint torques unexplained, e.g. "
+        "a clipped paper estimate). "
         "A hand's model file ([hand] table) estimates every finger under the one tendon "
         "force; its log and forces file number the phalanges across the hand.",
     )
@@ -93,6 +95,7 @@ def forces_table(target, meas, est, rows=slice(None)) -> tuple[list[str], np.nda
     cols += [(f"raw{j + 1} [N]", est.raw[:, j]) for j in range(m)]
     cols += [
         ("valid [-]", est.valid.astype(float)),
+        ("consistent [-]", est.consistent.astype(float)),
         ("ill_conditioned [-]", est.ill_conditioned.astype(float)),
         ("out_of_limits [-]", est.out_of_limits.astype(float)),
         ("at_limit [-]", est.at_limit.astype(float)),
@@ -141,18 +144,33 @@ def run(args) -> int:
             f"{args.model}: no [elastic] table; pass --params PARAMS.toml from "
             "'handmodel calibrate'"
         )
-    options = {} if args.friction is None else {"friction": args.friction}
-    estimators = target.estimators(args.method, **options)
+    estimators = target.estimators(args.method, **method_options(args))
     meas = measure(target, log, args.filter)
     N = log.n_samples
     header, data, nbad = _estimate_blocks(target, meas, estimators, N)
-    write_table(args.out, header, data, _meta(args, target, log.meta, meas.source))
-    print(f"{N} samples, {N - nbad} valid, {nbad} flagged invalid; wrote {args.out}")
+    meta = _meta(args, target, log.meta, meas.source, estimators)
+    write_table(args.out, header, data, meta)
+    valid = data[:, header.index("valid [-]")] == 1
+    loose = int(np.sum(valid & (data[:, header.index("consistent [-]")] != 1)))
+    report(N, nbad, loose, args.out)
     return 0
 
 
-def _meta(args, target, log_meta, source: str) -> dict:
-    """The forces file's metadata."""
+def report(n: int, invalid: int, inconsistent: int, out) -> None:
+    """The line ``estimate`` prints: samples, valid and invalid ones, the file written;
+    then the valid samples whose forces do not explain their torques, if any."""
+    print(f"{n} samples, {n - invalid} valid, {invalid} flagged invalid; wrote {out}")
+    if inconsistent:
+        print(
+            f"{inconsistent} valid sample(s) not consistent (consistent = 0): their forces "
+            "leave more than 10 % of the joint torques unexplained, so the method's "
+            "hypotheses do not hold there (e.g. a force clipped at zero)"
+        )
+
+
+def _meta(args, target, log_meta, source: str, estimators=None) -> dict:
+    """The forces file's metadata; with ``estimators`` (``{finger: ContactEstimator}``)
+    also the method's options and, for ``auto``, the prior of every finger."""
     return {
         "handmodel": "estimated contact forces, SI units",
         "model": str(Path(args.model)),
@@ -163,5 +181,30 @@ def _meta(args, target, log_meta, source: str) -> dict:
         "phalanges": " ".join(target.phalanges),
         "fingers": target.describe_fingers(),
         "lambda": "normal force each phalanx exerts on the object along its palmar normal",
+        **({} if estimators is None else method_meta(estimators)),
+        "consistent": "1 where the forces leave at most 10 percent of the joint torques "
+        "unexplained (Estimate.consistent); valid says the method could solve the sample",
         **{k: v for k, v in log_meta.items() if k.startswith("ros_")},
     }
+
+
+def method_meta(estimators) -> dict[str, str]:
+    """``method_options`` (the method's options, as the estimators use them) and, for
+    ``auto``, ``prior``: the prior of each finger (``finger: description; ...``)."""
+    from ..estimation.methods import get_method
+    from ..estimation.methods.auto import chosen_prior
+
+    first = next(iter(estimators.values()))
+    names = get_method(first.method).option_names
+    shown = []
+    for name in names:
+        value = first.options[name]
+        if name == "prior" and not (value is None or isinstance(value, str)):
+            value = "ContactPrior"  # a prior object or file: described under "prior"
+        shown.append(f"{name}={value!r}")
+    out = {"method_options": " ".join(shown) or "(none)"}
+    if first.method == "auto":
+        out["prior"] = "; ".join(
+            f"{k}: {chosen_prior(e.finger, e.options['prior'])[1]}" for k, e in estimators.items()
+        )
+    return out

@@ -87,6 +87,11 @@ def _print_held(hand) -> None:
 
 
 def _print_shared(hand) -> None:
+    for link, joint in getattr(hand, "linkages", {}).items():
+        print(
+            f"linkage bar {link} ({joint}): a passive link of a closed-chain linkage, "
+            "not a finger (it follows the finger's first joint, nothing below it)"
+        )
     for c, names in getattr(hand, "shared", {}).items():
         print(
             f"shared coordinate {c}: moves fingers {', '.join(names)} (one motor across "

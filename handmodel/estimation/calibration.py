@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import as_batch, as_samples
+from .._validation import as_batch, as_tendon_force
 from ..exceptions import CalibrationError, ParameterError
 from ..terms.elastic import SoftHandLigament
 from ..terms.transmission import Transmission
@@ -391,7 +391,7 @@ def fit_inputs(finger, q, f, transmission, g):
         ParameterError: Moment arms that do not match the finger's coordinates.
     """
     arr, _ = as_batch(q, finger.n, "q")
-    fs = as_samples(f, len(arr), "f")
+    fs = as_tendon_force(f, len(arr))
     tr = transmission if isinstance(transmission, Transmission) else Transmission(transmission)
     if tr.n != finger.n:
         raise ParameterError(

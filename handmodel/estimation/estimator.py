@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import _linalg
-from .._validation import as_batch, as_real, as_samples, as_vectors, unbatch
+from .._validation import as_batch, as_real, as_tendon_force, as_vectors, unbatch
 from ..exceptions import FingerError, InputError, ParameterError
 from ..model.finger import Finger
 from ..terms.elastic import ElasticField, field_size
@@ -127,6 +127,11 @@ class ContactEstimator:
 
         self.kernel, self.kernel_reason = choose_kernel(self, kernel)
         self._fused: FusedPaper | None = None
+        compiled = "solver" in entry.option_names and self._options["solver"] != "reference"
+        if self.kernel == "numba" or compiled:  # one notice before a first compilation
+            from .._compile_notice import install
+
+            install(import_numba=True)
 
     @property
     def options(self) -> Mapping[str, Any]:
@@ -194,7 +199,7 @@ class ContactEstimator:
         ``None``, one (3,) vector (folded into the compiled gravity map) or (N, 3)."""
         arr, single = as_batch(q, self.finger.n, "q")
         N = len(arr)
-        return arr, single, as_samples(f, N, "f"), gravity_input(g, N)
+        return arr, single, as_tendon_force(f, N), gravity_input(g, N)
 
     def _elastic(self, q: np.ndarray) -> np.ndarray:
         """``E(q)`` (N, n) [N m] for ``q`` (N, n), zeros without a field."""
@@ -256,6 +261,12 @@ class ContactEstimator:
             determined[rows] = st.determined
         elif len(rows):
             determined[rows] = False
+        if n < m:  # fewer torques than forces: what they leave free, off the stops
+            free = np.flatnonzero(sound & ~stopped)
+            if len(free):
+                st = stops.solve_at_stops(A[free], tau[free], at[free])
+                span[free] = np.stack([st.lower, st.upper], axis=-1)
+                determined[free] = st.determined
         result = Estimate(
             method=self.method,
             forces=forces,

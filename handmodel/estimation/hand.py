@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import as_batch, as_samples
+from .._validation import as_batch, as_tendon_force
 from ..exceptions import ParameterError, UnknownNameError
 from ..model.hand import Hand
 from ..terms.transmission import HandTransmission
@@ -147,7 +147,7 @@ class HandEstimator:
             return self.solve(self.build(q, f, g))
         qcat, qs, single = _joined(self.hand, q, fast)
         N = len(qcat)
-        f_arr, gs = as_samples(f, N, "f"), gravity_input(g, N)
+        f_arr, gs = as_tendon_force(f, N), gravity_input(g, N)
         group = self.fused_group()
         if not group.supports(gs):
             return self.solve(self.build(q, f, g))

@@ -20,6 +20,13 @@ if TYPE_CHECKING:
     from .shared import SharedDetails
     from .uncertainty import ForceUncertainty
 
+#: :attr:`Estimate.consistent`: the forces leave at most this fraction of the torques
+#: ``|tau|`` unexplained.
+CONSISTENCY_TOL = 0.1
+#: :attr:`Estimate.consistent`: torques below this [N m] count as this much (a residual
+#: of a micro-newton-metre is round-off, whatever the torque).
+CONSISTENCY_FLOOR = 1e-6
+
 
 @dataclass(frozen=True)
 class EstimationProblem:
@@ -161,13 +168,18 @@ class Estimate:
             non-square contact map (more or fewer phalanges than coordinates).
         out_of_limits: (N,) a joint is outside its URDF limits.
         clipped: (N, m) a component of ``raw`` was negative and set to zero.
-        valid: (N,) well conditioned (so never on an ``underdetermined`` finger: its
-            per-phalanx forces are not determined), within limits, finite (forces,
-            ``raw``, the residual's norm, and ``tau`` with a representable squared norm,
-            below about 1e154 N m) and, at a joint stop, every force determined (see
-            below). A sample whose contact map overflows (``q = 1e308`` rad) is not
-            solved: its forces are NaN. A sample whose torques overflow that bound (a
-            tendon force of ``1e300`` N) is solved but not valid.
+        valid: (N,) the method could solve the sample as its model states it: well
+            conditioned (so never on an ``underdetermined`` finger: its per-phalanx
+            forces are not determined), within limits, finite (forces, ``raw``, the
+            residual's norm, and ``tau`` with a representable squared norm, below about
+            1e154 N m) and, at a joint stop, every force determined (see below). A
+            sample whose contact map overflows (``q = 1e308`` rad) is not solved: its
+            forces are NaN. A sample whose torques overflow that bound (a tendon force
+            of ``1e300`` N) is solved but not valid. ``valid`` does not look at the
+            residual: a ``"paper"`` estimate that clips a negative force is valid
+            even when the clipped forces leave most of ``tau`` unexplained (the
+            hypotheses do not hold there); :attr:`consistent` says whether the forces
+            explain the torques, and a sample to trust is ``valid & consistent``.
         points: (N, m, 3) contact points in the base frame [m].
         directions: (N, m, 3) contact directions in the base frame.
         details: What only this estimate's method computes, of that method's
@@ -183,7 +195,15 @@ class Estimate:
         reaction: (N, n) joint-stop reaction ``rho`` [N m] of the solution (``>= 0`` at
             a lower stop, ``<= 0`` at an upper one, 0 off the stops).
         force_range: (N, m, 2) least and greatest force of each phalanx over the
-            solutions that explain the torques as well [N] (both ``forces`` off the stops).
+            solutions that explain the torques as well [N] (both ``forces`` off the
+            stops, where the torques fix every force). On an ``underdetermined`` finger
+            (fewer coordinates than phalanges) the ``n`` torques leave forces free
+            whatever the method: there ``force_range`` bounds each phalanx's normal
+            force at its contact point over every non-negative solution of
+            ``A forces = tau`` (two linear programmes per phalanx and sample, as at a
+            stop), and ``determined`` marks the forces every one of them shares; the
+            method's ``forces`` are one choice among them (``"resultant"``: all on one
+            phalanx).
 
     Joint stops: a coordinate at a stop carries an unknown stop reaction, so the
     balance becomes ``A forces - reaction = tau`` and may no longer fix every force.
@@ -255,7 +275,26 @@ class Estimate:
         """(N, m) phalanges with a positive estimated force."""
         return self.forces > 0
 
-    def is_consistent(self, tol: float = 1e-9) -> np.ndarray:
-        """Samples whose forces explain ``tau``: ``|residual| <= tol max(|tau|, 1 N m)``."""
-        scale = np.maximum(np.linalg.norm(self.tau, axis=-1), 1.0)
-        return self.residual_norm <= tol * scale
+    @property
+    def consistent(self) -> np.ndarray:
+        """(N,) the forces explain the torques: ``|residual| <= CONSISTENCY_TOL
+        max(|tau|, CONSISTENCY_FLOOR)``, at most 10 % of ``tau`` left unexplained
+        (:data:`CONSISTENCY_TOL`, :data:`CONSISTENCY_FLOOR` = 1e-6 N m).
+
+        Beside :attr:`valid`, which says the method could solve the sample: a sample
+        whose hypotheses do not hold (``"paper"`` clipping a negative force the torques
+        ask for) can be valid and not consistent. ``False`` where the residual is not
+        finite. :meth:`is_consistent` takes other tolerances.
+        """
+        return self.is_consistent(CONSISTENCY_TOL, CONSISTENCY_FLOOR)
+
+    def is_consistent(self, tol: float = 1e-9, floor: float = 1.0) -> np.ndarray:
+        """Samples whose forces explain ``tau``: ``|residual| <= tol max(|tau|, floor)``.
+
+        Args:
+            tol: Fraction of the torques' norm the residual may reach [-].
+            floor: Torque norm [N m] below which the bound is ``tol floor``.
+        """
+        with np.errstate(over="ignore", invalid="ignore"):
+            scale = np.maximum(np.linalg.norm(self.tau, axis=-1), floor)
+            return self.residual_norm <= tol * scale

@@ -20,11 +20,15 @@ With fewer coordinates than contacts (a one-motor gripper: one coordinate, six p
 on a Robotiq) the torques cannot split the load: the estimate is flagged
 ``underdetermined`` and not ``valid``, and reports what the torques do determine:
 
-* ``Estimate.forces``: one non-negative solution (non-negative least squares), and
+* ``Estimate.forces``: each force the torques determine, and NaN where they do not
+  (never one solution picked silently, as the forces file ``handmodel estimate`` writes);
   ``Estimate.force_range`` the least and greatest force of each phalanx over every
   non-negative solution (linear programmes, :mod:`handmodel.estimation.stops`, which also
   takes the reactions of coordinates on a joint stop as unknowns); ``determined`` marks
   the forces every solution shares;
+* ``SharedDetails.nnls_forces``: one non-negative solution (non-negative least squares),
+  by that explicit name: where forces are free it is one point of the ranges, not what
+  the torques say;
 * :class:`SharedDetails`: the minimum-norm solution ``J_hand^{-T,+} tau`` (signs free)
   and the projector on the null space of ``J_hand^T``: every solution is
   ``min_norm + null_projector z``.
@@ -45,7 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _linalg
-from .._validation import as_batch, as_real, as_samples, as_vectors
+from .._validation import as_batch, as_real, as_tendon_force, as_vectors
 from ..exceptions import FingerError, InputError, ParameterError, UnknownNameError
 from ..model.hand import Hand
 from ..model.shared import hand_limits, stack
@@ -155,6 +159,10 @@ class SharedDetails:
         consistent: (N,) the forces explain the system (torques, and with a hypothesis
             the object's balance) within the estimator's ``fit_tol``: a hypothesis that
             does not hold shows here.
+        nnls_forces: (N, m) one non-negative solution [N] (non-negative least squares,
+            with the stop reactions): ``Estimate.forces`` where they are determined,
+            and one point of ``Estimate.force_range`` where they are not (NaN where the
+            sample was not solved). Every solution leaves the same ``residual``.
     """
 
     columns: tuple[tuple[str, str], ...]
@@ -164,6 +172,7 @@ class SharedDetails:
     hypothesis: GraspHypothesis | None
     balance: np.ndarray | None
     consistent: np.ndarray
+    nnls_forces: np.ndarray | None = None
 
     def null_basis(self, sample: int = 0) -> np.ndarray:
         """(m, m - rank) orthonormal basis of the null space at one sample (the sample
@@ -269,7 +278,7 @@ class SharedHandEstimator:
             q = hand.join_q(q)
         arr, single = as_batch(q, hand.n, "q")
         N = len(arr)
-        f_arr = as_samples(f, N, "f")
+        f_arr = as_tendon_force(f, N)
         maps, points, dirs, inside = {}, [], [], np.ones(N, bool)
         for k, finger in hand.fingers.items():
             qk = arr[:, hand.indices[k]]
@@ -316,8 +325,9 @@ class SharedHandEstimator:
 
         Returns:
             An :class:`Estimate` over every phalanx of every finger (:attr:`columns`):
-            ``forces`` one non-negative solution [N], ``force_range`` (N, m, 2) its
-            bounds over all of them, ``determined`` the forces they share,
+            ``forces`` [N] where the system determines them and NaN where it does not,
+            ``force_range`` (N, m, 2) the bounds of each force over every non-negative
+            solution, ``determined`` the forces they share,
             ``underdetermined`` where the system solved does not fix every force,
             ``valid`` where it does, within limits and ``consistent``; ``raw`` is the
             minimum-norm solution; ``details`` a :class:`SharedDetails`.
@@ -374,11 +384,12 @@ class SharedHandEstimator:
         balance = None
         if hyp is not None:
             balance = np.einsum("nk,nkj->nj", forces, dirs) + np.asarray(hyp.load)
+        solution, forces = forces, np.where(determined, forces, np.nan)
         under = rank < k
         ill = under | (cond > self.max_condition)
         if hyp is None:
             ill |= n != m
-        details = SharedDetails(self.columns, min_norm, proj, rank, hyp, balance, fit)
+        details = SharedDetails(self.columns, min_norm, proj, rank, hyp, balance, fit, solution)
         result = Estimate(
             method="shared" if hyp is None else "shared+grasp",
             forces=forces,

@@ -105,7 +105,15 @@ def solve_at_stops(
     lower = np.zeros((K, m))
     upper = np.zeros((K, m))
     determined = np.zeros((K, m), bool)
-    for s in range(K):
+    simple = _one_torque(A, tau, stops)
+    if simple.any():  # in closed form: what the programmes below would return
+        b, t = A[simple, 0, :], tau[simple, 0]
+        hi = t[:, None] / b
+        lower[simple] = hi if m == 1 else 0.0
+        upper[simple] = hi
+        forces[simple, -1] = hi[:, -1]  # one solution: all of it on the last phalanx
+        determined[simple] = upper[simple] - lower[simple] <= rtol * np.maximum(1.0, hi)
+    for s in np.flatnonzero(~simple):
         idx = np.flatnonzero(stops[s])
         sign = -stops[s, idx].astype(float)  # rho = sign * (x >= 0)
         B = np.zeros((n, len(idx)))
@@ -149,3 +157,15 @@ def solve_at_stops(
             determined[s, j] = upper[s, j] - lower[s, j] <= rtol * max(1.0, upper[s, j])
     residual = np.einsum("kij,kj->ki", A, forces) - reaction - tau
     return StopSolution(forces, reaction, residual, lower, upper, determined)
+
+
+def _one_torque(A: np.ndarray, tau: np.ndarray, stops: np.ndarray) -> np.ndarray:
+    """(K,) samples the closed form solves: one coordinate, off its stops, every arm
+    positive and a torque >= 0 (a coupled finger closing). There every non-negative
+    solution of ``b . lambda = tau`` fits exactly, and they form the simplex whose
+    vertices are ``tau / b_j`` on one phalanx: ``lambda_j`` spans ``[0, tau / b_j]``
+    (exactly ``tau / b_j`` on a single phalanx)."""
+    if A.shape[1] != 1:
+        return np.zeros(len(A), bool)
+    with np.errstate(invalid="ignore"):
+        return (stops[:, 0] == 0) & np.all(A[:, 0, :] > 0, axis=1) & (tau[:, 0] >= 0)

@@ -193,7 +193,7 @@ class StreamingEstimator:
             :attr:`forces`, overwritten by the next call (copy it to keep it).
 
         Raises:
-            InputError: Wrong shapes or non-finite values.
+            InputError: Wrong shapes, non-finite values, or ``f < 0``.
             FingerError: Gravity is given but not compiled for this finger.
         """
         n, m = self.n, self.m
@@ -204,6 +204,12 @@ class StreamingEstimator:
             raise InputError(f"f must be one number [N], got {f!r}", "f") from e
         if not math.isfinite(f):
             raise InputError(f"f must be finite, got {f}", "f")
+        if f < 0:
+            raise InputError(
+                f"f is negative ({f:.6g} N): a tendon pulls and cannot push; give f >= 0 "
+                "[N] (0: a slack tendon)",
+                "f",
+            )
         self._q[:] = qf
         L, F = self._L, self._F
         if L:

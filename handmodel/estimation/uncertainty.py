@@ -50,7 +50,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import as_batch, as_samples, unbatch
+from .._validation import as_batch, as_tendon_force, unbatch
 from ..exceptions import ParameterError
 from ..terms.transmission import Transmission
 from ._rectified import rectified_moments
@@ -182,7 +182,7 @@ def force_sensitivities(
     fg = estimator.finger
     qa, _ = as_batch(q, fg.n, "q")
     N = len(qa)
-    fa = as_samples(f, N, "f")
+    fa = as_tendon_force(f, N)
     if noise.q.size not in (1, fg.n):
         raise ParameterError(
             f"Noise.q has {noise.q.size} values but the finger has {fg.n} coordinates"
@@ -361,7 +361,7 @@ def _sampled(estimator, q, f, g, noise: Noise, forces: np.ndarray) -> ForceUncer
     fg = estimator.finger
     qa, _ = as_batch(q, fg.n, "q")
     N = len(qa)
-    fa = as_samples(f, N, "f")
+    fa = as_tendon_force(f, N)
     S = noise.samples
     rng = np.random.default_rng(noise.seed)
     sq = np.broadcast_to(noise.q, (fg.n,))

@@ -77,6 +77,10 @@ class Hand:
             an input: synergy joints, abduction joints, joints above the palm, and every
             joint that follows a held joint (``<mimic>``), each at its true value.
         held_reasons: ``{joint: reason}``, why each joint of :attr:`locked` is held.
+        linkages: ``{link: joint}`` of the passive bars of a closed-chain linkage (a
+            one-link chain from the palm that follows a finger's first joint, nothing
+            below it: the Robotiq inner knuckles), which are not fingers; their joints
+            follow their master in :attr:`coupling`.
         inputs: ``{joint: value}`` [rad] of the joints the caller drives (see
             :meth:`with_inputs`).
         palms: The links the fingers leave.
@@ -116,6 +120,7 @@ class Hand:
         self.split = split
         self.locked = dict(locked)
         self.held_reasons = {j: "held" for j in self.locked}
+        self.linkages: dict[str, str] = {}
         self.inputs = dict(inputs)
         self.palms = tuple(palms)
         self.plugins = tuple(plugins)
@@ -258,6 +263,7 @@ class Hand:
             spec=spec,
         )
         hand.held_reasons = reasons
+        hand.linkages = dict(layout.linkages)
         return hand
 
     # ------------------------------------------------------------------ variants

@@ -19,6 +19,7 @@ import numpy as np
 from ..description import urdf as _urdf
 from ..description.tree import find_fingers, finger_names, flexion_joints
 from ..exceptions import CouplingError, FingerError, UnknownNameError
+from ._linkages import split_linkages
 from .coupling import Coupling
 from .plugins import SynergyPlugin, read_synergy_plugins
 from .roles import CouplingRoles, CouplingSplit
@@ -99,6 +100,7 @@ class HandSpec:
         _check_held_names(self.locked, self.inputs, names)
         _check_held_followers(split, self.locked, self.inputs)
         palms, found, above = _finger_chains(robot, split, self.palm)
+        found, linkages = split_linkages(robot, found, split.rigid)
         reasons: dict[str, str] = {}
         for j in above:
             reasons[j] = "above the palm: it moves several fingers"
@@ -126,7 +128,16 @@ class HandSpec:
             if j not in self.inputs and (j in self.locked or j in held) and j not in split.rigid
         }
         return HandLayout(
-            roles, split, plugins, tuple(palms), chains, flexion, locked, followers, reasons
+            roles,
+            split,
+            plugins,
+            tuple(palms),
+            chains,
+            flexion,
+            locked,
+            followers,
+            reasons,
+            linkages,
         )
 
 
@@ -291,6 +302,8 @@ class HandLayout:
             followers of a synergy not yet placed (see :attr:`followers`).
         followers: ``{joint: Mimic}`` held joints that follow a synergy joint's value.
         reasons: ``{joint: reason}``, why each held joint is held.
+        linkages: ``{link: joint}`` of the passive bars of a closed-chain linkage,
+            which are not fingers (:mod:`handmodel.model._linkages`).
     """
 
     roles: CouplingRoles
@@ -302,6 +315,7 @@ class HandLayout:
     locked: Mapping[str, float]
     followers: Mapping[str, _urdf.Mimic]
     reasons: Mapping[str, str] = field(default_factory=dict)
+    linkages: Mapping[str, str] = field(default_factory=dict)
 
     def owner(self, robot: _urdf.RobotDescription, link: str) -> str | None:
         """The finger whose chain moves ``link`` (the first movable joint above it), or

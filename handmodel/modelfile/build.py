@@ -259,6 +259,8 @@ def estimator(
         **kwargs: Passed to the estimator (``max_condition``, ...).
 
     Raises:
+        ParameterError: An unknown method (the message lists the registered ones), as
+            :class:`~handmodel.estimation.estimator.ContactEstimator` raises it.
         ModelFileError: No ``[elastic]`` or ``[transmission]`` table, or the estimator
             rejects the parameters.
     """
@@ -269,6 +271,9 @@ def estimator(
             f"{mf.path}: no [elastic] table; calibrate one (handmodel calibrate) and "
             "pass it with --params, or add it to the model file"
         )
+    from ..estimation.methods import get_method
+
+    get_method(method)  # an unknown method is the caller's error, not the file's
     fg = prebuilt if prebuilt is not None else finger(mf)
     try:
         return ContactEstimator(

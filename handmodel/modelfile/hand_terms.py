@@ -119,11 +119,14 @@ def hand_estimator(
         **kwargs: Passed to every finger's estimator.
 
     Raises:
+        ParameterError: An unknown method (the message lists the registered ones).
         ModelFileError: No ``[hand]``, ``[elastic]`` or ``[transmission]`` table, terms
             not of one value per coordinate, or parameters the estimator rejects.
     """
     from ..estimation.hand import HandEstimator
+    from ..estimation.methods import get_method
 
+    get_method(method)  # an unknown method is the caller's error, not the file's
     hand = mf.hand() if hand is None else hand
     r = split_transmission(mf, hand)
     tables = split_elastic(mf, hand)

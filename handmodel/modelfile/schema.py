@@ -223,6 +223,7 @@ class ModelFile:
                 options, ...).
 
         Raises:
+            ParameterError: An unknown method (the message lists the registered ones).
             ModelFileError: No ``[elastic]`` or ``[transmission]`` table.
         """
         return _build.estimator(self, method, finger, **kwargs)
@@ -238,6 +239,7 @@ class ModelFile:
             **kwargs: Passed to every finger's estimator.
 
         Raises:
+            ParameterError: An unknown method (the message lists the registered ones).
             ModelFileError: No ``[hand]``, ``[elastic]`` or ``[transmission]`` table, or
                 vectors not of one value per coordinate.
         """

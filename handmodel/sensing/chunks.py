@@ -53,7 +53,7 @@ def _check_size(chunk_size) -> int:
     return int(chunk_size)
 
 
-def _shifted(e: LogFormatError, offset: int) -> LogFormatError:
+def shifted(e: LogFormatError, offset: int) -> LogFormatError:
     """``e`` with its row counted from the start of the file (``offset`` rows before)."""
     if e.row is None or offset == 0:
         return e
@@ -173,7 +173,7 @@ class LogChunks:
         try:  # empty lines in front: the message's line numbers count from the file's top
             _locate_bad_cell([""] * seen + lines, seen, self.names, self.path, why)
         except LogFormatError as e:
-            raise _shifted(e, offset) from None
+            raise shifted(e, offset) from None
         raise AssertionError("unreachable")  # pragma: no cover
 
     # ------------------------------------------------------------------ NPZ
@@ -268,7 +268,7 @@ class LogChunks:
                 table = Table(self.path, self.names, self.units, data, self.meta)
                 log = log_from_table(table, self.limits)
             except LogFormatError as e:
-                raise _shifted(e, row) from None
+                raise shifted(e, row) from None
             if last is not None and not log.time[0] > last:
                 raise LogFormatError(
                     f"time does not increase strictly ({last:.9g} s then {log.time[0]:.9g} s)",

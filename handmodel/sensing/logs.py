@@ -21,7 +21,17 @@ anything else              any                     kept as an extra column
 IMU 0 is on the base (optional), IMU j = 1..m on phalanx j, base to tip. A log needs
 ``time``, ``current`` or ``force``, and a posture: IMUs on every phalanx or ``theta``
 for every phalanx. Values are converted to SI on reading. Every cell must be a finite
-number. A channel is named once: ``theta1`` and ``theta01`` (or ``imu1_acc_x`` and
+number, and the tendon force of every sample (``force``, or ``current`` times the
+motor constant) >= 0: a tendon pulls (0, a slack tendon, is allowed).
+
+**Coordinate logs.** A hand whose fingers share a coordinate (one motor across
+fingers, ``hand.shared``: the Robotiq 2F-85/2F-140) is logged by its coordinates
+instead of per-phalanx encoders or IMUs (:mod:`handmodel.sensing.coordinates`): one
+column per coordinate of ``hand.coordinate_names``, named after it, e.g.
+``finger_joint [rad]`` (units ``rad`` or ``deg``), beside ``time``, ``force`` or
+``current`` and optionally ``g_{x,y,z}``; the same readers and checks apply.
+
+A channel is named once: ``theta1`` and ``theta01`` (or ``imu1_acc_x`` and
 ``imu01_acc_x``) in one log are refused, naming both. Channel indices, columns and file
 sizes are bounded (:class:`~handmodel.sensing.tables.TableLimits`).
 
@@ -402,15 +412,35 @@ def write_log(path: str | os.PathLike, log: Log, meta: Mapping[str, object] | No
 def tendon_force(force, current, motor, path, hint: str = "in the model file") -> np.ndarray:
     """Tendon force [N] of a log: its ``force`` column, else ``motor.force(current)``.
 
+    A tendon pulls: a negative force (from the ``force`` column, or a negative current
+    through the motor constant) is refused, naming its column and 1-based data row; a
+    force of 0 (a slack tendon) is allowed.
+
     Raises:
-        LogFormatError: Current only and no motor constant (``hint``: where to give it).
+        LogFormatError: Current only and no motor constant (``hint``: where to give it),
+            or a negative tendon force.
     """
     if force is not None:
-        return force
-    if motor is None:
+        f, column, unit = np.asarray(force, float), "force", "N"
+    elif motor is None:
         raise LogFormatError(
             f"the log has motor current only: give the motor constant ([motor] alpha {hint})",
             path,
             column="current",
         )
-    return np.asarray(motor.force(current), float)
+    else:
+        f, column, unit = np.asarray(motor.force(current), float), "current", "A"
+    negative = f < 0
+    if np.any(negative):
+        s = int(np.argmax(negative))
+        value = (force if force is not None else current)[s]
+        made = "" if force is not None else f" (tendon force {f[s]:.6g} N)"
+        raise LogFormatError(
+            f"negative {column} {value:.6g} {unit}{made}: a tendon pulls and cannot push; "
+            "every sample needs a tendon force >= 0 [N] (0: a slack tendon): clip the "
+            "column at zero or drop that row",
+            path,
+            column=column,
+            row=s + 1,
+        )
+    return f

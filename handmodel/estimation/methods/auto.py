@@ -39,7 +39,7 @@ if TYPE_CHECKING:
     from ..prior import ContactPrior
     from ..problem import EstimationProblem
 
-__all__ = ["METHOD", "PosteriorDetails", "noise_for", "prior_for", "solve"]
+__all__ = ["METHOD", "PosteriorDetails", "chosen_prior", "noise_for", "prior_for", "solve"]
 
 
 @dataclass(frozen=True)
@@ -120,20 +120,43 @@ def _check_point(value) -> str:
     return check_point(value)
 
 
-def prior_for(finger: Finger, prior=None) -> ContactPrior:
-    """The prior ``"auto"`` uses for ``finger`` (see the module docstring)."""
+def chosen_prior(finger: Finger, prior=None) -> tuple[ContactPrior | None, str]:
+    """The prior ``"auto"`` uses for ``finger`` and a one-line description of it, for
+    reports and file metadata; ``None`` (and its description) where no shipped prior
+    matches and the uninformative one is used (:func:`prior_for` warns then).
+
+    Args:
+        finger: The finger.
+        prior: The estimator's ``prior`` option (validated).
+    """
     from ..prior import BUNDLED_PRIORS, ContactPrior, bundled_prior
 
     if isinstance(prior, ContactPrior):
-        return prior
+        return prior, f"the prior given ({prior.source or 'no source stated'})"
     if isinstance(prior, str):
-        return bundled_prior(prior)
+        p = bundled_prior(prior)
+        return p, f"shipped prior {prior!r}, as given ({p.source or 'no source stated'})"
     lengths = np.asarray(finger.phalanx_lengths)
     for design in BUNDLED_PRIORS:
         p = _shipped(design)
         if p.lengths is not None and len(p.lengths) == len(lengths):
             if np.all(np.abs(np.asarray(p.lengths) - lengths) <= 5e-4):
-                return p
+                said = f"shipped prior {design!r}, chosen by the finger's phalanx lengths"
+                return p, f"{said} ({p.source or 'no source stated'})"
+    return None, (
+        f"ContactPrior.uninformative({finger.m}): ranges only, 1 N force scale (no "
+        "shipped prior has this finger's phalanx lengths)"
+    )
+
+
+def prior_for(finger: Finger, prior=None) -> ContactPrior:
+    """The prior ``"auto"`` uses for ``finger`` (see the module docstring)."""
+    from ..prior import BUNDLED_PRIORS, ContactPrior
+
+    chosen, _ = chosen_prior(finger, prior)
+    if chosen is not None:
+        return chosen
+    lengths = np.asarray(finger.phalanx_lengths)
     shipped = ", ".join(
         f"{d} {np.round(np.asarray(_shipped(d).lengths) * 1e3, 1).tolist()}"
         for d in BUNDLED_PRIORS

@@ -87,7 +87,9 @@ class AutoStreamingEstimator:
         prior = prior_for(fg, opts["prior"])
         noise = noise_for(prior, opts["torque_noise"])
         comps = noise.components(n)
-        self._hyp = pc.hypothesis_arrays(prior).kernel_tuple()
+        self._bins = prior.bins  # priors by posture: each sample its bin's
+        each = prior.bins.priors if prior.bins is not None else (prior,)
+        self._hyps = [pc.hypothesis_arrays(p).kernel_tuple() for p in each]
         self._std = np.ascontiguousarray(np.stack([c[0] for c in comps]), float)
         self._logw = np.array([c[1] for c in comps])
         level = opts["level"]
@@ -159,7 +161,8 @@ class AutoStreamingEstimator:
         B = self._B[0]
         B[:, :m], B[:, m : 2 * m], B[:, 2 * m :] = self._Na[0], self._Nb[0], self._T[0]
         outs = self._outs + self._kept
-        self._run(self._B, self._tau, self._hyp, self._std, self._logw, self._opts, outs)
+        hyp = self._hyps[0 if self._bins is None else int(self._bins.assign(self._q)[0])]
+        self._run(self._B, self._tau, hyp, self._std, self._logw, self._opts, outs)
         if self._point == "mean":
             self.tangential[:] = self._outs[1][0, 2 * m :]
         else:

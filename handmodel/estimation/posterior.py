@@ -94,7 +94,7 @@ class Posterior:
             the columns ``Na, Nb, T`` in the posterior mean torque.
         draw_mass: (N,) posterior mass of the hypotheses the draws come from.
         point: The point estimate ``forces`` and ``tangential`` are (``"mean"``,
-            ``"median"``, ``"geomedian"``: :mod:`handmodel.estimation._point`).
+            ``"median"``, ``"geomedian"``, ``"relative"``: :mod:`handmodel.estimation._point`).
     """
 
     forces: np.ndarray
@@ -257,7 +257,7 @@ def contact_posterior(
         top: Draw from this many most probable hypotheses per sample.
         seed: Seed of the draws.
         point: The point estimate of the forces and tangential forces from the draws:
-            ``"mean"``, ``"median"`` or ``"geomedian"``
+            ``"mean"``, ``"median"``, ``"geomedian"`` or ``"relative"``
             (:mod:`handmodel.estimation._point`); the moments are the means whatever it is.
 
     Raises:

@@ -40,11 +40,15 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..exceptions import ParameterError
 from ._point import check_point
+
+if TYPE_CHECKING:
+    from .prior_bins import PostureBins
 
 __all__ = [
     "BUNDLED_PRIORS",
@@ -61,8 +65,8 @@ BUNDLED_PRIORS = {
 #: A phalanx touches above this normal force [N] (as in the grasp experiments).
 CONTACT_THRESHOLD = 0.05
 #: The file formats :meth:`ContactPrior.from_dict` reads (``/2`` adds ``joint`` and
-#: ``point``).
-FORMATS = ("handmodel.auto_prior/1", "handmodel.auto_prior/2")
+#: ``point``, ``/3`` adds ``bins``).
+FORMATS = ("handmodel.auto_prior/1", "handmodel.auto_prior/2", "handmodel.auto_prior/3")
 
 
 def _vector(name: str, value, shape=None, *, positive=False, unit=True) -> np.ndarray:
@@ -169,8 +173,12 @@ class ContactPrior:
         joint: Joint candidates of some touching subsets (:class:`SubsetCandidates`,
             one per mask at most), or ``None``: the per-phalanx grids for every subset.
         point: The point estimate of the forces chosen with this prior (``"mean"``,
-            ``"median"``, ``"geomedian"``: :mod:`handmodel.estimation._point`), used
-            unless the estimator is told another.
+            ``"median"``, ``"geomedian"``, ``"relative"``:
+            :mod:`handmodel.estimation._point`), used unless the estimator is told another.
+        bins: Priors by posture (:class:`~handmodel.estimation.prior_bins.PostureBins`),
+            or ``None``: this prior whatever the posture. With bins, ``"auto"`` (batch and
+            stream) uses the prior of each sample's bin; this prior (fitted on every
+            sample) is what the object balance uses.
     """
 
     subsets: np.ndarray
@@ -188,6 +196,7 @@ class ContactPrior:
     subset_force_scale: np.ndarray | None = None
     joint: tuple[SubsetCandidates, ...] | None = None
     point: str = "mean"
+    bins: PostureBins | None = None
 
     def __post_init__(self) -> None:
         loc = _vector("locations", self.locations)
@@ -257,6 +266,18 @@ class ContactPrior:
         if self.lengths is not None:
             ln = _vector("lengths", self.lengths, (m,), positive=True)
             object.__setattr__(self, "lengths", tuple(ln.tolist()))
+        if self.bins is not None:
+            from .prior_bins import PostureBins
+
+            if not isinstance(self.bins, PostureBins):
+                raise ParameterError(
+                    f"ContactPrior.bins must be PostureBins (or None), got {type(self.bins)}"
+                )
+            if self.bins.priors[0].phalanges != m:
+                raise ParameterError(
+                    f"ContactPrior.bins: its priors are for {self.bins.priors[0].phalanges} "
+                    f"phalanges, this prior for {m}"
+                )
 
     @property
     def phalanges(self) -> int:
@@ -317,7 +338,11 @@ class ContactPrior:
     def to_dict(self) -> dict:
         """A JSON-ready mapping (SI units)."""
         return {
-            "format": FORMATS[0] if self.joint is None and self.point == "mean" else FORMATS[1],
+            "format": FORMATS[2]
+            if self.bins is not None
+            else FORMATS[0]
+            if self.joint is None and self.point == "mean"
+            else FORMATS[1],
             "source": self.source,
             "subsets": self.subsets.tolist(),
             "locations": self.locations.tolist(),
@@ -335,6 +360,7 @@ class ContactPrior:
             else self.subset_force_scale.tolist(),
             **({} if self.joint is None else {"joint": [c.to_dict() for c in self.joint]}),
             **({} if self.point == "mean" else {"point": self.point}),
+            **({} if self.bins is None else {"bins": self.bins.to_dict()}),
         }
 
     @classmethod
@@ -359,6 +385,11 @@ class ContactPrior:
                     )
                     for c in joint
                 )
+            bins = data.get("bins")
+            if bins is not None:
+                from .prior_bins import PostureBins
+
+                bins = PostureBins.from_dict(bins, where=where)
             return cls(
                 data["subsets"],
                 data["locations"],
@@ -375,6 +406,7 @@ class ContactPrior:
                 data.get("subset_force_scale_N"),
                 joint,
                 str(data.get("point", "mean")),
+                bins,
             )
         except KeyError as e:
             raise ParameterError(f"{where}: missing key {e.args[0]!r}") from None

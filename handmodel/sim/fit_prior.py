@@ -7,8 +7,9 @@ training runs, whole runs, so no grasp has samples on both sides); the held-out 
 (:mod:`handmodel.sim.dataset`) is never used to choose anything and is evaluated once,
 at the end (``benchmarks/bench_auto.py``). The choices: the number of candidate
 positions and ratios and of joint candidates per touching subset
-(``benchmarks/validate_auto.py`` compares them on the validation split) and the torque
-noise (calibrated by :func:`fit_prior` on the validation split).
+(``benchmarks/validate_auto.py`` compares them on the validation split), the posture
+bins (:func:`fit_binned`), the point estimate, and the torque noise (calibrated by
+:func:`fit_prior` on the validation split).
 """
 
 from __future__ import annotations
@@ -23,10 +24,12 @@ from ..designs import softhand
 from ..estimation.estimator import ContactEstimator
 from ..estimation.posterior import TorqueNoise, contact_posterior
 from ..estimation.prior import CONTACT_THRESHOLD, ContactPrior
+from ..estimation.prior_bins import binned_posterior
 from ..estimation.relaxed import phalanx_surfaces, surface_columns
 from ..exceptions import ParameterError
 
 __all__ = [
+    "BINS",
     "JOINT",
     "LOCATIONS",
     "NOISE_SCALES",
@@ -34,8 +37,10 @@ __all__ = [
     "POINT",
     "RATIOS",
     "calibrate_noise",
+    "fit_binned",
     "fit_prior",
     "fit_structure",
+    "radius_split",
     "validation_split",
 ]
 
@@ -52,7 +57,10 @@ BY_SUBSET = False
 #: 0: none, the per-phalanx grids only).
 JOINT = {"softhand": 32, "softhand_long": 16}
 #: The point estimate of the shipped priors, per design (the same; :attr:`ContactPrior.point`).
-POINT = {"softhand": "geomedian", "softhand_long": "median"}
+POINT = {"softhand": "geomedian", "softhand_long": "relative"}
+#: Posture bins of the shipped priors, per design (the same; 1: one prior whatever the
+#: posture; :func:`fit_binned`).
+BINS = {"softhand": 1, "softhand_long": 1}
 
 
 def validation_split(samples, fraction: float = 0.2, seed: int = 0):
@@ -73,6 +81,39 @@ def validation_split(samples, fraction: float = 0.2, seed: int = 0):
     count = min(len(runs) - 1, max(1, round(fraction * len(runs))))
     held = np.random.default_rng(seed).permutation(runs)[:count]
     val = np.isin(samples.run, held)
+    return _take(samples, ~val, "fit"), _take(samples, val, "validation")
+
+
+#: Radius bands [m] of :func:`radius_split`'s validation runs: two bands of training
+#: radii with training radii on both sides, as the held-out band is.
+RADIUS_BANDS = ((0.014, 0.017), (0.027, 0.030))
+
+
+def radius_split(samples, bands=RADIUS_BANDS):
+    """``(fit, validation)``: the samples of the runs whose object's radius lies in one of
+    ``bands`` (``(lo, hi)`` [m]) held out for validation: a validation split that, as the
+    held-out split does, asks for objects of sizes the fit never saw. The runs' objects
+    are redrawn (:func:`handmodel.sim.dataset.draw_objects`, the split's seed), so the
+    samples must be those :mod:`handmodel.sim.dataset` generates.
+
+    Raises:
+        ParameterError: No run, or every run, in the bands.
+    """
+    from .dataset import SEEDS, draw_objects
+
+    base = samples.split.split("/")[0]
+    radii = np.array(
+        [o.radius for o, _ in draw_objects(base, int(samples.run.max()) + 1, SEEDS[base])]
+    )
+    r = radii[samples.run]
+    val = np.zeros(samples.size, bool)
+    for lo, hi in bands:
+        val |= (r >= lo) & (r < hi)
+    if not val.any() or val.all():
+        raise ParameterError(
+            f"radius_split: {int(val.sum())} of {samples.size} samples in the bands {bands}; "
+            "choose bands inside the samples' radii"
+        )
     return _take(samples, ~val, "fit"), _take(samples, val, "validation")
 
 
@@ -183,6 +224,39 @@ def fit_structure(
     )
 
 
+def fit_binned(samples, bins: int = 1, *, seed: int = 0, **options) -> ContactPrior:
+    """:func:`fit_structure` (with ``options``) on every sample, and with ``bins`` > 1 also
+    per posture bin (:class:`~handmodel.estimation.prior_bins.PostureBins`): the
+    postures standardised by their mean and standard deviation per coordinate, the bins
+    the k-means cells of ``bins`` centres (the mean posture a fixed one;
+    :func:`~handmodel.sim._clusters.kmeans_fixed`, seeded by ``seed``), each bin's prior
+    fitted on its own samples (a centre left without samples is dropped).
+
+    Raises:
+        ParameterError: ``bins`` < 1.
+    """
+    from ..estimation.prior_bins import PostureBins
+    from ._clusters import kmeans_fixed
+
+    if isinstance(bins, bool) or int(bins) < 1:
+        raise ParameterError(f"bins must be >= 1 (1: no posture bins), got {bins}")
+    pooled = fit_structure(samples, **options)
+    if int(bins) == 1:
+        return pooled
+    mean, scale = samples.q.mean(axis=0), samples.q.std(axis=0)
+    scale = np.where(scale > 0, scale, 1.0)
+    z = (samples.q - mean) / scale
+    centres, labels = kmeans_fixed(z, np.zeros(z.shape[1]), int(bins), seed=seed)
+    used = np.bincount(labels, minlength=len(centres)) > 0  # the fixed centre may be empty
+    centres = centres[used]
+    labels = ((z[:, None, :] - centres[None]) ** 2).sum(axis=-1).argmin(axis=1)
+    priors = tuple(
+        fit_structure(_take(samples, labels == b, f"bin {b}"), **options)
+        for b in range(len(centres))
+    )
+    return replace(pooled, bins=PostureBins(centres, mean, scale, priors))
+
+
 def _joint(features, normal, masks, anchors, scale, count: int, pseudo_count: float):
     """The :class:`SubsetCandidates` of every touching subset with samples
     (:func:`fit_structure`); ``features`` (N, m, 2): each contact's ``(u, t / n)``."""
@@ -255,7 +329,9 @@ def calibrate_noise(
     gaps = []
     for std in grid:
         noise = TorqueNoise(float(std), scales, weights)
-        post = contact_posterior(cols, problem.tau, prior, noise, level=level)
+        post = binned_posterior(
+            contact_posterior, cols, problem.tau, problem.q, prior, noise, level=level
+        )
         lo, hi = post.interval[..., 0], post.interval[..., 1]
         covered = (truth >= lo - 1e-9) & (truth <= hi + 1e-9)
         gaps.append(abs(float(covered.mean()) - level))
@@ -278,6 +354,8 @@ def fit_prior(
     by_subset: bool = BY_SUBSET,
     joint: int | None = None,
     point: str | None = None,
+    bins: int | None = None,
+    split: str = "runs",
 ) -> ContactPrior:
     """Fit a prior to simulated grasps (:class:`handmodel.sim.dataset.GraspSamples`).
 
@@ -290,9 +368,21 @@ def fit_prior(
     (:func:`calibrate_noise`: the coverage of the ``level`` credible intervals closest
     to ``level``; the noise a scale mixture of ``noise_scales`` and ``noise_weights``).
     The returned prior has the structure refitted on every sample with that noise, and
-    the point estimate ``point`` (by default :data:`POINT` of the samples' design).
+    the point estimate ``point`` (by default :data:`POINT` of the samples' design), and
+    ``bins`` posture bins (:func:`fit_binned`; by default :data:`BINS` of the design).
+    ``split`` chooses the validation split: ``"runs"`` (:func:`validation_split`, a
+    ``validation`` fraction of random runs, the shipped priors') or ``"radii"``
+    (:func:`radius_split`).
+
+    Raises:
+        ParameterError: An unknown ``split``.
     """
-    fit, val = validation_split(samples, validation, seed)
+    if split not in ("runs", "radii"):
+        raise ParameterError(f"split must be 'runs' or 'radii', got {split!r}")
+    if split == "radii":
+        fit, val = radius_split(samples)
+    else:
+        fit, val = validation_split(samples, validation, seed)
     opts: dict[str, Any] = {
         "locations": locations,
         "ratios": ratios,
@@ -300,8 +390,9 @@ def fit_prior(
         "by_subset": by_subset,
         "joint": JOINT.get(samples.design, 0) if joint is None else int(joint),
     }
+    bins = BINS.get(samples.design, 1) if bins is None else bins
     noise = calibrate_noise(
-        fit_structure(fit, **opts),
+        fit_binned(fit, bins, seed=seed, **opts),
         val,
         noise_grid=noise_grid,
         size=calibration_size,
@@ -310,7 +401,7 @@ def fit_prior(
         scales=noise_scales,
         weights=noise_weights,
     )
-    prior = fit_structure(samples, noise_std=noise, **opts)
+    prior = fit_binned(samples, bins, seed=seed, noise_std=noise, **opts)
     return replace(
         prior,
         noise_scales=tuple(noise_scales),

@@ -3,7 +3,8 @@
 The solver is :func:`handmodel.estimation.posterior.contact_posterior` (see
 :mod:`handmodel.estimation.posterior` for the model, the noise and the marginal
 likelihood; :mod:`handmodel.estimation.prior` for the prior). ``forces`` are the
-posterior mean, median or geometric median of the normal forces (option ``point``, by
+posterior mean, median, geometric median or the estimate of least expected relative
+error of the normal forces (option ``point``, by
 default the one chosen with the prior: :attr:`ContactPrior.point`); ``details`` a
 :class:`PosteriorDetails` with the contact probabilities and credible intervals.
 
@@ -15,7 +16,8 @@ The prior: ``prior=None`` takes the shipped prior whose finger has the same phal
 lengths (within 0.5 mm) as the estimator's (the bundled SoftHand finger, or its 20 mm
 variant), else :meth:`ContactPrior.uninformative` (ranges only, 1 N force scale); a
 design name of :data:`~handmodel.estimation.prior.BUNDLED_PRIORS`, a path to a prior
-file or a :class:`~handmodel.estimation.prior.ContactPrior` chooses one.
+file or a :class:`~handmodel.estimation.prior.ContactPrior` chooses one. A prior with
+posture bins (:mod:`handmodel.estimation.prior_bins`) gives each sample its bin's prior.
 """
 
 from __future__ import annotations
@@ -174,15 +176,18 @@ def solve(problem: EstimationProblem, estimator: ContactEstimator) -> Solution:
     """Posterior mean forces, contact probabilities and credible intervals."""
     from ..posterior import contact_posterior
     from ..posterior_compiled import compiled_posterior, resolve
+    from ..prior_bins import binned_posterior
 
     opts = estimator.options
     prior = prior_for(estimator.finger, opts["prior"])
     noise = noise_for(prior, opts["torque_noise"])
     cols = columns(problem, estimator)
     run = compiled_posterior if resolve(opts["solver"]) == "compiled" else contact_posterior
-    post = run(
+    post = binned_posterior(
+        run,
         cols,
         problem.tau,
+        problem.q,
         prior,
         noise,
         level=opts["level"],
@@ -245,7 +250,8 @@ METHOD = Method(
         ),
         Option(
             "point",
-            "point estimate of the forces: mean, median or geomedian (None: the prior's)",
+            "point estimate of the forces: mean, median, geomedian or relative (None: the "
+            "prior's)",
             check=_check_point,
         ),
     ),

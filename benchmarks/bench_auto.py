@@ -136,13 +136,32 @@ def main(argv=None) -> int:
     print("Held-out MuJoCo grasps")
     head = f"{'design':14s} {'estimator':26s} {'N':>5s} {'median rel':>10s} {'detect':>7s} "
     print(head + f"{'cover90':>8s} {'(touching)':>10s} {'samples/s':>10s}")
-    for design, label, N, m, rate in grasps(args.data, args.every):
+    rows = grasps(args.data, args.every)
+    for design, label, N, m, rate in rows:
         cov = " " * 19
         if "coverage" in m:
             cov = f"{m['coverage']:8.3f} {m['coverage_touching']:10.3f}"
         print(
             f"{design:14s} {label:26s} {N:5d} {m['median']:10.3f} {m['detection']:7.3f} "
             f"{cov} {rate:10.0f}"
+        )
+    print(
+        "\nGoal 3 (held-out): auto's median at most 0.5x paper's, detection >= 0.95, "
+        "90 % coverage 85-95 %"
+    )
+    for design in dict.fromkeys(r[0] for r in rows):
+        got = {label: m for d, label, _, m, _ in rows if d == design}
+        a, p = got["auto"], got["paper"]
+        ratio = a["median"] / p["median"]
+        checks = (
+            ratio <= 0.5,
+            a["detection"] >= 0.95,
+            0.85 <= a["coverage"] <= 0.95,
+        )
+        print(
+            f"{design:14s} ratio {ratio:5.2f} ({'met' if checks[0] else 'not met'}), "
+            f"detection {a['detection']:.3f} ({'met' if checks[1] else 'not met'}), "
+            f"coverage {a['coverage']:.3f} ({'met' if checks[2] else 'not met'})"
         )
     print("\nFig. 4 setup, H1*/H2* hold (gamma = 0, M = 0): relative error (21)")
     print(f"{'estimator':18s} {'cases':>6s} {'median':>10s} {'max':>10s}")

@@ -99,7 +99,9 @@ class AutoStreamingEstimator:
         prior = prior_for(fg, opts["prior"])
         noise = noise_for(prior, opts["torque_noise"])
         comps = noise.components(n)
-        self._hyp = pc.hypothesis_arrays(prior).kernel_tuple()
+        self._bins = prior.bins  # priors by posture: each sample its bin's
+        each = prior.bins.priors if prior.bins is not None else (prior,)
+        self._hyps = [pc.hypothesis_arrays(p).kernel_tuple() for p in each]
         self._std = np.ascontiguousarray(np.stack([c[0] for c in comps]), float)
         self._logw = np.array([c[1] for c in comps])
         level = opts["level"]
@@ -174,7 +176,8 @@ class AutoStreamingEstimator:
         if self._filter is not None:
             return self._filtered()
         outs = self._outs + self._kept
-        self._run(self._B, self._tau, self._hyp, self._std, self._logw, self._opts, outs)
+        hyp = self._hyps[0 if self._bins is None else int(self._bins.assign(self._q)[0])]
+        self._run(self._B, self._tau, hyp, self._std, self._logw, self._opts, outs)
         if self._point == "mean":
             self.tangential[:] = self._outs[1][0, 2 * m :]
         else:
@@ -218,6 +221,11 @@ def _temporal_filter(temporal, prior, noise, opts, top: float):
         raise ParameterError(
             "AutoStreamingEstimator is causal: give TemporalPrior(hazard, dt, mode='filter') "
             "(smoothing needs the whole log: ContactEstimator.estimate with temporal=...)"
+        )
+    if prior.bins is not None:
+        raise ParameterError(
+            "temporal=... needs one prior for every posture; this prior has posture bins "
+            "(ContactPrior.bins): pass a prior without bins, or temporal=None"
         )
     return TemporalFilter(
         prior,

@@ -3,7 +3,8 @@
 The solver is :func:`handmodel.estimation.posterior.contact_posterior` (see
 :mod:`handmodel.estimation.posterior` for the model, the noise and the marginal
 likelihood; :mod:`handmodel.estimation.prior` for the prior). ``forces`` are the
-posterior mean, median or geometric median of the normal forces (option ``point``, by
+posterior mean, median, geometric median or the estimate of least expected relative
+error of the normal forces (option ``point``, by
 default the one chosen with the prior: :attr:`ContactPrior.point`); ``details`` a
 :class:`PosteriorDetails` with the contact probabilities and credible intervals.
 
@@ -15,14 +16,16 @@ The prior: ``prior=None`` takes the shipped prior whose finger has the same phal
 lengths (within 0.5 mm) as the estimator's (the bundled SoftHand finger, or its 20 mm
 variant), else :meth:`ContactPrior.uninformative` (ranges only, 1 N force scale); a
 design name of :data:`~handmodel.estimation.prior.BUNDLED_PRIORS`, a path to a prior
-file or a :class:`~handmodel.estimation.prior.ContactPrior` chooses one.
+file or a :class:`~handmodel.estimation.prior.ContactPrior` chooses one. A prior with
+posture bins (:mod:`handmodel.estimation.prior_bins`) gives each sample its bin's prior.
 
 The temporal prior: ``temporal=None`` (default) estimates every sample on its own;
 a :class:`~handmodel.estimation.temporal.TemporalPrior` (hazard [1/s], sample
 interval [s], ``"smooth"`` or ``"filter"``) treats the batch as one log in time order
 whose contact explanation persists between samples
 (:mod:`handmodel.estimation.temporal`; the NumPy path whatever ``solver`` says; the
-samples whose torques are not finite are left out of the chain).
+samples whose torques are not finite are left out of the chain; not with a prior that
+has posture bins).
 """
 
 from __future__ import annotations
@@ -215,6 +218,7 @@ def solve(problem: EstimationProblem, estimator: ContactEstimator) -> Solution:
     """Posterior mean forces, contact probabilities and credible intervals."""
     from ..posterior import contact_posterior
     from ..posterior_compiled import compiled_posterior, resolve
+    from ..prior_bins import binned_posterior
 
     opts = estimator.options
     prior = prior_for(estimator.finger, opts["prior"])
@@ -229,10 +233,15 @@ def solve(problem: EstimationProblem, estimator: ContactEstimator) -> Solution:
     if opts["temporal"] is not None:
         from ..temporal import temporal_posterior
 
+        if prior.bins is not None:
+            raise ParameterError(
+                "temporal=... needs one prior for every posture; this prior has posture "
+                "bins (ContactPrior.bins): pass a prior without bins, or temporal=None"
+            )
         post = temporal_posterior(cols, problem.tau, prior, noise, opts["temporal"], **draw)
     else:
         run = compiled_posterior if resolve(opts["solver"]) == "compiled" else contact_posterior
-        post = run(cols, problem.tau, prior, noise, **draw)
+        post = binned_posterior(run, cols, problem.tau, problem.q, prior, noise, **draw)
     # the torques of the forces returned, at the points returned (for the mean: the
     # posterior mean torque, as forces * location is E[n u])
     where = np.where(np.isfinite(post.location), post.location, cols.anchor[None, :])
@@ -288,7 +297,8 @@ METHOD = Method(
         ),
         Option(
             "point",
-            "point estimate of the forces: mean, median or geomedian (None: the prior's)",
+            "point estimate of the forces: mean, median, geomedian or relative (None: the "
+            "prior's)",
             check=_check_point,
         ),
         Option(

@@ -9,18 +9,22 @@ Then the relaxed estimators' two solvers (``solver="reference"``, SciPy, the bas
 ``"compiled"``, numba) on the same cases, in samples per second of the process's CPU
 time with 1 numba thread: the solve alone (columns given) for the reference, and for
 the compiled solver cold (every sample from scratch) and warm (each sample from the
-previous sample's active sets); then the whole compiled ``estimate`` call (build,
-columns, solve, warm), with 1 thread and with 2 (wall clock, which another process's
-load slows down). Three kinds of torques: those of random postures (mostly explained
-by no simple contact model: ``located`` ends on its most relaxed one), random midpoint
-loads (``J_r^T lambda``, ``lambda >= 0``: H1*, H2* hold), both shuffled, and a log-like
-stream (a smooth posture path whose contacts switch on and off every 40 samples).
-Last, the per-sample step of
+previous sample's active sets); then the whole ``estimate`` (the problem built in
+compiled code, :mod:`handmodel.estimation.relaxed_fused`, its columns, the solve, the
+flags; with the torques of the kind replacing the built ones), with 1 thread and with
+2 (wall clock, which another process's load slows down). Three kinds of torques:
+those of random postures (mostly explained by no simple contact model: ``located``
+ends on its most relaxed one), random midpoint loads (``J_r^T lambda``,
+``lambda >= 0``: H1*, H2* hold), both shuffled, and a log-like stream (a smooth
+posture path whose contacts switch on and off every 40 samples). Then the per-sample
+step of
 :class:`~handmodel.estimation.relaxed_stream.RelaxedStreamingEstimator`, cold and warm,
 on random postures and on a smooth path: median and 99th percentile, wall clock and
 the thread's CPU time (on a loaded machine the wall clock's tail is the scheduler's),
-with the compiled call alone inside the warm step ("kernel") and the reference's
-one-sample ``estimate`` in the same run.
+with the one compiled call inside the warm step ("kernel": the sample's problem and
+its solve) and the reference's one-sample ``estimate`` in the same run. Last, the
+issue's goals: the whole batch estimate >= 100 k samples/s (CPU time, 1 thread) and
+the warm streaming step <= 100 us at p99, each row marked met or not.
 
     .venv/bin/python benchmarks/bench_relaxed.py [--samples 200] [--repeat 3]
         [--batch 20000] [--reference 300] [--stream 5000]
@@ -80,8 +84,9 @@ def main(argv=None) -> int:
     print(f"{'method':32s} {'ms/sample':>10s} {'x paper':>9s}")
     for label, ms in rows:
         print(f"{label:32s} {ms:10.4f} {ms / base:9.1f}")
-    solvers(finger, args)
-    streaming(finger, args)
+    batch = solvers(finger, args)
+    stream = streaming(finger, args)
+    summary(batch, stream)
     print(
         f"\nrerun: .venv/bin/python benchmarks/bench_relaxed.py --samples {args.samples} "
         f"--batch {args.batch} --reference {args.reference} --stream {args.stream}"
@@ -133,20 +138,31 @@ def _solve_rate(est, cols, tau, solver: str, warm: bool, repeat: int) -> float:
 
 
 def _rate(est, q, tau, repeat: int = 2, clock=time.process_time) -> float:
-    """Samples per second of ``est.solve(est.build(q, ...))`` with torques ``tau``
-    (``clock``: the process's CPU time, or the wall clock)."""
+    """Samples per second of the whole ``est.estimate(q, ...)`` (``clock``: the
+    process's CPU time, or the wall clock); with torques ``tau`` given, of the same
+    steps with the built problem's torques replaced by them (the compiled building of
+    :mod:`handmodel.estimation.relaxed_fused` where it runs, as ``estimate`` does)."""
+    from handmodel.estimation.relaxed_fused import fused_relaxed
+
+    g = np.array([0.0, 0.0, -9.81])
     best_ = np.inf
     for _ in range(repeat):
         t0 = clock()
-        problem = est.build(q, 8.0, (0, 0, -9.81))
-        if tau is not None:
-            problem = dataclasses.replace(problem, tau=tau)
-        est.solve(problem)
+        if tau is None:
+            est.estimate(q, 8.0, g)
+        else:
+            prepared = fused_relaxed(est)
+            problem = None
+            if prepared is not None:
+                problem = prepared.problem(est, q, np.full(len(q), 8.0), g)
+            if problem is None:
+                problem = est.build(q, 8.0, g)
+            est.solve(dataclasses.replace(problem, tau=tau))
         best_ = min(best_, clock() - t0)
     return len(q) / best_
 
 
-def solvers(finger, args) -> None:
+def solvers(finger, args) -> list:
     import numba
 
     from handmodel.estimation._relaxed_columns import columns
@@ -163,6 +179,7 @@ def solvers(finger, args) -> None:
         f"{'warm /s':>9s} {'x ref':>6s} {'estimate /s':>12s} {'2 thr wall /s':>14s}"
     )
     numba.set_num_threads(1)
+    goals = []
     for label, kw in RELAXED.items():
         cases = (("random postures", q, None), ("midpoint loads", q, loads))
         for kind, qq, tau in (*cases, ("log, switching", q_log, tau_log)):
@@ -175,15 +192,18 @@ def solvers(finger, args) -> None:
             r_ref = _solve_rate(ref, sub, tau[:nr], "reference", True, 1)
             cold = _solve_rate(fast, cols, tau, "compiled", False, args.repeat)
             warm = _solve_rate(fast, cols, tau, "compiled", True, args.repeat)
-            whole = _rate(fast, qq, tau, args.repeat)
+            whole = _rate(fast, qq, None if kind == "random postures" else tau, args.repeat)
             numba.set_num_threads(2)
-            two = _rate(fast, qq, tau, args.repeat, clock=time.perf_counter)
+            given = None if kind == "random postures" else tau
+            two = _rate(fast, qq, given, args.repeat, clock=time.perf_counter)
             numba.set_num_threads(1)
             print(
                 f"{label:22s} {kind:16s} {r_ref:13.0f} {cold:9.0f} {warm:9.0f} "
                 f"{warm / r_ref:6.0f} {whole:12.0f} {two:14.0f}"
             )
+            goals.append((label, kind, whole))
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    return goals
 
 
 def _steps(stream, q, f, g) -> tuple[np.ndarray, np.ndarray]:
@@ -200,9 +220,9 @@ def _steps(stream, q, f, g) -> tuple[np.ndarray, np.ndarray]:
 
 def _kernel_calls(stream, q, f, g) -> tuple[np.ndarray, np.ndarray]:
     """Wall and thread-CPU time [us] of the compiled call alone inside each warm
-    ``stream.update`` (the columns and the solve; the rest of the step is Python)."""
-    kernel = stream._kernel
-    real = kernel.stream_step
+    ``stream.update`` (the sample's problem, its columns and the solve in one call; the
+    rest of the step is Python)."""
+    real = stream._step
     wall, cpu = [], []
 
     def timed(*a):
@@ -212,16 +232,16 @@ def _kernel_calls(stream, q, f, g) -> tuple[np.ndarray, np.ndarray]:
         cpu.append(time.thread_time() - c0)
         return out
 
-    stream._kernel = type("Timed", (), {"stream_step": staticmethod(timed), "OK": kernel.OK})
+    stream._step = timed
     try:
         for s in range(len(q)):
             stream.update(q[s], f, g)
     finally:
-        stream._kernel = kernel
+        stream._step = real
     return np.array(wall) * 1e6, np.array(cpu) * 1e6
 
 
-def streaming(finger, args) -> None:
+def streaming(finger, args) -> list:
     from handmodel.estimation.relaxed_stream import RelaxedStreamingEstimator
 
     P = softhand.DEFAULTS
@@ -234,6 +254,7 @@ def streaming(finger, args) -> None:
         f"\n{'streaming step':22s} {'postures':16s} {'start':9s} {'wall p50 [us]':>14s} "
         f"{'wall p99':>9s} {'cpu p50 [us]':>13s} {'cpu p99':>8s}"
     )
+    goals = []
     for label, kw in RELAXED.items():
         est = hm.ContactEstimator(finger, P.ligament(), P.r, **kw)
         ref = hm.ContactEstimator(finger, P.ligament(), P.r, solver="reference", **kw)
@@ -256,6 +277,30 @@ def streaming(finger, args) -> None:
                     f"{label:22s} {kind:16s} {start:9s} {w50:14.1f} {w99:9.1f} "
                     f"{c50:13.1f} {c99:8.1f}"
                 )
+                if start == "warm":
+                    goals.append((label, kind, w50, w99, c50, c99))
+    return goals
+
+
+def summary(batch: list, stream: list) -> None:
+    """The issue's goals for the relaxed estimators: the whole batch ``estimate``
+    (1 thread, CPU time) >= 100 k samples/s, the warm streaming step <= 100 us at p99."""
+    import os
+
+    print(f"\ngoals (load average {os.getloadavg()[0]:.1f}; CPU time is what another process's")
+    print("load changes least, the wall clock's tail is the scheduler's on a loaded machine)")
+    print(f"{'whole batch estimate':22s} {'torques':16s} {'samples/s':>10s} {'goal':>8s}  met")
+    for label, kind, rate in batch:
+        print(f"{label:22s} {kind:16s} {rate:10.0f} {100000:8d}  {'yes' if rate >= 1e5 else 'no'}")
+    print(
+        f"{'streaming step (warm)':22s} {'postures':16s} {'wall p50':>9s} {'wall p99':>9s} "
+        f"{'cpu p50':>8s} {'cpu p99':>8s} {'goal p99':>9s}  met (cpu / wall)"
+    )
+    for label, kind, w50, w99, c50, c99 in stream:
+        met = f"{'yes' if c99 <= 100 else 'no'} / {'yes' if w99 <= 100 else 'no'}"
+        print(
+            f"{label:22s} {kind:16s} {w50:9.1f} {w99:9.1f} {c50:8.1f} {c99:8.1f} {100:9d}  {met}"
+        )
 
 
 if __name__ == "__main__":

@@ -452,7 +452,15 @@ def stream_step(
         state,
         warm,
     )
-    m = models.shape[1]
+    results(wrench, forces, tangential, location)
+    return status[0]
+
+
+@nb.njit(**_JIT)
+def results(wrench, forces, tangential, location):
+    """Sample 0's per-phalanx results from its (1, m, 3) wrench, as
+    :func:`handmodel.estimation.relaxed.assemble` gives them."""
+    m = wrench.shape[1]
     big = 0.0
     for k in range(m):
         big = max(big, abs(wrench[0, k, 0]))
@@ -467,4 +475,3 @@ def stream_step(
             forces[k] = 0.0
             tangential[k] = 0.0
             location[k] = np.nan
-    return status[0]

@@ -302,6 +302,15 @@ class ContactEstimator:
             if self._fused.supports(gs):
                 result = self._fused.estimate(self, arr, f_arr, gs)
                 return _unbatch(result) if single else result
+        if self._method.surfaces:  # friction_cone, located: their problem built compiled
+            from .relaxed_fused import fused_relaxed
+
+            prepared = fused_relaxed(self)
+            if prepared is not None:
+                arr, single, f_arr, gs = self._inputs(q, f, g)
+                problem = prepared.problem(self, arr, f_arr, gs, single)
+                if problem is not None:
+                    return self.solve(problem)
         return self.solve(self.build(q, f, g))
 
 

@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from ..exceptions import ParameterError
+from ..exceptions import InputError, ParameterError
 from .estimator import ContactEstimator
 from .streaming import StreamingEstimator
 
@@ -144,6 +144,50 @@ class RelaxedStreamingEstimator:
         self.residual = self._residual[0]
         self.tau = self._tau[0]
         self.levels = np.full(m, "", dtype=object)
+        self._fast = self._compiled_step(estimator)
+
+    def _compiled_step(self, estimator) -> tuple | None:
+        """The arguments of the one-call step of
+        :func:`handmodel.estimation._relaxed_prepare.stream_step` (the problem built in
+        the same compiled call, :mod:`handmodel.estimation.relaxed_fused`), or ``None``
+        where the finger needs the NumPy building (each step then builds its problem
+        with :class:`~handmodel.StreamingEstimator`)."""
+        from ._paper_pack import ELASTIC_GIVEN, elastic_kind
+        from .fused import allocate
+        from .relaxed_fused import fused_relaxed
+
+        prepared = fused_relaxed(estimator)
+        if prepared is None:
+            return None
+        self._fq, self._ff, self._fg = np.zeros((1, self.n)), np.zeros(1), np.zeros((1, 3))
+        gravity = prepared.group.supports(self._fg)
+        self._packs = {  # gravity per sample: any g each step
+            False: prepared.group.packed(None),
+            True: prepared.group.packed(self._fg) if gravity else None,
+        }
+        self._given = elastic_kind(estimator.elastic) == ELASTIC_GIVEN
+        self._E0 = np.zeros((1, self.n))
+        self._prepared = prepared
+        a = prepared.allocate(1)
+        out = allocate(1, self._packs[False])
+        self._fout = out
+        self.tau = out[3][0]
+        self._gvec = self._fg[0]
+        k = prepared.kernel
+        self._step = k.stream_step
+        self._codes = (k.BAD_INPUT, k.REDO)
+        sizes = np.max([p.sizes for p in self._packs.values() if p is not None], axis=0)
+        scr = k._scratch(np.ascontiguousarray(sizes, np.int64), 1)
+        tol = self._tolerance
+        # everything but the packed parameters of the gravity case, in call order
+        return (
+            out, scr, prepared.M, np.empty(prepared.M.shape[1]), a["Fx"], a["Na"], a["Nb"],
+            a["T"], a["vec"], a["G"], a["ok"], a["bad"],
+            np.ascontiguousarray(estimator.transmission.r, float), tol, self._models,
+            self._starts, self._top, self._anchor, self._mu, self._full, self._limits,
+            self._wrench, self._residual, self._chosen, self._status, self.forces,
+            self.tangential, self.location, self._state, self._warm,
+        )  # fmt: skip
 
     def update(self, q, f: float, g=None) -> np.ndarray:
         """Estimate the contact forces of one sample.
@@ -161,6 +205,39 @@ class RelaxedStreamingEstimator:
             InputError: Wrong shapes or non-finite values.
             SolverError: The sample's least squares did not converge.
         """
+        fast = self._fast
+        if fast is not None:
+            pk = self._packs[g is not None]
+            if pk is not None:
+                try:
+                    self._fq[0] = q
+                    self._ff[0] = f
+                    if g is not None:
+                        self._gvec[:] = g
+                except (TypeError, ValueError) as e:
+                    self._base.update(q, f, g)  # raises the InputError naming the input
+                    raise InputError(f"q, f or g is not of the finger's shapes ({e})", "q") from e
+                E_in = self._prepared.group.elastic_in(self._fq) if self._given else self._E0
+                status = self._step(
+                    self._fq,
+                    self._ff,
+                    self._fg,
+                    E_in,
+                    pk.H,
+                    pk.HF,
+                    pk.IP,
+                    pk.FP,
+                    pk.gmode,
+                    *fast,
+                )
+                if status >= 0:
+                    return self._finish(status)
+                if status == self._codes[0]:
+                    self._base.update(q, f, g)  # raises the InputError naming the input
+        return self._update_numpy(q, f, g)
+
+    def _update_numpy(self, q, f: float, g) -> np.ndarray:
+        """One step with the problem built by NumPy (the fallback of :meth:`update`)."""
         base = self._base
         base.update(q, f, g)  # checks the inputs; A, tau, q into its buffers
         self._q[0] = base._q
@@ -194,6 +271,11 @@ class RelaxedStreamingEstimator:
             self._state,
             self._warm,
         )
+        self.tau[:] = base.tau
+        return self._finish(status)
+
+    def _finish(self, status: int) -> np.ndarray:
+        """The step's end: the warm-start flag, the status, the levels."""
         self._warm[0] = self.warm_start
         if status != self._kernel.OK:
             from ..exceptions import SolverError

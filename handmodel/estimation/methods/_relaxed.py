@@ -45,7 +45,12 @@ def columns(problem: EstimationProblem, estimator: ContactEstimator) -> SurfaceC
     (one matrix product per chunk on a planar chain:
     :mod:`handmodel.estimation._relaxed_columns`)."""
     from .._relaxed_columns import columns as planar_columns
+    from ..relaxed_fused import PreparedProblem
 
+    if isinstance(problem, PreparedProblem):  # built compiled, with its columns
+        cols = problem.prepared_columns()
+        if cols is not None:
+            return cols
     return planar_columns(estimator, problem.q, problem.A)
 
 

@@ -167,3 +167,40 @@ def test_stream_step_checks_its_input():
     far = np.array([1e7, 0.3, 0.4])
     np.testing.assert_allclose(stream.update(far, 8.0), est.estimate(far, 8.0).forces)
     np.testing.assert_allclose(stream.update(q, 8.0, (0, 0, -9.81)), ok, atol=1e-12)
+
+
+def test_cone_bound_is_a_lower_bound_on_the_nnls_residual(rng):
+    """The bound that skips a square model's fit: never above the distance from ``tau``
+    to the generators' cone (SciPy's NNLS), exact where the generators are orthonormal
+    and one face is violated, and ``-1`` on singular generators."""
+    from scipy.optimize import nnls
+
+    from handmodel.estimation._relaxed_bounds import _cone_bound
+
+    n = 3
+    codes = np.ones(n, np.int64)  # "fixed": the generators are Fx's columns
+    zeros = np.zeros((1, n, n))
+    C, W, v = np.zeros((n, n)), np.zeros((n, n)), np.zeros(n)
+
+    def bound(G, tau):
+        Fx = np.ascontiguousarray(G[None])
+        return _cone_bound(zeros, zeros, zeros, Fx, 0, tau, codes, np.zeros(n), 0.5, C, W, v)
+
+    below = 0
+    for _ in range(300):
+        G = rng.normal(size=(n, n))
+        tau = rng.normal(size=n)
+        b = bound(G, tau)
+        if b < 0:
+            continue
+        dist = nnls(G, tau)[1]
+        assert b <= dist + 1e-12 * np.linalg.norm(tau)
+        assert (b > 0) == np.any(np.linalg.solve(G, tau) < -1e-12)
+        below += b > 0
+    assert below > 100  # most random torques lie outside a random cone
+    Q = np.linalg.qr(rng.normal(size=(n, n)))[0]
+    tau = Q @ np.array([0.5, -0.3, 0.2])  # one face violated by 0.3
+    np.testing.assert_allclose(bound(Q, tau), 0.3, atol=1e-14)
+    np.testing.assert_allclose(nnls(Q, tau)[1], 0.3, atol=1e-14)
+    singular = np.array([[1.0, 2.0, 0.0], [2.0, 4.0, 0.0], [0.0, 0.0, 1.0]])
+    assert bound(singular, tau) == -1.0

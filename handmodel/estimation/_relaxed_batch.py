@@ -14,82 +14,12 @@ import math
 import numba as nb
 import numpy as np
 
-from ._relaxed_algebra import _INLINE, _JIT
+from ._relaxed_algebra import _JIT
+from ._relaxed_bounds import _MARGIN, _span_bound
 from ._relaxed_kernel import _GEN as GEN
 from ._relaxed_kernel import NOT_CONVERGED, OK, STAGE1, _fit, scratch
 
 __all__ = ["BLOCK", "NOT_CONVERGED", "OK", "run_parallel", "run_serial", "stream_step"]
-
-
-#: Margin of :func:`_span_bound`'s test, relative to ``|tau|``: far above round-off.
-_MARGIN = 1e-9
-
-
-@nb.njit(**_INLINE)
-def _span_bound(Na, Nb, T, Fx, s, tau, codes, anchor, mu, Q, v):
-    """Distance from ``tau`` to the span of model ``codes``'s generator columns when
-    they are fewer than the torques (else ``-1``): a lower bound on the model's
-    stage-1 residual. A column is dropped as dependent by the rule of the NNLS's least
-    squares (:func:`handmodel.estimation._relaxed_algebra._lsq`), so the bound holds for
-    the residual that NNLS computes."""
-    n, m = tau.shape[0], codes.shape[0]
-    p = 0
-    for k in range(m):
-        c = codes[k]
-        p += 0 if c == 0 else (1 if c == 1 else (4 if c == 4 else 2))
-    if p >= n:
-        return -1.0
-    k_ = 0
-    for k in range(m):
-        c = codes[k]
-        if c == 0:
-            continue
-        us = anchor[k]
-        for g in range(1 if c == 1 else (4 if c == 4 else 2)):
-            for i in range(n):
-                if c == 1:
-                    x = Fx[s, i, k]
-                elif c == 2:
-                    ns = (1.0 - us) * Na[s, i, k] + us * Nb[s, i, k]
-                    x = ns + mu * T[s, i, k] if g == 0 else ns - mu * T[s, i, k]
-                elif c == 3:
-                    x = Na[s, i, k] if g == 0 else Nb[s, i, k]
-                else:
-                    x = Na[s, i, k] if g < 2 else Nb[s, i, k]
-                    x += mu * T[s, i, k] if g % 2 == 0 else -mu * T[s, i, k]
-                v[i] = x
-            cn = 0.0
-            for i in range(n):
-                cn += v[i] * v[i]
-            cn = math.sqrt(cn)
-            for _ in range(2):
-                for j in range(k_):
-                    d = 0.0
-                    for i in range(n):
-                        d += Q[j, i] * v[i]
-                    for i in range(n):
-                        v[i] -= d * Q[j, i]
-            nrm = 0.0
-            for i in range(n):
-                nrm += v[i] * v[i]
-            nrm = math.sqrt(nrm)
-            if nrm > 1e-12 * cn:
-                for i in range(n):
-                    Q[k_, i] = v[i] / nrm
-                k_ += 1
-    for i in range(n):
-        v[i] = tau[i]
-    for _ in range(2):
-        for j in range(k_):
-            d = 0.0
-            for i in range(n):
-                d += Q[j, i] * v[i]
-            for i in range(n):
-                v[i] -= d * Q[j, i]
-    out = 0.0
-    for i in range(n):
-        out += v[i] * v[i]
-    return math.sqrt(out)
 
 
 @nb.njit(**_JIT)
@@ -119,14 +49,16 @@ def select_sample(
     """:func:`handmodel.estimation.located._select` at sample ``s``: writes the chosen
     model's wrench and residual; returns ``(status, model index)``. ``state[k]``: model
     ``k``'s stage-1 passive set, the warm start when ``warm``. A model whose columns
-    are fewer than the torques and whose span is farther from ``tau`` than ``limit``
-    (by a margin, :func:`_span_bound`) cannot explain it and is not fitted."""
+    are fewer than the torques and whose span is farther from ``tau`` than ``limit``,
+    or as many and a face of whose cone is (by a margin,
+    :func:`handmodel.estimation._relaxed_bounds._span_bound`), cannot explain it and is
+    not fitted."""
     n, m = tau.shape[0], models.shape[1]
     tn = 0.0
     for i in range(n):
         tn += tau[i] * tau[i]
     reject = limit + _MARGIN * math.sqrt(tn)
-    Q, v = sq[0], sq[1]
+    Q, v, Wq = sq[0], sq[1], sq[2]
     # g = -1: the most relaxed model, which contains every other: its stage-1 residual
     # decides first (over the limit, no model explains the sample and its second stage
     # on that stage 1 is the answer); then the groups in order (one call site of the
@@ -136,7 +68,10 @@ def select_sample(
         lo, hi = (top, top + 1) if g < 0 else (starts[g], starts[g + 1])
         best, best_pen, best_nrm = -1, np.inf, np.inf
         for k in range(lo, hi):
-            if g >= 0 and _span_bound(Na, Nb, T, Fx, s, tau, models[k], anchor, mu, Q, v) > reject:
+            if (
+                g >= 0
+                and _span_bound(Na, Nb, T, Fx, s, tau, models[k], anchor, mu, Q, v, Wq) > reject
+            ):
                 continue
             st, pen, nrm = _fit(
                 Na,
@@ -227,7 +162,7 @@ def _run(
     sc = scratch(n, m)
     tw = np.zeros((m, 3))
     tr = np.zeros(n)
-    sq = (np.zeros((n, n)), np.zeros(n))
+    sq = (np.zeros((n, n)), np.zeros(n), np.zeros((n, n)))
     for s in range(start, stop):
         w = warm[0] if s == start else warm[1]
         if starts.shape[0] == 0:

@@ -157,6 +157,10 @@ def test_stream_step_checks_its_input():
         stream.update(np.array([0.2, np.nan, 0.4]), 8.0)
     with pytest.raises(hm.InputError):
         stream.update(q, float("inf"))
+    with pytest.raises(hm.InputError, match="negative"):  # a tendon cannot push
+        stream.update(q, -1.0, (0, 0, -9.81))
+    with pytest.raises(hm.InputError, match="negative"):
+        stream.update(q, -1.0)
     with pytest.raises(hm.InputError):
         stream.update(q, 8.0, (0.0, np.nan, 0.0))
     with pytest.raises(hm.InputError):

@@ -168,8 +168,11 @@ class RelaxedStreamingEstimator:
         self._given = elastic_kind(estimator.elastic) == ELASTIC_GIVEN
         self._E0 = np.zeros((1, self.n))
         self._prepared = prepared
+        plain = self._packs[False]
+        if plain is None:  # no compiled map without gravity: the NumPy building
+            return None
         a = prepared.allocate(1)
-        out = allocate(1, self._packs[False])
+        out = allocate(1, plain)
         self._fout = out
         self.tau = out[3][0]
         self._gvec = self._fg[0]
@@ -217,6 +220,8 @@ class RelaxedStreamingEstimator:
                 except (TypeError, ValueError) as e:
                     self._base.update(q, f, g)  # raises the InputError naming the input
                     raise InputError(f"q, f or g is not of the finger's shapes ({e})", "q") from e
+                if self._ff[0] < 0.0:
+                    self._base.update(q, f, g)  # raises the InputError: a tendon cannot push
                 E_in = self._prepared.group.elastic_in(self._fq) if self._given else self._E0
                 status = self._step(
                     self._fq,

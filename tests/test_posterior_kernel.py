@@ -203,8 +203,7 @@ def test_means_agree_with_the_numpy_path_within_monte_carlo_error(rng):
 @pytest.mark.parametrize("point", ["median", "geomedian"])
 def test_point_estimates_agree_with_the_numpy_path_and_come_from_the_kept_draws(point, rng):
     """The compiled median and geometric median over seeds against the NumPy path's;
-    in blocks of POINT_BLOCK samples (set small here) equal to the whole batch; their
-    moments (and so probabilities, location) those of the mean run with the same seed."""
+    their moments (and so probabilities, location) those of the mean run with the same seed."""
     prior = bundled_prior("softhand")
     noise = TorqueNoise(prior.noise_std, prior.noise_scales, prior.noise_weights)
     cols = _synthetic_columns(rng, 15, 3, 3)
@@ -229,16 +228,21 @@ def test_point_estimates_agree_with_the_numpy_path_and_come_from_the_kept_draws(
     assert runs[0].point == point and np.any(runs[0].forces != mean.forces)
 
 
-def test_point_estimates_in_blocks_equal_the_whole_batch(monkeypatch, rng):
+def test_point_estimates_on_threads_and_in_parts_equal_the_whole_batch(rng):
     prior = bundled_prior("softhand")
     noise = TorqueNoise(prior.noise_std)
-    cols = _synthetic_columns(rng, 23, 3, 3)
+    cols = _synthetic_columns(rng, 70, 3, 3)
     tau = _from_prior(rng, cols, prior, prior.noise_std)
     whole = compiled_posterior(cols, tau, prior, noise, draws=40, point="geomedian")
-    monkeypatch.setattr(posterior_compiled, "POINT_BLOCK", 5)
-    blocks = compiled_posterior(cols, tau, prior, noise, draws=40, point="geomedian")
+    serial = compiled_posterior(
+        cols, tau, prior, noise, draws=40, point="geomedian", threads=False
+    )
+    part = compiled_posterior(
+        _rows(cols, slice(40, 70)), tau[40:], prior, noise, draws=40, point="geomedian"
+    )
     for field in ("forces", "tangential", "interval", "subsets", "moments"):
-        np.testing.assert_array_equal(getattr(blocks, field), getattr(whole, field))
+        np.testing.assert_array_equal(getattr(serial, field), getattr(whole, field))
+        np.testing.assert_array_equal(getattr(part, field), getattr(whole, field)[40:])
 
 
 def test_draws_repeat_whatever_the_batch_and_the_seed_changes_them(rng):

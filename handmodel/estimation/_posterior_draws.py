@@ -30,7 +30,8 @@ from typing import Any
 import numba as nb
 import numpy as np
 
-from ._posterior_kernel import weights
+from ._point_kernel import point_into
+from ._posterior_kernel import constants, scratch, weights
 from ._special_nb import ndtr, ndtri
 from .posterior import _SWEEPS
 
@@ -44,7 +45,7 @@ BLOCK = 32
 _THIN = 5
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_JIT, inline="always")
 def _mix(z):
     z = (z ^ (z >> np.uint64(30))) * _M1
     z = (z ^ (z >> np.uint64(27))) * _M2
@@ -61,7 +62,7 @@ def _seed(seed, tau, state):
     state[0] = h
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_JIT, inline="always")
 def _uniform(state):
     """A uniform number in (0, 1)."""
     state[0] += _GOLDEN
@@ -118,7 +119,7 @@ def _factor(cov, k, L, P):
             P[i, j] = s
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_JIT, inline="always")
 def _normal(state, spare):
     """A standard normal number (Box and Muller's pairs; ``spare`` (2,) keeps the
     second of a pair)."""
@@ -145,31 +146,38 @@ def _sweeps(mean, P, k, state, x, count):
             x[i] = _truncated_1d(mean[i] - v * s, math.sqrt(v), 1.0 - _uniform(state))
 
 
-@nb.njit(**_JIT)
-def _draw(mean, L, P, k, state, spare, x, chain, started):
-    """One draw of ``N(mean, L L^T)`` restricted to ``x >= 0`` into ``x[:k]``: the
-    Gaussian draw where it lands in the orthant (exact), else the next state of the
-    hypothesis's Gibbs chain ``chain`` (3,) (``started`` (1,): whether it has run its
-    :data:`_SWEEPS` sweeps from a projected draw; then :data:`_THIN` sweeps a draw)."""
+@nb.njit(**_JIT, inline="always")
+def _draw(means, h, Ls, Ps, p, k, state, spare, x, chains, started):
+    """One draw of ``N(means[h], Ls[p] Ls[p]^T)`` restricted to ``x >= 0`` into
+    ``x[:k]``: the Gaussian draw where it lands in the orthant (exact), else the next
+    state of the hypothesis's Gibbs chain ``chains[p]`` (``started[p]``: whether it has
+    run its :data:`_SWEEPS` sweeps from a projected draw; then :data:`_THIN` sweeps a
+    draw). Indices rather than views: no reference counting in the loop of draws."""
     bad = False
     for i in range(k):
         x[i] = _normal(state, spare)
     for i in range(k - 1, -1, -1):
-        v = mean[i]
+        v = means[h, i]
         for j in range(i + 1):
-            v += L[i, j] * x[j]
+            v += Ls[p, i, j] * x[j]
         x[i] = v
         bad = bad or v < 0
     if not bad:
         return
+    _rejected(means[h], Ps[p], k, state, x, chains[p], started, p)
+
+
+@nb.njit(**_JIT)
+def _rejected(mean, P, k, state, x, chain, started, p):
+    """:func:`_draw` where the Gaussian draw ``x`` left the orthant."""
     if k == 1:  # its conditional is its law: one exact draw
         x[0] = _truncated_1d(mean[0], math.sqrt(1.0 / P[0, 0]), 1.0 - _uniform(state))
         return
-    if not started[0]:
+    if not started[p]:
         for i in range(k):
             chain[i] = max(x[i], 0.0)
         _sweeps(mean, P, k, state, chain, _SWEEPS)
-        started[0] = True
+        started[p] = True
     else:
         _sweeps(mean, P, k, state, chain, _THIN)
     for i in range(k):
@@ -188,11 +196,11 @@ def _quantile(a, q):
 
 
 @nb.njit(**_JIT)
-def _sample(lw, mean, cov, H, hk, hidx, hw, hmember, hmask, top, S, state, qlo, qhi, out, sc):
+def _sample(lw, mean, cov, H, hk, hidx, hw, hmember, hmask, top, S, state, opts, out, sc):
     """Normalise, then draw and reduce one sample (``out``: its output rows)."""
-    forces, moments, interval, subsets, dn, dt = out[0], out[1], out[2], out[3], out[4], out[5]
-    keep = dn.shape[1] == S  # keep the draws (normal, tangential): a point estimate
-    nbuf, Ls, Ps, done, x, spare, col, chains, started = sc
+    forces, tangential, moments, interval, subsets = out[0], out[1], out[2], out[3], out[4]
+    qlo, qhi, code = opts[3], opts[4], int(opts[5])
+    nbuf, tbuf, srt, Ls, Ps, done, x, spare, col, chains, started, w, idx, y, new, key = sc
     HC = lw.shape[0]
     m = forces.shape[0]
     mx = -np.inf
@@ -202,12 +210,15 @@ def _sample(lw, mean, cov, H, hk, hidx, hw, hmember, hmask, top, S, state, qlo, 
     for j in range(HC):
         tot += math.exp(lw[j] - mx)
     logz = mx + math.log(tot)
-    w = np.empty(HC)
+    live = 0  # the hypotheses of weight > 0, first in idx
     for j in range(HC):
         w[j] = math.exp(lw[j] - logz)
         subsets[hmask[j % H]] += w[j]
-    K = min(top, HC)
-    idx = np.argsort(-w, kind="mergesort")[:K]
+        if w[j] > 0:
+            idx[live] = j
+            live += 1
+    K = min(top, live)
+    _top_by_weight(w, idx, live, K, key)
     mass = 0.0
     for i in range(K):
         mass += w[idx[i]]
@@ -222,8 +233,7 @@ def _sample(lw, mean, cov, H, hk, hidx, hw, hmember, hmask, top, S, state, qlo, 
     for d in range(S):
         for j in range(m):
             nbuf[j, d] = 0.0
-            if keep:
-                dt[j, d] = 0.0
+            tbuf[j, d] = 0.0
         u = _uniform(state)
         lo, hi = 0, K  # the first cum >= u: the count of cum < u
         while lo < hi:
@@ -241,13 +251,10 @@ def _sample(lw, mean, cov, H, hk, hidx, hw, hmember, hmask, top, S, state, qlo, 
         if not done[pick]:
             _factor(cov[j], k, Ls[pick], Ps[pick])
             done[pick] = True
-        _draw(
-            mean[j], Ls[pick], Ps[pick], k, state, spare, x, chains[pick], started[pick : pick + 1]
-        )
+        _draw(mean, j, Ls, Ps, pick, k, state, spare, x, chains, started)
         for c in range(k):
             nbuf[hmember[h, c], d] = x[c]
-            if keep:
-                dt[hmember[h, c], d] = hw[h, c, T - 1] * x[c]  # gamma n
+            tbuf[hmember[h, c], d] = hw[h, c, T - 1] * x[c]  # gamma n
             for t in range(T):
                 moments[hidx[h, c, t]] += hw[h, c, t] * x[c]
     for p in range(moments.shape[0]):
@@ -255,31 +262,44 @@ def _sample(lw, mean, cov, H, hk, hidx, hw, hmember, hmask, top, S, state, qlo, 
     for j in range(m):
         s = 0.0
         zeros = 0
+        row = srt[j]
         for d in range(S):
             v = nbuf[j, d]
             s += v
             if v > 0:
-                col[S - 1 - (d - zeros)] = v  # the positive draws from the end
+                row[S - 1 - (d - zeros)] = v  # the positive draws from the end
             else:
-                col[zeros] = 0.0
+                row[zeros] = 0.0
                 zeros += 1
         forces[j] = s / S
-        if keep:
-            for d in range(S):
-                dn[j, d] = nbuf[j, d]
-        col[zeros:].sort()
-        interval[j, 0] = _quantile(col, qlo)
-        interval[j, 1] = _quantile(col, qhi)
+        tangential[j] = moments[2 * m + j]  # E[gamma n]
+        row[zeros:].sort()
+        interval[j, 0] = _quantile(row, qlo)
+        interval[j, 1] = _quantile(row, qhi)
+    if code > 0:
+        point_into(code, nbuf, tbuf, srt, col, forces, tangential, y, new)
     return logz, mass
+
+
+@nb.njit(**_JIT)
+def _top_by_weight(w, idx, live, K, key):
+    """Order ``idx[:live]`` by decreasing weight, ties by index (a stable sort of
+    ``-w``), so that its first ``K`` are the most probable; ``key`` (C H,) scratch."""
+    for i in range(live):
+        key[i] = -w[idx[i]]
+    order = np.argsort(key[:live], kind="mergesort")
+    for i in range(K):
+        key[i] = idx[order[i]]
+    for i in range(K):
+        idx[i] = int(key[i])
 
 
 @nb.njit(**_JIT)
 def _run(B, tau, hyp, std, logw, opts, outs, lo, hi):
     """Samples ``lo:hi``: weights, normaliser, draws, reductions."""
     hk, hidx, hw, hd, hlogp, groups, hmember, hmask = hyp
-    draws, top, seed, qlo, qhi = opts
-    forces, moments, interval, subsets, logz, mass, dn, dt = outs
-    rows = dn.shape[0] == tau.shape[0]  # draws kept: row s is sample s's (else all row 0)
+    draws, top, seed = opts[0], opts[1], opts[2]
+    forces, tangential, moments, interval, subsets, logz, mass = outs
     H = hk.shape[0]
     C = std.shape[0]
     S = int(draws)
@@ -288,9 +308,12 @@ def _run(B, tau, hyp, std, logw, opts, outs, lo, hi):
     lw = np.empty(C * H)
     mean = np.zeros((C * H, 3))
     cov = np.zeros((C * H, 3, 3))
-    ub = np.empty(C * H)
+    ws = scratch(tau.shape[1], B.shape[2], C, H)
+    hconst = constants(hk, hd, hlogp)
     state = np.zeros(1, np.uint64)
     sc = (
+        np.zeros((m, S)),
+        np.zeros((m, S)),
         np.zeros((m, S)),
         np.zeros((K, 3, 3)),
         np.zeros((K, 3, 3)),
@@ -300,17 +323,21 @@ def _run(B, tau, hyp, std, logw, opts, outs, lo, hi):
         np.zeros(S),
         np.zeros((K, 3)),
         np.zeros(K, np.bool_),
+        np.zeros(C * H),
+        np.zeros(C * H, np.int64),
+        np.zeros(2 * m),
+        np.zeros(2 * m),
+        np.zeros(C * H),
     )
     for s in range(lo, hi):
-        weights(B[s], tau[s], hk, hidx, hw, hd, hlogp, groups, std, logw, lw, mean, cov, ub)
+        weights(B[s], tau[s], hk, hidx, hw, hd, hconst, groups, std, logw, lw, mean, cov, ws)
         subsets[s, :] = 0.0
         moments[s, :] = 0.0
         _seed(int(seed), tau[s], state)
-        sc[5][1] = 0.0  # no spare normal across samples
-        r = s if rows else 0
-        out = (forces[s], moments[s], interval[s], subsets[s], dn[r], dt[r])
+        sc[7][1] = 0.0  # no spare normal across samples
+        out = (forces[s], tangential[s], moments[s], interval[s], subsets[s])
         logz[s], mass[s] = _sample(
-            lw, mean, cov, H, hk, hidx, hw, hmember, hmask, K, S, state, qlo, qhi, out, sc
+            lw, mean, cov, H, hk, hidx, hw, hmember, hmask, K, S, state, opts, out, sc
         )
 
 

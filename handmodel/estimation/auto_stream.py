@@ -29,7 +29,6 @@ import inspect
 import numpy as np
 
 from ..exceptions import ParameterError
-from ._point import point_estimate
 from .estimator import ContactEstimator
 from .streaming import StreamingEstimator
 
@@ -90,15 +89,9 @@ class AutoStreamingEstimator:
         self._hyp = pc.hypothesis_arrays(prior).kernel_tuple()
         self._std = np.ascontiguousarray(np.stack([c[0] for c in comps]), float)
         self._logw = np.array([c[1] for c in comps])
-        level = opts["level"]
-        top = float(inspect.signature(contact_posterior).parameters["top"].default)
-        self._opts = (
-            float(opts["draws"]),
-            top,
-            float(opts["seed"]),
-            (1 - level) / 2,
-            (1 + level) / 2,
-        )
+        top = int(inspect.signature(contact_posterior).parameters["top"].default)
+        point = opts["point"] or prior.point
+        self._opts = pc.kernel_options(opts["draws"], top, opts["seed"], opts["level"], point)
         self._run = pc._kernel().run_serial
         from ._relaxed_batch import _surface_maps
 
@@ -112,19 +105,17 @@ class AutoStreamingEstimator:
         self._out = np.zeros((1, self._cols.M.shape[1]))
         self._outs = (
             np.zeros((1, m)),
+            np.zeros((1, m)),
             np.zeros((1, 3 * m)),
             np.zeros((1, m, 2)),
             np.zeros((1, 2**m)),
             np.zeros(1),
             np.zeros(1),
         )
-        self._point = opts["point"] or prior.point
-        S = int(opts["draws"]) if self._point != "mean" else 0  # draws kept for the point
-        self._kept = (np.zeros((1, m, S)), np.zeros((1, m, S)))
         self.forces = self._outs[0][0]
-        self.interval = self._outs[2][0]
-        self.subsets = self._outs[3][0]
-        self.tangential = np.zeros(m)
+        self.tangential = self._outs[1][0]
+        self.interval = self._outs[3][0]
+        self.subsets = self._outs[4][0]
         self.probability = np.zeros(m)
         self.tau = self._tau[0]
         self._masks = np.arange(2**m)
@@ -132,7 +123,7 @@ class AutoStreamingEstimator:
     @property
     def log_evidence(self) -> float:
         """Log marginal likelihood of the last sample's torques under the prior."""
-        return float(self._outs[4][0])
+        return float(self._outs[5][0])
 
     def update(self, q, f: float, g=None) -> np.ndarray:
         """Estimate the contact forces of one sample.
@@ -158,14 +149,7 @@ class AutoStreamingEstimator:
         self._maps(self._out[0], self._Na, self._Nb, self._T)
         B = self._B[0]
         B[:, :m], B[:, m : 2 * m], B[:, 2 * m :] = self._Na[0], self._Nb[0], self._T[0]
-        outs = self._outs + self._kept
-        self._run(self._B, self._tau, self._hyp, self._std, self._logw, self._opts, outs)
-        if self._point == "mean":
-            self.tangential[:] = self._outs[1][0, 2 * m :]
-        else:
-            dn, dt = (np.moveaxis(d, 1, 2) for d in self._kept)
-            n_point, t_point = point_estimate(dn, dt, self._point)
-            self.forces[:], self.tangential[:] = n_point[0], t_point[0]
+        self._run(self._B, self._tau, self._hyp, self._std, self._logw, self._opts, self._outs)
         sub = self.subsets
         for j in range(m):
             self.probability[j] = min(max(float(sub[(self._masks >> j) & 1 == 1].sum()), 0.0), 1.0)

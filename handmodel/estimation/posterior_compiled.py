@@ -28,7 +28,6 @@ import numpy as np
 from ..exceptions import OptionalDependencyError, ParameterError
 from ._hypotheses import _Key
 from ._hypotheses import groups as hypothesis_groups
-from ._point import point_estimate
 from .posterior import Posterior, _check, _check_options
 from .prior import ContactPrior
 from .relaxed import SurfaceColumns
@@ -123,10 +122,6 @@ def hypothesis_arrays(prior: ContactPrior) -> Hypotheses:
 
 _ARRAYS: dict = {}
 
-#: Samples whose draws are kept at once for a point estimate other than the mean
-#: (2 x POINT_BLOCK x m x draws floats: about 20 MB for 3 phalanges, 200 draws).
-POINT_BLOCK = 2048
-
 
 def _build(prior: ContactPrior) -> Hypotheses:
     m = prior.phalanges
@@ -164,6 +159,15 @@ def _build(prior: ContactPrior) -> Hypotheses:
     )
 
 
+def kernel_options(draws: int, top: int, seed: int, level: float, point: str) -> tuple:
+    """The kernels' options: draws, top, seed, the interval's quantiles and the point
+    estimate's code (:data:`handmodel.estimation._point_kernel.CODES`)."""
+    from ._point_kernel import CODES
+
+    lo, hi = (1 - level) / 2, (1 + level) / 2
+    return (float(draws), float(top), float(seed), lo, hi, float(CODES[point]))
+
+
 def compiled_posterior(
     cols: SurfaceColumns,
     tau: np.ndarray,
@@ -178,9 +182,10 @@ def compiled_posterior(
     threads: bool = True,
 ) -> Posterior:
     """:func:`~handmodel.estimation.posterior.contact_posterior`, compiled (same
-    arguments; ``threads``: blocks of samples on numba's threads). For a ``point``
-    other than the mean the draws are kept, :data:`POINT_BLOCK` samples at a time, and
-    reduced by :func:`handmodel.estimation._point.point_estimate`, as the reference's.
+    arguments; ``threads``: blocks of samples on numba's threads). Every point estimate
+    is computed from each sample's draws inside the kernel
+    (:mod:`handmodel.estimation._point_kernel`: the algorithms of
+    :func:`handmodel.estimation._point.point_estimate`).
 
     Raises:
         ParameterError: A prior for another number of phalanges, or bad options.
@@ -199,9 +204,8 @@ def compiled_posterior(
     comps = noise.components(n)
     std = np.ascontiguousarray(np.stack([c[0] for c in comps]), float)
     logw = np.array([c[1] for c in comps])
-    S = int(draws)
-    keep = point != "mean"
     outs = (
+        np.zeros((N, m)),
         np.zeros((N, m)),
         np.zeros((N, 3 * m)),
         np.zeros((N, m, 2)),
@@ -209,26 +213,11 @@ def compiled_posterior(
         np.zeros(N),
         np.zeros(N),
     )
-    opts = (float(S), float(top), float(seed), (1 - level) / 2, (1 + level) / 2)
-    step = POINT_BLOCK if keep else max(N, 1)
-    # the kept draws (samples, m, S); for the mean none (one empty row, never written)
-    shape = (min(step, N), m, S) if keep else (1, m, 0)
-    dn, dt = np.zeros(shape), np.zeros(shape)
-    tangential = np.zeros((N, m))
-    for lo in range(0, N, step):
-        hi = min(N, lo + step)
-        kept = (dn[: hi - lo], dt[: hi - lo]) if keep else (dn, dt)
-        part = tuple(o[lo:hi] for o in outs) + kept
-        run = kern.run_parallel if threads and hi - lo > kern.BLOCK else kern.run_serial
-        run(basis[lo:hi], tau[lo:hi], hyp.kernel_tuple(), std, logw, opts, part)
-        if keep:
-            n_draws = np.moveaxis(dn[: hi - lo], 1, 2)  # (samples, S, m)
-            t_draws = np.moveaxis(dt[: hi - lo], 1, 2)
-            outs[0][lo:hi], tangential[lo:hi] = point_estimate(n_draws, t_draws, point)
-    forces, mom, interval, subsets, logz, mass = outs
+    opts = kernel_options(draws, top, seed, level, point)
+    run = kern.run_parallel if threads and N > kern.BLOCK else kern.run_serial
+    run(basis, tau, hyp.kernel_tuple(), std, logw, opts, outs)
+    forces, tangential, mom, interval, subsets, logz, mass = outs
     moments = np.moveaxis(mom.reshape(N, 3, m), 1, 2)
-    if not keep:
-        tangential = moments[..., 2].copy()
     masks = np.arange(2**m)
     probability = np.stack([subsets[:, (masks >> j) & 1 == 1].sum(axis=1) for j in range(m)], 1)
     with np.errstate(invalid="ignore", divide="ignore"):

@@ -1,0 +1,68 @@
+"""The fast paths of the compiled ``"auto"`` posterior against independent references.
+
+* the compiled point estimates (median, geometric median) equal
+  :func:`handmodel.estimation._point.point_estimate` on the same draws;
+* the geometric median minimises the sum of distances (checked against perturbations);
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("numba")
+
+from handmodel.estimation._point import point_estimate
+
+
+def _kernel_point(code, n, t):
+    """The compiled point estimate of draws ``n``, ``t`` (S, m) of one sample."""
+    from handmodel.estimation._point_kernel import point_into
+
+    nm, tm = np.ascontiguousarray(n.T), np.ascontiguousarray(t.T)
+    m, S = nm.shape
+    srt = np.sort(nm, axis=1)
+    forces, tangential = np.zeros(m), np.zeros(m)
+    point_into(
+        code, nm, tm, srt, np.zeros(S), forces, tangential, np.zeros(2 * m), np.zeros(2 * m)
+    )
+    return forces, tangential
+
+
+def _draws(rng, S, m):
+    """Draws as the posterior's: many exact zeros (phalanges not touching), the rest
+    positive, the tangential a signed fraction of the normal."""
+    n = np.abs(rng.normal(1.0, 0.7, (S, m))) * (rng.random((S, m)) < 0.7)
+    return n, n * rng.uniform(-0.8, 0.8, (S, m))
+
+
+@pytest.mark.parametrize("S", [200, 201, 37])
+def test_compiled_point_estimates_equal_the_numpy_ones_on_the_same_draws(rng, S):
+    from handmodel.estimation._point_kernel import CODES
+
+    for _ in range(20):
+        n, t = _draws(rng, S, 3)
+        for point in ("median", "geomedian"):
+            ref_n, ref_t = point_estimate(n[None], t[None], point)
+            got_n, got_t = _kernel_point(CODES[point], n, t)
+            np.testing.assert_allclose(got_n, ref_n[0], rtol=0, atol=1e-9)
+            np.testing.assert_allclose(got_t, ref_t[0], rtol=0, atol=1e-9)
+
+
+def test_the_compiled_geometric_median_minimises_the_distance_sum(rng):
+    """Independent of the NumPy path: no nearby point has a smaller sum of distances
+    (to the stopping step's order)."""
+    from handmodel.estimation._point_kernel import CODES
+
+    n, t = _draws(rng, 300, 3)
+    x = np.concatenate([n, t], axis=1)
+    gn, gt = _kernel_point(CODES["geomedian"], n, t)
+    y = np.concatenate([gn, gt])
+
+    def cost(p):
+        return np.linalg.norm(x - p, axis=1).sum()
+
+    base = cost(y)
+    for _ in range(50):
+        d = rng.normal(size=6)
+        assert cost(y + 1e-2 * d / np.linalg.norm(d)) > base - 1e-6

@@ -14,6 +14,12 @@ candidates costs), in one process:
   the median and 99th percentile of one step's wall time, and the 99th percentile of
   its CPU time.
 
+* **stages** (compiled, shipped prior, one thread): CPU time per sample of each stage
+  of the posterior (:mod:`_auto_stages`: the problem and columns, the Gaussian
+  evidence of every hypothesis, the orthant probabilities by number of forces, the
+  draws, the point estimate);
+* the **goal** line: the compiled batch's samples per CPU second against 20 000.
+
 Compiled kernels run on ``--threads`` numba threads (default 1: one core).
 
     .venv/bin/python benchmarks/bench_auto_speed.py [--data out/dataset] [--prior FILE ...]
@@ -35,6 +41,8 @@ from handmodel.designs import softhand
 from handmodel.estimation.prior import ContactPrior, bundled_prior
 
 SOLVERS = ("reference", "compiled")
+#: The goal of the compiled batch [samples per CPU second, one core].
+GOAL = 20_000
 
 
 def stream_times(step, s, count: int) -> tuple[np.ndarray, np.ndarray]:
@@ -106,6 +114,20 @@ def main(argv=None) -> int:
         if (label, "reference") in rates and (label, "compiled") in rates:
             ratio = rates[label, "compiled"] / rates[label, "reference"]
             print(f"{label}: compiled / reference (CPU): {ratio:.1f}x")
+    if "compiled" in args.solver:
+        from _auto_stages import stages
+
+        est = hm.ContactEstimator(s.finger(), P.ligament(), P.r, method="auto", solver="compiled")
+        print(
+            "\nstages of the compiled posterior (shipped prior, one thread, "
+            f"best of {args.repeat})"
+        )
+        print(f"{'stage':36s} {'CPU us/sample':>13s}  note")
+        for name, us, note in stages(est, s.q, s.f, s.g, args.repeat):
+            print(f"{name:36s} {us:13.1f}  {note}")
+        rate = rates["shipped", "compiled"]
+        verdict = "met" if rate >= GOAL else "not met"
+        print(f"\ngoal: compiled batch >= {GOAL} samples per CPU second: {rate:.0f} ({verdict})")
     extra = ("--prior " + " ".join(str(p) for p in args.prior)) if args.prior else ""
     print(
         f"\nrerun: {sys.executable} benchmarks/bench_auto_speed.py --data {args.data} "

@@ -3,6 +3,7 @@
 * the compiled point estimates (median, geometric median) equal
   :func:`handmodel.estimation._point.point_estimate` on the same draws;
 * the geometric median minimises the sum of distances (checked against perturbations);
+* the closed-form inverse and log determinant of the precisions against NumPy's.
 """
 
 from __future__ import annotations
@@ -23,9 +24,7 @@ def _kernel_point(code, n, t):
     m, S = nm.shape
     srt = np.sort(nm, axis=1)
     forces, tangential = np.zeros(m), np.zeros(m)
-    point_into(
-        code, nm, tm, srt, np.zeros(S), forces, tangential, np.zeros(2 * m), np.zeros(2 * m)
-    )
+    point_into(code, nm, tm, srt, np.zeros(S), forces, tangential, np.zeros(2 * m), np.zeros(S))
     return forces, tangential
 
 
@@ -66,3 +65,20 @@ def test_the_compiled_geometric_median_minimises_the_distance_sum(rng):
     for _ in range(50):
         d = rng.normal(size=6)
         assert cost(y + 1e-2 * d / np.linalg.norm(d)) > base - 1e-6
+
+
+@pytest.mark.parametrize("scale", [1.0, 1e-150, 1e150])
+@pytest.mark.parametrize("k", [1, 2, 3])
+def test_the_closed_form_inverse_and_log_determinant_match_numpy(rng, k, scale):
+    """The precision's inverse and ``log det`` (one log of a product, or the sum of
+    logs where the product leaves the floating-point range) against NumPy's."""
+    from handmodel.estimation._posterior_kernel import _spd_inverse
+
+    for _ in range(20):
+        X = rng.normal(size=(k + 2, k))
+        M = (X.T @ X + 0.1 * np.eye(k)) * scale
+        out = np.zeros((3, 3))
+        logdet = _spd_inverse(M, k, out)
+        sign, ref = np.linalg.slogdet(M)
+        assert sign > 0 and abs(logdet - ref) < 1e-10 * max(1.0, abs(ref))
+        np.testing.assert_allclose(out[:k, :k] @ M, np.eye(k), atol=1e-9)

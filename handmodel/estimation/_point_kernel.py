@@ -37,46 +37,88 @@ def median_sorted(a):
 
 
 @nb.njit(**_JIT)
-def point_into(code, n, t, sorted_n, col, forces, tangential, y, new):
+def _median_of_row(t, col):
+    """The median of ``t`` (S,) as ``numpy.median``: only its nonzero values sorted
+    (``col`` (S,) scratch), its zeros (the draws where the phalanx does not touch)
+    counted between the negative and the positive ones."""
+    S = t.shape[0]
+    nz = 0
+    for d in range(S):
+        if t[d] != 0.0:
+            col[nz] = t[d]
+            nz += 1
+    srt = col[:nz]
+    srt.sort()
+    neg = 0
+    while neg < nz and srt[neg] < 0.0:
+        neg += 1
+    zeros = S - nz
+    h = S // 2
+    if S % 2:
+        return _order(srt, neg, zeros, h)
+    return (_order(srt, neg, zeros, h - 1) + _order(srt, neg, zeros, h)) / 2.0
+
+
+@nb.njit(**_JIT)
+def _order(srt, neg, zeros, r):
+    """The ``r``-th smallest of the sorted nonzero values ``srt`` (``neg`` of them
+    negative) and ``zeros`` zeros."""
+    if r < neg:
+        return srt[r]
+    if r < neg + zeros:
+        return 0.0
+    return srt[r - zeros]
+
+
+@nb.njit(**{**_JIT, "fastmath": {"reassoc", "contract"}})
+def _weiszfeld(n, t, y, w):
+    """One Weiszfeld step from ``y`` (2 m,) over the draws ``n``, ``t`` (m, S), into
+    ``y``; returns the largest change of a component [N]. Loops over the draws
+    innermost (vectorised; the sums reassociated: round-off only)."""
+    m, S = n.shape
+    for d in range(S):
+        w[d] = 0.0
+    for j in range(m):
+        yn, yt = y[j], y[m + j]
+        for d in range(S):
+            a = n[j, d] - yn
+            b = t[j, d] - yt
+            w[d] += a * a + b * b
+    sw = 0.0
+    for d in range(S):
+        w[d] = 1.0 / math.sqrt(max(w[d], 1e-24))
+        sw += w[d]
+    step = 0.0
+    for j in range(m):
+        sn, st = 0.0, 0.0
+        for d in range(S):
+            sn += w[d] * n[j, d]
+            st += w[d] * t[j, d]
+        vn, vt = sn / sw, st / sw
+        step = max(step, abs(vn - y[j]), abs(vt - y[m + j]))
+        y[j], y[m + j] = vn, vt
+    return step
+
+
+@nb.njit(**_JIT)
+def point_into(code, n, t, sorted_n, col, forces, tangential, y, w):
     """The point estimate ``code`` (1: median, 2: geometric median; :data:`CODES`) of
     one sample's draws ``n``, ``t`` (m, S) [N] into ``forces``, ``tangential`` (m,).
 
     ``sorted_n`` (m, S): each row of ``n`` sorted (the normal medians from it);
-    ``col`` (S,), ``y``, ``new`` (2 m,): scratch.
+    ``col``, ``w`` (S,), ``y`` (2 m,): scratch.
     """
-    m, S = n.shape
+    m = n.shape[0]
     for j in range(m):
         forces[j] = median_sorted(sorted_n[j])
-        for d in range(S):
-            col[d] = t[j, d]
-        col.sort()
-        tangential[j] = median_sorted(col)
+        tangential[j] = _median_of_row(t[j], col)
     if code != 2:
         return
     for j in range(m):
         y[j] = forces[j]
         y[m + j] = tangential[j]
     for _ in range(_ITERATIONS):
-        for c in range(2 * m):
-            new[c] = 0.0
-        sw = 0.0
-        for d in range(S):
-            r = 0.0
-            for j in range(m):
-                a = n[j, d] - y[j]
-                b = t[j, d] - y[m + j]
-                r += a * a + b * b
-            w = 1.0 / math.sqrt(max(r, 1e-24))
-            sw += w
-            for j in range(m):
-                new[j] += w * n[j, d]
-                new[m + j] += w * t[j, d]
-        step = 0.0
-        for c in range(2 * m):
-            v = new[c] / sw
-            step = max(step, abs(v - y[c]))
-            y[c] = v
-        if step < _STEP:
+        if _weiszfeld(n, t, y, w) < _STEP:
             break
     for j in range(m):
         forces[j] = y[j]

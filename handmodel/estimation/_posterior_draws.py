@@ -5,19 +5,22 @@ the same steps as :func:`handmodel.estimation.posterior._chunk_posterior`: the
 normaliser (``log_evidence``), the posterior mass of each contact subset, the ``top``
 most probable hypotheses (here in decreasing weight: a deterministic order), and
 ``draws`` draws: a hypothesis by weight among them, then its Gaussian truncated to
-``n >= 0``, exactly by rejection, else (the reference's ``_SWEEPS`` Gibbs sweeps from
-the projected draw for every such draw) one Gibbs chain per hypothesis and sample,
-run ``_SWEEPS`` sweeps from its first projected draw, then ``_THIN`` sweeps for each
-further draw that rejection does not take (for one force, whose conditional is its
-exact law, one inversion). The law is the same; the chain's draws are correlated, so
-their Monte Carlo error is somewhat larger than independent draws' (about 2 % of the
-draws need the chain on the held-out grasps). The draws are reduced in place to the
-posterior means, the moments on the basis columns and the credible interval (NumPy's
-linear quantile).
+``n >= 0``, exactly by rejection (up to ``1 + _RETRIES`` Gaussian draws for two or
+three forces), else (the reference's ``_SWEEPS`` Gibbs sweeps from the projected draw
+for every such draw) one Gibbs chain per hypothesis and sample, run ``_SWEEPS`` sweeps
+from its first projected draw, then ``_THIN`` sweeps for each further draw that
+rejection does not take (for one force, whose conditional is its exact law, one
+inversion). The law is the same; the chain's draws are correlated, so their Monte
+Carlo error is somewhat larger than independent draws' (a few draws per sample need
+the chain on the held-out grasps). The draws are reduced in place to the posterior
+means, the moments on the basis columns, the credible interval (NumPy's linear
+quantile) and the point estimate (:mod:`handmodel.estimation._point_kernel`: the
+median and the geometric median as :mod:`handmodel.estimation._point`'s, so the draws
+never leave the kernel).
 
 The random numbers are not NumPy's: a SplitMix64 stream per sample, seeded by
 ``seed`` and the bits of the sample's torques (so a sample's draws repeat and do not
-depend on its batch); inversion of the normal distribution function for Gaussians.
+depend on its batch); Box and Muller's pairs for Gaussians.
 The draws therefore differ from the NumPy path's; their law is the same
 (``tests/test_posterior_kernel.py`` compares the two statistically). Imports numba.
 """
@@ -43,6 +46,10 @@ _M2 = np.uint64(0x94D049BB133111EB)
 BLOCK = 32
 #: Gibbs sweeps between two draws of one chain (after its first :data:`_SWEEPS`).
 _THIN = 5
+#: Further Gaussian draws a draw of two or three forces takes before the Gibbs chain:
+#: the first in the orthant is an exact draw of the truncated law (rejection), so
+#: the chain runs only where the orthant is improbable.
+_RETRIES = 8
 
 
 @nb.njit(**_JIT, inline="always")
@@ -149,21 +156,25 @@ def _sweeps(mean, P, k, state, x, count):
 @nb.njit(**_JIT, inline="always")
 def _draw(means, h, Ls, Ps, p, k, state, spare, x, chains, started):
     """One draw of ``N(means[h], Ls[p] Ls[p]^T)`` restricted to ``x >= 0`` into
-    ``x[:k]``: the Gaussian draw where it lands in the orthant (exact), else the next
-    state of the hypothesis's Gibbs chain ``chains[p]`` (``started[p]``: whether it has
-    run its :data:`_SWEEPS` sweeps from a projected draw; then :data:`_THIN` sweeps a
-    draw). Indices rather than views: no reference counting in the loop of draws."""
-    bad = False
-    for i in range(k):
-        x[i] = _normal(state, spare)
-    for i in range(k - 1, -1, -1):
-        v = means[h, i]
-        for j in range(i + 1):
-            v += Ls[p, i, j] * x[j]
-        x[i] = v
-        bad = bad or v < 0
-    if not bad:
-        return
+    ``x[:k]``: the first of up to ``1 + _RETRIES`` Gaussian draws that lands in the
+    orthant (exact: rejection), else the next state of the hypothesis's Gibbs chain
+    ``chains[p]`` (``started[p]``: whether it has run its :data:`_SWEEPS` sweeps from
+    a projected draw; then :data:`_THIN` sweeps a draw). Indices rather than views: no
+    reference counting in the loop of draws."""
+    for _ in range(1 + _RETRIES):
+        bad = False
+        for i in range(k):
+            x[i] = _normal(state, spare)
+        for i in range(k - 1, -1, -1):
+            v = means[h, i]
+            for j in range(i + 1):
+                v += Ls[p, i, j] * x[j]
+            x[i] = v
+            bad = bad or v < 0
+        if not bad:
+            return
+        if k == 1:
+            break  # one exact draw by inversion instead
     _rejected(means[h], Ps[p], k, state, x, chains[p], started, p)
 
 
@@ -200,7 +211,7 @@ def _sample(lw, mean, cov, H, hk, hidx, hw, hmember, hmask, top, S, state, opts,
     """Normalise, then draw and reduce one sample (``out``: its output rows)."""
     forces, tangential, moments, interval, subsets = out[0], out[1], out[2], out[3], out[4]
     qlo, qhi, code = opts[3], opts[4], int(opts[5])
-    nbuf, tbuf, srt, Ls, Ps, done, x, spare, col, chains, started, w, idx, y, new, key = sc
+    nbuf, tbuf, srt, Ls, Ps, done, x, spare, col, chains, started, w, idx, y, new, key, hof = sc
     HC = lw.shape[0]
     m = forces.shape[0]
     mx = -np.inf
@@ -213,7 +224,7 @@ def _sample(lw, mean, cov, H, hk, hidx, hw, hmember, hmask, top, S, state, opts,
     live = 0  # the hypotheses of weight > 0, first in idx
     for j in range(HC):
         w[j] = math.exp(lw[j] - logz)
-        subsets[hmask[j % H]] += w[j]
+        subsets[hmask[hof[j]]] += w[j]
         if w[j] > 0:
             idx[live] = j
             live += 1
@@ -235,16 +246,11 @@ def _sample(lw, mean, cov, H, hk, hidx, hw, hmember, hmask, top, S, state, opts,
             nbuf[j, d] = 0.0
             tbuf[j, d] = 0.0
         u = _uniform(state)
-        lo, hi = 0, K  # the first cum >= u: the count of cum < u
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if cum[mid] < u:
-                lo = mid + 1
-            else:
-                hi = mid
-        pick = min(lo, K - 1)
+        pick = 0  # the first cum >= u, scanned from the most probable (few steps)
+        while pick < K - 1 and cum[pick] < u:
+            pick += 1
         j = idx[pick]
-        h = j % H
+        h = hof[j]
         k = hk[h]
         if k == 0:
             continue
@@ -326,8 +332,9 @@ def _run(B, tau, hyp, std, logw, opts, outs, lo, hi):
         np.zeros(C * H),
         np.zeros(C * H, np.int64),
         np.zeros(2 * m),
-        np.zeros(2 * m),
+        np.zeros(S),
         np.zeros(C * H),
+        np.arange(C * H) % H,  # the hypothesis of each (component, hypothesis)
     )
     for s in range(lo, hi):
         weights(B[s], tau[s], hk, hidx, hw, hd, hconst, groups, std, logw, lw, mean, cov, ws)

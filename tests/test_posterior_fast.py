@@ -82,3 +82,26 @@ def test_the_closed_form_inverse_and_log_determinant_match_numpy(rng, k, scale):
         sign, ref = np.linalg.slogdet(M)
         assert sign > 0 and abs(logdet - ref) < 1e-10 * max(1.0, abs(ref))
         np.testing.assert_allclose(out[:k, :k] @ M, np.eye(k), atol=1e-9)
+
+
+@pytest.mark.parametrize("point", ["mean", "median", "geomedian"])
+def test_torques_out_of_range_give_finite_forces_as_before(rng, point):
+    """No finite weight (the Gaussian evidence overflows): the draws come from the
+    hypotheses in order (the first: no contact), so the forces are 0, not NaN, and
+    the next sample's are its own."""
+    from test_posterior import _synthetic_columns
+
+    from handmodel.estimation.posterior import TorqueNoise
+    from handmodel.estimation.posterior_compiled import compiled_posterior
+    from handmodel.estimation.prior import bundled_prior
+
+    prior = bundled_prior("softhand")
+    cols = _synthetic_columns(rng, 3, 3, 3)
+    tau = np.array([[0.01, 0.02, 0.01], [1e300, 1e300, 1e300], [0.01, 0.02, 0.01]])
+    post = compiled_posterior(cols, tau, prior, TorqueNoise(prior.noise_std), point=point)
+    assert np.all(post.forces[1] == 0) and np.all(post.tangential[1] == 0)
+    alone = compiled_posterior(
+        cols, tau[:1], prior, TorqueNoise(prior.noise_std), point=point, threads=False
+    )
+    assert np.all(np.isfinite(post.forces)) and np.any(post.forces[0] > 0)
+    np.testing.assert_array_equal(post.forces[0], alone.forces[0])

@@ -228,6 +228,10 @@ def _sample(lw, mean, cov, H, hk, hidx, hw, hmember, hmask, top, S, state, opts,
         if w[j] > 0:
             idx[live] = j
             live += 1
+    if live == 0:  # no finite weight (torques out of range): the hypotheses in order
+        for j in range(HC):
+            idx[j] = j
+        live = HC
     K = min(top, live)
     _top_by_weight(w, idx, live, K, key)
     mass = 0.0

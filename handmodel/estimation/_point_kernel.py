@@ -6,7 +6,8 @@ the median as NumPy's (the middle draw, or the mean of the two middle ones), and
 geometric median (and the ``"relative"`` estimate, its weighted form) by Weiszfeld's
 iterations from the component-wise median with the reference's iteration count and
 stopping step (``_point._ITERATIONS``, ``_point._STEP``). Only the order of the sums
-differs from the NumPy path's, so the results agree to round-off (``tests/test_posterior_fast.py``). Imports numba.
+differs from the NumPy path's, so the results agree to round-off
+(``tests/test_posterior_fast.py``). Imports numba.
 """
 
 from __future__ import annotations

@@ -189,7 +189,7 @@ class AutoStreamingEstimator:
         self.forces[:], self.tangential[:] = post.forces[0], post.tangential[0]
         self.probability[:], self.interval[:] = post.probability[0], post.interval[0]
         self.subsets[:] = post.subsets[0]
-        self._outs[4][0] = post.log_evidence[0]
+        self._outs[5][0] = post.log_evidence[0]  # the log_evidence property's
         return self.forces
 
 

@@ -13,6 +13,13 @@ the Monte Carlo means are drawn as the batch's (seeded by the sample's torques, 
 last bits may differ from the batch's: then so do the draws).
 ``benchmarks/bench_auto_speed.py`` times a step.
 
+With a temporal prior (``temporal=TemporalPrior(hazard, dt, "filter")``, or the
+estimator's own ``temporal`` option) each step is the causal filter of
+:mod:`handmodel.estimation.temporal` instead: the sample's weights from itself and the
+samples before it (the NumPy posterior path on the stream's columns;
+``benchmarks/bench_temporal.py`` gives its cost per sample); :meth:`reset` starts a
+new log.
+
 Example::
 
     est = ContactEstimator(finger, ligament, r, method="auto")
@@ -29,8 +36,8 @@ import inspect
 import numpy as np
 
 from ..exceptions import ParameterError
-from ._point import point_estimate
 from .estimator import ContactEstimator
+from .relaxed import SurfaceColumns
 from .streaming import StreamingEstimator
 
 __all__ = ["AutoStreamingEstimator"]
@@ -42,6 +49,9 @@ class AutoStreamingEstimator:
     Args:
         estimator: A :class:`~handmodel.ContactEstimator` with ``method="auto"`` (solver
             ``"auto"`` or ``"compiled"``), on a finger with a compiled planar model.
+        temporal: A :class:`~handmodel.estimation.temporal.TemporalPrior` of mode
+            ``"filter"`` (a stream is causal), or ``None``: the estimator's ``temporal``
+            option (``None`` there too: every sample on its own).
 
     Attributes:
         forces: (m,) posterior point estimate (mean, median or geometric median: the
@@ -55,12 +65,13 @@ class AutoStreamingEstimator:
         tau: (n,) last ``r f - E - G`` [N m].
 
     Raises:
-        ParameterError: Another method, or ``solver="reference"``.
+        ParameterError: Another method, ``solver="reference"``, or a smoothing temporal
+            prior.
         FingerError: The finger has no compiled planar model.
         OptionalDependencyError: numba is not installed.
     """
 
-    def __init__(self, estimator: ContactEstimator) -> None:
+    def __init__(self, estimator: ContactEstimator, temporal=None) -> None:
         if not isinstance(estimator, ContactEstimator) or estimator.method != "auto":
             raise ParameterError(
                 "AutoStreamingEstimator streams a ContactEstimator built with method='auto'"
@@ -87,18 +98,14 @@ class AutoStreamingEstimator:
         prior = prior_for(fg, opts["prior"])
         noise = noise_for(prior, opts["torque_noise"])
         comps = noise.components(n)
-        self._hyp = pc.hypothesis_arrays(prior).kernel_tuple()
+        self._bins = prior.bins  # priors by posture: each sample its bin's
+        each = prior.bins.priors if prior.bins is not None else (prior,)
+        self._hyps = [pc.hypothesis_arrays(p).kernel_tuple() for p in each]
         self._std = np.ascontiguousarray(np.stack([c[0] for c in comps]), float)
         self._logw = np.array([c[1] for c in comps])
-        level = opts["level"]
-        top = float(inspect.signature(contact_posterior).parameters["top"].default)
-        self._opts = (
-            float(opts["draws"]),
-            top,
-            float(opts["seed"]),
-            (1 - level) / 2,
-            (1 + level) / 2,
-        )
+        top = int(inspect.signature(contact_posterior).parameters["top"].default)
+        point = opts["point"] or prior.point
+        self._opts = pc.kernel_options(opts["draws"], top, opts["seed"], opts["level"], point)
         self._run = pc._kernel().run_serial
         from ._relaxed_batch import _surface_maps
 
@@ -112,27 +119,26 @@ class AutoStreamingEstimator:
         self._out = np.zeros((1, self._cols.M.shape[1]))
         self._outs = (
             np.zeros((1, m)),
+            np.zeros((1, m)),
             np.zeros((1, 3 * m)),
             np.zeros((1, m, 2)),
             np.zeros((1, 2**m)),
             np.zeros(1),
             np.zeros(1),
         )
-        self._point = opts["point"] or prior.point
-        S = int(opts["draws"]) if self._point != "mean" else 0  # draws kept for the point
-        self._kept = (np.zeros((1, m, S)), np.zeros((1, m, S)))
         self.forces = self._outs[0][0]
-        self.interval = self._outs[2][0]
-        self.subsets = self._outs[3][0]
-        self.tangential = np.zeros(m)
+        self.tangential = self._outs[1][0]
+        self.interval = self._outs[3][0]
+        self.subsets = self._outs[4][0]
         self.probability = np.zeros(m)
         self.tau = self._tau[0]
         self._masks = np.arange(2**m)
+        self._filter = _temporal_filter(temporal or opts["temporal"], prior, noise, opts, top)
 
     @property
     def log_evidence(self) -> float:
         """Log marginal likelihood of the last sample's torques under the prior."""
-        return float(self._outs[4][0])
+        return float(self._outs[5][0])
 
     def update(self, q, f: float, g=None) -> np.ndarray:
         """Estimate the contact forces of one sample.
@@ -158,15 +164,60 @@ class AutoStreamingEstimator:
         self._maps(self._out[0], self._Na, self._Nb, self._T)
         B = self._B[0]
         B[:, :m], B[:, m : 2 * m], B[:, 2 * m :] = self._Na[0], self._Nb[0], self._T[0]
-        outs = self._outs + self._kept
-        self._run(self._B, self._tau, self._hyp, self._std, self._logw, self._opts, outs)
-        if self._point == "mean":
-            self.tangential[:] = self._outs[1][0, 2 * m :]
-        else:
-            dn, dt = (np.moveaxis(d, 1, 2) for d in self._kept)
-            n_point, t_point = point_estimate(dn, dt, self._point)
-            self.forces[:], self.tangential[:] = n_point[0], t_point[0]
+        if self._filter is not None:
+            return self._filtered()
+        hyp = self._hyps[0 if self._bins is None else int(self._bins.assign(self._q)[0])]
+        self._run(self._B, self._tau, hyp, self._std, self._logw, self._opts, self._outs)
         sub = self.subsets
         for j in range(m):
             self.probability[j] = min(max(float(sub[(self._masks >> j) & 1 == 1].sum()), 0.0), 1.0)
         return self.forces
+
+    def reset(self) -> None:
+        """Start a new log: the temporal filter forgets the samples before (no effect
+        without a temporal prior)."""
+        if self._filter is not None:
+            self._filter.reset()
+
+    def _filtered(self) -> np.ndarray:
+        """The temporal filter's step on the columns and torques in the buffers."""
+        z = np.zeros((1, self.m, 3))
+        cols = SurfaceColumns(
+            self._Na, self._Nb, self._T, np.zeros_like(self._Na), z, z, z, z, z[0, :, 0]
+        )
+        post = self._filter.update(cols, self._tau)
+        self.forces[:], self.tangential[:] = post.forces[0], post.tangential[0]
+        self.probability[:], self.interval[:] = post.probability[0], post.interval[0]
+        self.subsets[:] = post.subsets[0]
+        self._outs[5][0] = post.log_evidence[0]  # the log_evidence property's
+        return self.forces
+
+
+def _temporal_filter(temporal, prior, noise, opts, top: float):
+    """The stream's :class:`~handmodel.estimation.temporal.TemporalFilter`, or ``None``."""
+    if temporal is None:
+        return None
+    from .temporal import TemporalFilter, TemporalPrior
+
+    if not isinstance(temporal, TemporalPrior):
+        raise ParameterError(f"temporal must be a TemporalPrior or None, got {temporal!r}")
+    if temporal.mode != "filter":
+        raise ParameterError(
+            "AutoStreamingEstimator is causal: give TemporalPrior(hazard, dt, mode='filter') "
+            "(smoothing needs the whole log: ContactEstimator.estimate with temporal=...)"
+        )
+    if prior.bins is not None:
+        raise ParameterError(
+            "temporal=... needs one prior for every posture; this prior has posture bins "
+            "(ContactPrior.bins): pass a prior without bins, or temporal=None"
+        )
+    return TemporalFilter(
+        prior,
+        noise,
+        temporal,
+        level=opts["level"],
+        draws=opts["draws"],
+        top=int(top),
+        seed=opts["seed"],
+        point=opts["point"] or prior.point,
+    )

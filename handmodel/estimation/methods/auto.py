@@ -3,7 +3,8 @@
 The solver is :func:`handmodel.estimation.posterior.contact_posterior` (see
 :mod:`handmodel.estimation.posterior` for the model, the noise and the marginal
 likelihood; :mod:`handmodel.estimation.prior` for the prior). ``forces`` are the
-posterior mean, median or geometric median of the normal forces (option ``point``, by
+posterior mean, median, geometric median or the estimate of least expected relative
+error of the normal forces (option ``point``, by
 default the one chosen with the prior: :attr:`ContactPrior.point`); ``details`` a
 :class:`PosteriorDetails` with the contact probabilities and credible intervals.
 
@@ -15,7 +16,16 @@ The prior: ``prior=None`` takes the shipped prior whose finger has the same phal
 lengths (within 0.5 mm) as the estimator's (the bundled SoftHand finger, or its 20 mm
 variant), else :meth:`ContactPrior.uninformative` (ranges only, 1 N force scale); a
 design name of :data:`~handmodel.estimation.prior.BUNDLED_PRIORS`, a path to a prior
-file or a :class:`~handmodel.estimation.prior.ContactPrior` chooses one.
+file or a :class:`~handmodel.estimation.prior.ContactPrior` chooses one. A prior with
+posture bins (:mod:`handmodel.estimation.prior_bins`) gives each sample its bin's prior.
+
+The temporal prior: ``temporal=None`` (default) estimates every sample on its own;
+a :class:`~handmodel.estimation.temporal.TemporalPrior` (hazard [1/s], sample
+interval [s], ``"smooth"`` or ``"filter"``) treats the batch as one log in time order
+whose contact explanation persists between samples
+(:mod:`handmodel.estimation.temporal`; the NumPy path whatever ``solver`` says; the
+samples whose torques are not finite are left out of the chain; not with a prior that
+has posture bins).
 """
 
 from __future__ import annotations
@@ -39,7 +49,7 @@ if TYPE_CHECKING:
     from ..prior import ContactPrior
     from ..problem import EstimationProblem
 
-__all__ = ["METHOD", "PosteriorDetails", "noise_for", "prior_for", "solve"]
+__all__ = ["METHOD", "PosteriorDetails", "chosen_prior", "noise_for", "prior_for", "solve"]
 
 
 @dataclass(frozen=True)
@@ -120,20 +130,54 @@ def _check_point(value) -> str:
     return check_point(value)
 
 
-def prior_for(finger: Finger, prior=None) -> ContactPrior:
-    """The prior ``"auto"`` uses for ``finger`` (see the module docstring)."""
+def _check_temporal(value):
+    from ..temporal import TemporalPrior
+
+    if not isinstance(value, TemporalPrior):
+        raise ParameterError(
+            "temporal must be a handmodel.estimation.temporal.TemporalPrior(hazard [1/s], "
+            f"dt [s], mode) or None (every sample on its own); got {value!r}"
+        )
+    return value
+
+
+def chosen_prior(finger: Finger, prior=None) -> tuple[ContactPrior | None, str]:
+    """The prior ``"auto"`` uses for ``finger`` and a one-line description of it, for
+    reports and file metadata; ``None`` (and its description) where no shipped prior
+    matches and the uninformative one is used (:func:`prior_for` warns then).
+
+    Args:
+        finger: The finger.
+        prior: The estimator's ``prior`` option (validated).
+    """
     from ..prior import BUNDLED_PRIORS, ContactPrior, bundled_prior
 
     if isinstance(prior, ContactPrior):
-        return prior
+        return prior, f"the prior given ({prior.source or 'no source stated'})"
     if isinstance(prior, str):
-        return bundled_prior(prior)
+        p = bundled_prior(prior)
+        return p, f"shipped prior {prior!r}, as given ({p.source or 'no source stated'})"
     lengths = np.asarray(finger.phalanx_lengths)
     for design in BUNDLED_PRIORS:
         p = _shipped(design)
         if p.lengths is not None and len(p.lengths) == len(lengths):
             if np.all(np.abs(np.asarray(p.lengths) - lengths) <= 5e-4):
-                return p
+                said = f"shipped prior {design!r}, chosen by the finger's phalanx lengths"
+                return p, f"{said} ({p.source or 'no source stated'})"
+    return None, (
+        f"ContactPrior.uninformative({finger.m}): ranges only, 1 N force scale (no "
+        "shipped prior has this finger's phalanx lengths)"
+    )
+
+
+def prior_for(finger: Finger, prior=None) -> ContactPrior:
+    """The prior ``"auto"`` uses for ``finger`` (see the module docstring)."""
+    from ..prior import BUNDLED_PRIORS, ContactPrior
+
+    chosen, _ = chosen_prior(finger, prior)
+    if chosen is not None:
+        return chosen
+    lengths = np.asarray(finger.phalanx_lengths)
     shipped = ", ".join(
         f"{d} {np.round(np.asarray(_shipped(d).lengths) * 1e3, 1).tolist()}"
         for d in BUNDLED_PRIORS
@@ -174,22 +218,30 @@ def solve(problem: EstimationProblem, estimator: ContactEstimator) -> Solution:
     """Posterior mean forces, contact probabilities and credible intervals."""
     from ..posterior import contact_posterior
     from ..posterior_compiled import compiled_posterior, resolve
+    from ..prior_bins import binned_posterior
 
     opts = estimator.options
     prior = prior_for(estimator.finger, opts["prior"])
     noise = noise_for(prior, opts["torque_noise"])
     cols = columns(problem, estimator)
-    run = compiled_posterior if resolve(opts["solver"]) == "compiled" else contact_posterior
-    post = run(
-        cols,
-        problem.tau,
-        prior,
-        noise,
-        level=opts["level"],
-        draws=opts["draws"],
-        seed=opts["seed"],
-        point=opts["point"] or prior.point,
-    )
+    draw = {
+        "level": opts["level"],
+        "draws": opts["draws"],
+        "seed": opts["seed"],
+        "point": opts["point"] or prior.point,
+    }
+    if opts["temporal"] is not None:
+        from ..temporal import temporal_posterior
+
+        if prior.bins is not None:
+            raise ParameterError(
+                "temporal=... needs one prior for every posture; this prior has posture "
+                "bins (ContactPrior.bins): pass a prior without bins, or temporal=None"
+            )
+        post = temporal_posterior(cols, problem.tau, prior, noise, opts["temporal"], **draw)
+    else:
+        run = compiled_posterior if resolve(opts["solver"]) == "compiled" else contact_posterior
+        post = binned_posterior(run, cols, problem.tau, problem.q, prior, noise, **draw)
     # the torques of the forces returned, at the points returned (for the mean: the
     # posterior mean torque, as forces * location is E[n u])
     where = np.where(np.isfinite(post.location), post.location, cols.anchor[None, :])
@@ -245,8 +297,15 @@ METHOD = Method(
         ),
         Option(
             "point",
-            "point estimate of the forces: mean, median or geomedian (None: the prior's)",
+            "point estimate of the forces: mean, median, geomedian or relative (None: the "
+            "prior's)",
             check=_check_point,
+        ),
+        Option(
+            "temporal",
+            "TemporalPrior (hazard [1/s], dt [s], smooth or filter): the batch is one log "
+            "whose contact explanation persists (None: every sample on its own)",
+            check=_check_temporal,
         ),
     ),
     details=PosteriorDetails,

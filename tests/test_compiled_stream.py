@@ -176,6 +176,10 @@ def test_stream_rejects_bad_input_and_unsupported_estimators():
         stream.step(np.where(np.arange(he.hand.n) == 4, np.nan, q), 5.0)
     with pytest.raises(hm.InputError, match="f"):
         stream.step(q, float("inf"))
+    with pytest.raises(hm.InputError, match="negative"):  # a tendon cannot push
+        stream.step(q, -1.0)
+    stream.step(q, 0.0)  # a slack tendon
+    assert np.all(np.isfinite(stream.forces))
     with pytest.raises(hm.InputError, match=r"q must be 14 numbers"):
         stream.step(q[:3], 5.0)
     with pytest.raises(hm.InputError, match="real numbers"):

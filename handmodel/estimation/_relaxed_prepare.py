@@ -32,6 +32,7 @@ import numpy as np
 from ._paper_kernel import SUB, _make_finger
 from ._relaxed_algebra import _JIT
 from ._relaxed_batch import _run, results
+from ._stop_bounds import WARM_W
 from ._stop_kernel import STOP_F, STOP_I
 
 __all__ = ["BAD_INPUT", "prepare_batch", "stream_step"]
@@ -58,7 +59,8 @@ def _scratch(sizes, w):
     fb = np.empty((4, w), np.bool_)
     sf = np.empty(STOP_F)
     si_ = np.empty(STOP_I, np.int64)
-    return (F, ci, si, b, A, x, wb, fb, sf, si_)
+    ws = np.full((1, WARM_W), -1, np.int64)  # the stop solver's warm rows: unused here
+    return (F, ci, si, b, A, x, wb, fb, sf, si_, ws)
 
 
 @nb.njit(**_JIT)

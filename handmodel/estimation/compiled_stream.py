@@ -137,7 +137,7 @@ class CompiledStream:
             :attr:`forces`, overwritten by the next call.
 
         Raises:
-            InputError: Wrong shapes, or non-finite values.
+            InputError: Wrong shapes, non-finite values, or ``f < 0``.
             FingerError: Gravity is given but not compiled for every finger.
         """
         for name, v in (("q", q), ("g", g)):
@@ -156,6 +156,12 @@ class CompiledStream:
                 f"3 numbers [m/s^2]; got q={q!r}, f={f!r}, g={g!r} ({e})",
                 "q",
             ) from e
+        if self._f[0] < 0.0:  # NaN and inf: the kernel's own check
+            raise InputError(
+                f"f is negative ({self._f[0]:.6g} N): a tendon pulls and cannot push; give "
+                "f >= 0 [N] (0: a slack tendon)",
+                "f",
+            )
         if g is None:
             pk = self._pk_none
         elif self._pk_g is None:

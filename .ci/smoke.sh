@@ -25,7 +25,8 @@ from handmodel._data import data_dir
 names = sorted(p.name for p in data_dir().iterdir())
 print("bundled:", names)
 for want in ("softhand_finger.urdf", "softhand_finger.toml", "softhand_gripper.urdf",
-             "auto_prior_softhand.json", "auto_prior_softhand_long.json"):
+             "auto_prior_softhand.json", "auto_prior_softhand_long.json",
+             "auto_prior_openhand.json"):
     assert want in names, want
 PY
 

@@ -1,7 +1,7 @@
 """The ``"auto"`` estimator on held-out simulated grasps, on the Fig. 4 setup, and its speed.
 
-1. **Held-out MuJoCo grasps** (:mod:`handmodel.sim.dataset`, split ``held_out``: radii
-   and contact stiffness the prior never saw, other seeds), per design: ``paper``,
+1. **Held-out MuJoCo grasps** (:mod:`handmodel.sim.dataset`, split ``held_out``: object
+   sizes and contact stiffness the prior never saw, other seeds), per design: ``paper``,
    ``located`` with ``criterion="contacts"`` and ``friction=1`` (the best relaxed
    setting of the comparison), and ``auto`` with the shipped prior. Metrics as in
    ``handmodel reproduce compare``: median relative error, eq. (21), over the stacked
@@ -9,7 +9,9 @@
    fraction of (sample, phalanx) pairs whose contact state is right (true: normal force
    above 0.05 N; estimated: above 0.05 N, or for ``auto`` a contact probability above
    0.5); coverage: the fraction of (sample, phalanx) pairs whose true normal force lies
-   in ``auto``'s 90 % credible interval (all pairs, and the touching ones).
+   in ``auto``'s 90 % credible interval (all pairs, and the touching ones). Then, per
+   design, ``auto`` against the goals (error at most half ``paper``'s, detection >= 0.95,
+   coverage 85-95 %), and the median error of ``paper`` and ``auto`` per object shape.
 2. **Fig. 4 setup** (:class:`handmodel.paper.fig4.Fig4Setup`), where H1*/H2* hold
    (``gamma = 0``, ``M = 0``): one midpoint normal force per case, the posture from the
    quasi-static solver; the error of ``paper`` (exact), of ``auto`` with its shipped
@@ -35,10 +37,8 @@ from pathlib import Path
 import numpy as np
 
 import handmodel as hm
-from handmodel.designs import softhand
 from handmodel.sim import dataset
 
-P = softhand.DEFAULTS
 THRESHOLD = 0.05
 SPECS = {
     "paper": {"method": "paper"},
@@ -61,8 +61,9 @@ def held_out(folder: Path, design: str) -> dataset.GraspSamples:
     return dataset.load_samples(path)
 
 
-def score(res, normal: np.ndarray, vectors: np.ndarray) -> dict:
-    """Median relative error, detection and (for ``auto``) coverage of one estimate."""
+def score(res, normal: np.ndarray, vectors: np.ndarray, shapes=None) -> dict:
+    """Median relative error, detection and (for ``auto``) coverage of one estimate;
+    with ``shapes`` (the samples' object shapes), the median per shape too."""
     N = len(normal)
     truth = vectors.reshape(N, -1)
     size = np.linalg.norm(truth, axis=1)
@@ -73,6 +74,13 @@ def score(res, normal: np.ndarray, vectors: np.ndarray) -> dict:
     prob = getattr(details, "probability", None)
     on = prob > 0.5 if prob is not None else res.forces > THRESHOLD
     out = {"median": float(np.median(rel)), "detection": float(np.mean(on == true_on))}
+    if shapes is not None:
+        kept = np.asarray(shapes)[keep]
+        out["by_shape"] = {
+            sh: (int((kept == sh).sum()), float(np.median(rel[kept == sh])))
+            for sh in dataset.SHAPE_SHARES
+            if (kept == sh).any()
+        }
     if prob is not None:
         lo, hi = details.interval[..., 0], details.interval[..., 1]
         cov = (normal >= lo - 1e-9) & (normal <= hi + 1e-9)
@@ -88,12 +96,13 @@ def grasps(folder: Path, every: int) -> list[tuple]:
         idx = np.arange(0, s.size, every)
         fg = s.finger()
         for label, kw in SPECS.items():
-            est = hm.ContactEstimator(fg, P.ligament(), P.r, **kw)
+            params = s.parameters()
+            est = hm.ContactEstimator(fg, params.ligament(), params.r, **kw)
             est.estimate(s.q[:5], s.f[:5], s.g[:5])  # compiled kernels built, priors read
             t0 = time.perf_counter()
             res = est.estimate(s.q[idx], s.f[idx], s.g[idx])
             rate = len(idx) / (time.perf_counter() - t0)
-            m = score(res, s.normal[idx], s.vectors[idx])
+            m = score(res, s.normal[idx], s.vectors[idx], s.shape[idx])
             rows.append((design, label, len(idx), m, rate))
     return rows
 
@@ -128,6 +137,34 @@ def fig4() -> list[tuple]:
     return rows
 
 
+def goals(rows: list[tuple]) -> None:
+    """Per design: ``auto``'s median error over ``paper``'s (goal <= 0.5), detection
+    (goal >= 0.95), 90 % coverage (goal 0.85-0.95), met or not; then the median error per
+    object shape."""
+    table = {(d, label): m for d, label, _, m, _ in rows}
+    print("\nGoals on held-out grasps (auto): error / paper <= 0.5, detection >= 0.95, ")
+    print("coverage 0.85-0.95")
+    print(f"{'design':14s} {'auto/paper':>10s} {'detect':>7s} {'cover90':>8s}  met")
+    for design in dict.fromkeys(d for d, *_ in rows):
+        a, p = table[(design, "auto")], table[(design, "paper")]
+        ratio = a["median"] / p["median"]
+        met = [ratio <= 0.5, a["detection"] >= 0.95, 0.85 <= a["coverage"] <= 0.95]
+        flags = "/".join("yes" if ok else "no" for ok in met)
+        print(f"{design:14s} {ratio:10.2f} {a['detection']:7.3f} {a['coverage']:8.3f}  {flags}")
+    print("\nMedian relative error (21) per object shape: paper, auto (N)")
+    print(f"{'design':14s} " + " ".join(f"{sh:>22s}" for sh in dataset.SHAPE_SHARES))
+    for design in dict.fromkeys(d for d, *_ in rows):
+        a, p = table[(design, "auto")], table[(design, "paper")]
+        cells = []
+        for sh in dataset.SHAPE_SHARES:
+            if sh in a.get("by_shape", {}):
+                n, med = a["by_shape"][sh]
+                cells.append(f"{p['by_shape'][sh][1]:6.3f} {med:6.3f} ({n:5d})")
+            else:
+                cells.append(f"{'-':>22s}")
+        print(f"{design:14s} " + " ".join(f"{c:>22s}" for c in cells))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--data", type=Path, default=Path("out/dataset"))
@@ -136,7 +173,8 @@ def main(argv=None) -> int:
     print("Held-out MuJoCo grasps")
     head = f"{'design':14s} {'estimator':26s} {'N':>5s} {'median rel':>10s} {'detect':>7s} "
     print(head + f"{'cover90':>8s} {'(touching)':>10s} {'samples/s':>10s}")
-    for design, label, N, m, rate in grasps(args.data, args.every):
+    rows = grasps(args.data, args.every)
+    for design, label, N, m, rate in rows:
         cov = " " * 19
         if "coverage" in m:
             cov = f"{m['coverage']:8.3f} {m['coverage_touching']:10.3f}"
@@ -144,6 +182,7 @@ def main(argv=None) -> int:
             f"{design:14s} {label:26s} {N:5d} {m['median']:10.3f} {m['detection']:7.3f} "
             f"{cov} {rate:10.0f}"
         )
+    goals(rows)
     print("\nFig. 4 setup, H1*/H2* hold (gamma = 0, M = 0): relative error (21)")
     print(f"{'estimator':18s} {'cases':>6s} {'median':>10s} {'max':>10s}")
     for label, N, med, worst in fig4():

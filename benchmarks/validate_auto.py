@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from bench_auto import P, score
+from bench_auto import score
 
 import handmodel as hm
 from handmodel.estimation.posterior import TorqueNoise
@@ -66,8 +66,8 @@ def main(argv=None) -> int:
             for point in args.points:
                 est = hm.ContactEstimator(
                     val.finger(),
-                    P.ligament(),
-                    P.r,
+                    val.parameters().ligament(),
+                    val.parameters().r,
                     method="auto",
                     prior=prior,
                     torque_noise=TorqueNoise(noise, mix["scales"], mix["weights"]),

@@ -283,7 +283,7 @@ def test_the_default_prior_is_the_shipped_one_of_the_finger(softhand_finger):
 def test_shipped_priors_load_and_say_where_they_come_from():
     for design in BUNDLED_PRIORS:
         p = bundled_prior(design)
-        assert "simulated" in p.source and p.phalanges == 3
+        assert "simulated" in p.source and p.phalanges == len(p.lengths)
         np.testing.assert_allclose(p.subsets.sum(), 1.0)
         assert p.noise_std > 0 and p.lengths is not None
 

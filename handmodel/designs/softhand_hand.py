@@ -44,7 +44,8 @@ from scipy.spatial.transform import Rotation
 from .._data import data_dir
 from .._io import atomic_write_text
 from ..exceptions import ParameterError
-from .softhand import DEFAULTS, _robot_body, finger_urdf
+from .gripper import _robot_body
+from .softhand import DEFAULTS, finger_urdf
 
 #: Robot name and link prefix of the bundled hand.
 NAME = "softhand_hand"

@@ -57,6 +57,7 @@ __all__ = [
 BUNDLED_PRIORS = {
     "softhand": "auto_prior_softhand.json",
     "softhand_long": "auto_prior_softhand_long.json",
+    "openhand": "auto_prior_openhand.json",
 }
 #: A phalanx touches above this normal force [N] (as in the grasp experiments).
 CONTACT_THRESHOLD = 0.05

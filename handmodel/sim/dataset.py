@@ -8,19 +8,25 @@ samples still moving are left out). Each kept sample of each finger is one row:
 posture, tendon force, and per phalanx the true normal and tangential force on the
 object [N] and the contact's position ``u`` on the palmar face (NaN without contact).
 
-Objects (drawn per run, :func:`draw_objects`): cylinders with their axis normal to the
-flexion plane, radius, centre and friction coefficient drawn from ranges, rigid
-(stiff contact) or compliant (MuJoCo soft contact); the fingers are spaced to clear
-each object by 0.5 mm. Two designs: the bundled SoftHand gripper (``"softhand"``,
-9 mm phalanges) and the same gripper with 20 mm phalanges (``"softhand_long"``). The
-rig models rolling joints only, so both are SoftHand-style fingers; boxes and spheres
-are not in the rig.
+Objects (drawn per run, :func:`draw_objects`): cylinders (their axis normal to the
+flexion plane), boxes (turned about y) and spheres (centred in the flexion plane), in
+shares :data:`SHAPE_SHARES`; their size, centre and friction coefficient drawn from
+ranges, rigid (stiff contact) or compliant (MuJoCo soft contact); the fingers are spaced
+to clear each object by 0.5 mm. Sizes and positions are the SoftHand's ranges times the
+design's ``scale`` (:class:`~handmodel.sim.grippers.GripperDesign`). Three designs
+(:data:`DESIGNS`, :mod:`handmodel.sim.grippers`): the bundled SoftHand gripper
+(``"softhand"``, rolling joints, 9 mm phalanges), the same with 20 mm phalanges
+(``"softhand_long"``) and a gripper of two OpenHand-style pin-joint fingers
+(``"openhand"``: 50 and 40 mm phalanges, the linear springs and moment arms of
+``urdf/openhand_finger.toml``; objects scaled by 1.35, tendon forces 4-12 N).
 
-**Splits.** The ``"train"`` split draws radii outside ``HELD_OUT_RADII`` and the stiff
-or the soft contact; the ``"held_out"`` split draws radii inside that band, a contact
-stiffness between the two and other seeds: objects the prior never saw.
+**Splits.** An object's size is its half width along x (a cylinder's or sphere's
+radius, a box's in-plane half extent across the gripper). The ``"train"`` split draws
+sizes outside ``HELD_OUT_SIZES`` (times the design's scale) and the stiff or the soft
+contact; the ``"held_out"`` split draws sizes inside that band, a contact stiffness
+between the two and other seeds: objects the prior never saw, of every shape.
 
-Regenerate the shipped prior (about 4 minutes of CPU on one core)::
+Regenerate the shipped prior (about 15 minutes of CPU on one core for the three designs)::
 
     python -m handmodel.sim.dataset --out out/dataset
 
@@ -40,13 +46,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..designs import softhand
 from ..exceptions import ParameterError
 from ..model.finger import Finger
+from .grippers import GRIPPERS, gripper_design
 
 __all__ = [
     "DESIGNS",
-    "HELD_OUT_RADII",
+    "HELD_OUT_SIZES",
+    "SHAPE_SHARES",
     "GraspSamples",
     "draw_objects",
     "generate",
@@ -54,13 +61,16 @@ __all__ = [
     "main",
 ]
 
-#: The designs: ``{name: gripper_urdf keyword arguments}``.
-DESIGNS: dict[str, dict] = {"softhand": {}, "softhand_long": {"L": 0.02}}
-#: Radii [m] the training split never draws (the held-out objects).
-HELD_OUT_RADII = (0.018, 0.024)
-_RADII = (0.010, 0.034)
+#: The designs: ``{name: GripperDesign}`` (:data:`handmodel.sim.grippers.GRIPPERS`).
+DESIGNS = GRIPPERS
+#: Object sizes [m] (half widths along x, SoftHand scale) the training split never draws.
+HELD_OUT_SIZES = (0.018, 0.024)
+#: Share of each shape in the draws.
+SHAPE_SHARES = {"cylinder": 0.4, "box": 0.3, "sphere": 0.3}
+_SIZES = (0.010, 0.034)
+_BOX_ASPECT = (0.5, 1.6)  # a box's z edge over its x edge before it turns
+_BOX_ANGLE = 0.5  # [rad] largest turn of a box about y
 _FRICTION = (0.3, 1.2)
-_THICKNESS = 0.014  # the SoftHand boxes' size along the palmar normal [m]
 _CLEARANCE = 0.0005
 
 
@@ -83,6 +93,8 @@ class GraspSamples:
             finger (:meth:`finger`).
         friction: (N,) the object's friction coefficient. soft: (N,) compliant object.
         run: (N,) index of the simulated run the sample comes from.
+        shape: (N,) the object's shape (:data:`SHAPE_SHARES`; ``"cylinder"`` in files
+            written before boxes and spheres).
     """
 
     design: str
@@ -97,6 +109,7 @@ class GraspSamples:
     friction: np.ndarray
     soft: np.ndarray
     run: np.ndarray
+    shape: np.ndarray
 
     @property
     def size(self) -> int:
@@ -105,6 +118,11 @@ class GraspSamples:
     def finger(self) -> Finger:
         """The design's finger (one side of its gripper, base frame at its base)."""
         return design_finger(self.design)
+
+    def parameters(self):
+        """The design's elastic field and tendon moment arms (``r``, ``ligament()``): what
+        the simulation applied, for the estimator."""
+        return gripper_design(self.design).actuation()
 
     def save(self, path: str | Path) -> Path:
         """Write as ``.npz`` (atomically)."""
@@ -135,62 +153,84 @@ _ARRAYS = (
     "friction",
     "soft",
     "run",
+    "shape",
 )
 
 
 def load_samples(path: str | Path) -> GraspSamples:
     """Read samples written by :meth:`GraspSamples.save`."""
     with np.load(path, allow_pickle=False) as z:
-        return GraspSamples(str(z["design"]), str(z["split"]), *(z[k] for k in _ARRAYS))
+        arrays = {k: z[k] for k in _ARRAYS if k in z.files}
+        arrays.setdefault("shape", np.full(len(arrays["q"]), "cylinder"))
+        return GraspSamples(str(z["design"]), str(z["split"]), **arrays)
 
 
 def design_finger(design: str) -> Finger:
     """The finger of a design, as the estimator loads it (its own base frame)."""
-    if design not in DESIGNS:
-        raise ParameterError(f"unknown design {design!r}; choose one of {', '.join(DESIGNS)}")
-    return softhand.finger(**DESIGNS[design])
+    return gripper_design(design).finger()
 
 
-def draw_objects(split: str, count: int, seed: int):
-    """``count`` random grasp objects of a split (see the module docstring).
+def draw_objects(split: str, count: int, seed: int, design: str = "softhand"):
+    """``count`` random grasp objects of a split for a design (see the module docstring).
 
     Returns:
         A list of ``(GraspObject, f_final [N])``.
+
+    Raises:
+        ParameterError: An unknown split or design.
     """
     from .mujoco.objects import GraspObject
 
     if split not in ("train", "held_out"):
         raise ParameterError(f"split must be 'train' or 'held_out', got {split!r}")
+    spec = gripper_design(design)
+    k = spec.scale
     rng = np.random.default_rng(seed)
+    shapes, shares = list(SHAPE_SHARES), np.array(list(SHAPE_SHARES.values()))
     out: list[tuple[GraspObject, float]] = []
     while len(out) < count:
-        if split == "train":
-            r = rng.uniform(*_RADII)
-            if HELD_OUT_RADII[0] <= r <= HELD_OUT_RADII[1]:
-                continue
+        shape = shapes[int(rng.choice(len(shapes), p=shares / shares.sum()))]
+        held = split == "held_out"
+        w = rng.uniform(*(HELD_OUT_SIZES if held else _SIZES))  # half width, SoftHand scale
+        if not held and HELD_OUT_SIZES[0] <= w <= HELD_OUT_SIZES[1]:
+            continue
+        if held:
+            soft = bool(rng.random() < 0.5)
+            solref, solimp = (0.008, 1.0), (0.95, 0.98, 0.005)
+        else:
             soft = bool(rng.random() < 0.35)
             solref = (0.02, 1.0) if soft else (0.002, 1.0)
             solimp = (0.9, 0.95, 0.01) if soft else (0.99, 0.999, 0.001)
-        else:
-            r = rng.uniform(*HELD_OUT_RADII)
-            soft = bool(rng.random() < 0.5)
-            solref = (0.008, 1.0)
-            solimp = (0.95, 0.98, 0.005)
-        dx = rng.uniform(-0.004, 0.004)
-        z = rng.uniform(0.6 * r, r + 0.012)
-        spacing = 2 * (r + abs(dx) + _CLEARANCE) + _THICKNESS
+        geometry = _shape(shape, w * k, rng)
+        probe = GraspObject("probe", center=(0.0, 0.0), **geometry)
+        half_x, half_z = probe.extent((1.0, 0.0)), probe.extent((0.0, 1.0))
+        dx = rng.uniform(-0.004, 0.004) * k
+        z = rng.uniform(0.6 * half_z, half_z + 0.012 * k)
         obj = GraspObject(
             f"{split}{len(out)}",
-            float(r),
-            (float(dx), float(z)),
+            center=(float(dx), float(z)),
             soft=soft,
             friction=float(rng.uniform(*_FRICTION)),
             solref=solref,
             solimp=solimp,
-            spacing=float(spacing),
+            length=0.04 * k,
+            spacing=float(2 * (half_x + abs(dx) + _CLEARANCE) + spec.thickness),
+            **geometry,
         )
-        out.append((obj, float(rng.uniform(3.0, 10.0))))
+        out.append((obj, float(rng.uniform(*spec.forces))))
     return out
+
+
+def _shape(shape: str, half_width: float, rng) -> dict:
+    """The shape keywords of a :class:`GraspObject` of half width ``half_width`` along x
+    [m]: a radius, or a box's edges and turn (its aspect and angle drawn)."""
+    if shape != "box":
+        return {"shape": shape, "radius": float(half_width)}
+    angle = float(rng.uniform(-_BOX_ANGLE, _BOX_ANGLE))
+    aspect = float(rng.uniform(*_BOX_ASPECT))
+    # half extent along x of edges (a, aspect a) turned by angle: a (|cos| + aspect |sin|) / 2
+    a = 2 * half_width / (abs(np.cos(angle)) + aspect * abs(np.sin(angle)))
+    return {"shape": "box", "size": (float(a), float(aspect * a)), "angle": angle}
 
 
 def generate(
@@ -220,17 +260,17 @@ def generate(
     from .mujoco.objects import SIDES, SimSettings
     from .mujoco.rig import GripperRig
 
-    design_finger(design)  # validates the name
-    params = softhand.DEFAULTS
+    spec = gripper_design(design)
+    params = spec.actuation()
     rows: dict[str, list] = {k: [] for k in _ARRAYS}
-    own = design_finger(design)
+    own = spec.finger()
     with tempfile.TemporaryDirectory() as tmp:
-        for i, (obj, f_final) in enumerate(draw_objects(split, runs, seed)):
+        for i, (obj, f_final) in enumerate(draw_objects(split, runs, seed, design)):
             settings = SimSettings(
                 f_final=f_final, ramp_time=1.5, settle_time=0.5, record_every=every
             )
             path = Path(tmp) / "gripper.urdf"
-            path.write_text(softhand.gripper_urdf(spacing=obj.spacing, **DESIGNS[design]))
+            path.write_text(spec.urdf(obj.spacing))
             rig = GripperRig(obj, settings, params, urdf_path=path)
             rec = rig.run()
             for side in SIDES:
@@ -245,10 +285,10 @@ def generate(
                     rows["friction"].append(obj.friction)
                     rows["soft"].append(obj.soft)
                     rows["run"].append(i)
+                    rows["shape"].append(obj.shape)
             if progress is not None:
                 progress(i + 1, runs)
-    m = design_finger(design).m
-    n = m
+    m = n = own.m
     empty = {
         "q": (0, n),
         "g": (0, 3),
@@ -259,10 +299,13 @@ def generate(
         "vectors": (0, m, 3),
     }
     arrays = {
-        k: (np.array(v, float) if v else np.zeros(empty.get(k, (0,)))) for k, v in rows.items()
+        k: (np.array(v, float) if v else np.zeros(empty.get(k, (0,))))
+        for k, v in rows.items()
+        if k != "shape"
     }
     arrays["soft"] = arrays["soft"].astype(bool)
     arrays["run"] = arrays["run"].astype(int)
+    arrays["shape"] = np.array(rows["shape"], dtype="<U8")
     return GraspSamples(design, split, **arrays)
 
 

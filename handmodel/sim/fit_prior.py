@@ -19,7 +19,6 @@ from typing import Any
 
 import numpy as np
 
-from ..designs import softhand
 from ..estimation.estimator import ContactEstimator
 from ..estimation.posterior import TorqueNoise, contact_posterior
 from ..estimation.prior import CONTACT_THRESHOLD, ContactPrior
@@ -245,7 +244,7 @@ def calibrate_noise(
     """
     rng = np.random.default_rng(seed)
     pick = np.sort(rng.permutation(samples.size)[: min(int(size), samples.size)])
-    params = softhand.DEFAULTS
+    params = samples.parameters()
     finger = samples.finger()
     est = ContactEstimator(finger, params.ligament(), params.r, method="located")
     problem = est.build(samples.q[pick], samples.f[pick], samples.g[pick])

@@ -90,6 +90,10 @@ class PadRingRig(PlacedObjectRig):
         o, p, ring = self.object, self.placement, self.ring
         if body is None or geom is None or o is None:
             raise ParameterError("the placed rig's MJCF has no object body")
+        if o.shape != "cylinder":
+            raise ParameterError(
+                f"the pad ring makes a compliant cylinder; object {o.name!r} is a {o.shape}"
+            )
         n = ring.pads
         rp = o.radius * math.sin(math.pi / n) * 1.05  # neighbours overlap a little
         core = o.radius - 2 * rp - ring.travel

@@ -179,6 +179,27 @@ def _mimic_equality(mimic) -> ET.Element:
     return e
 
 
+def object_geometry(o) -> dict[str, str]:
+    """MuJoCo's ``type``, ``size`` and ``quat`` of a
+    :class:`~handmodel.sim.mujoco.objects.GraspObject`'s geom: a cylinder's axis (MuJoCo's
+    z) turned onto y, a box's half edges turned by its angle about y."""
+    if o.shape == "sphere":
+        return {"type": "sphere", "size": _fmt([o.radius])}
+    if o.shape == "box":
+        sx, sz = o.size
+        half = o.angle / 2
+        return {
+            "type": "box",
+            "size": _fmt([sx / 2, o.length / 2, sz / 2]),
+            "quat": _fmt([math.cos(half), 0.0, math.sin(half), 0.0]),
+        }
+    return {
+        "type": "cylinder",
+        "size": _fmt([o.radius, o.length / 2]),
+        "quat": _fmt([math.sqrt(0.5), math.sqrt(0.5), 0, 0]),
+    }
+
+
 def to_string(el: ET.Element) -> str:
     """Indented XML text."""
     ET.indent(el, space="  ")

@@ -1,4 +1,5 @@
-"""The grasped objects (cylinders, rigid or soft) and the simulation settings of the rig."""
+"""The grasped objects (cylinders, boxes, spheres; rigid or soft) and the simulation
+settings of the rig."""
 
 from __future__ import annotations
 
@@ -40,37 +41,62 @@ def _non_negative(v) -> bool:
 
 
 # ---------------------------------------------------------------------- objects
+#: The object shapes the rig builds.
+SHAPES = ("cylinder", "box", "sphere")
+
+
 @dataclass(frozen=True)
 class GraspObject:
-    """A cylinder fixed in the world, its axis along y (normal to the flexion plane).
+    """An object fixed in the world, in the gripper's flexion plane (the palm's x-z plane).
+
+    Shapes (``shape``):
+
+    * ``"cylinder"``: its axis along y (normal to the flexion plane) through ``center``,
+      of ``radius`` and ``length``;
+    * ``"box"``: a rectangular prism along y, its in-plane edges ``size = (x, z)`` [m]
+      before it turns by ``angle`` about y (from +x toward -z: MuJoCo's and the URDF's
+      right-handed rotation about +y), centred on ``center``, ``length`` along y;
+    * ``"sphere"``: of ``radius``, its centre ``center`` in the flexion plane (y = 0).
 
     Attributes:
         name: Label used in outputs.
-        radius: Cylinder radius [m].
-        center: (x, z) of its axis in the palm frame [m].
+        radius: Cylinder or sphere radius [m]; ``None`` for a box.
+        center: (x, z) of its axis (cylinder, box) or centre (sphere) in the palm frame
+            [m].
         soft: A soft object: MuJoCo's soft contact instead of a stiff one.
         friction: Sliding friction coefficient [-].
         solref: MuJoCo contact ``(timeconst [s], dampratio [-])``.
         solimp: MuJoCo contact impedance ``(dmin, dmax, width [m])``.
-        length: Cylinder length along y [m].
+        length: Cylinder or box length along y [m] (not used by a sphere).
         spacing: Distance between the gripper's finger bases for this object [m]
             (:func:`handmodel.designs.softhand.gripper_urdf`); ``None``: the bundled URDF's.
+        shape: One of :data:`SHAPES`.
+        size: A box's in-plane edges ``(x, z)`` before its rotation [m]; ``None``
+            otherwise.
+        angle: A box's rotation about y [rad]; 0 for the other shapes.
     """
 
     name: str
-    radius: float
-    center: tuple[float, float]
+    radius: float | None = None
+    center: tuple[float, float] | None = None
     soft: bool = False
     friction: float = 1.0
     solref: tuple[float, float] = (0.002, 1.0)
     solimp: tuple[float, float, float] = (0.99, 0.999, 0.001)
     length: float = 0.04
     spacing: float | None = None
+    shape: str = "cylinder"
+    size: tuple[float, float] | None = None
+    angle: float = 0.0
 
     def __post_init__(self) -> None:
         who = f"object {self.name!r}"
-        _require(_positive(self.radius), f"{who}: radius must be > 0 [m], got {self.radius}")
-        c = np.asarray(self.center, float)
+        _require(
+            self.shape in SHAPES,
+            f"{who}: shape must be one of {', '.join(SHAPES)}, got {self.shape!r}",
+        )
+        self._check_shape(who)
+        c = np.asarray(self.center if self.center is not None else np.nan, float)
         _require(
             c.shape == (2,) and bool(np.all(np.isfinite(c))),
             f"{who}: center must be (x, z) [m], got {self.center}",
@@ -95,10 +121,80 @@ class GraspObject:
             f"{who}: spacing must be > 0 [m] or None, got {self.spacing}",
         )
 
+    def _check_shape(self, who: str) -> None:
+        """A box has ``size`` (two edges > 0) and no radius; the others a radius > 0,
+        no ``size`` and no ``angle``."""
+        if self.shape == "box":
+            _require(
+                self.radius is None,
+                f"{who}: a box has no radius; give its in-plane edges size=(x, z) [m]",
+            )
+            e = np.asarray(self.size if self.size is not None else np.nan, float)
+            _require(
+                e.shape == (2,) and bool(np.all(np.isfinite(e) & (e > 0))),
+                f"{who}: a box needs size=(x, z), its two in-plane edges > 0 [m], got {self.size}",
+            )
+            object.__setattr__(self, "size", (float(e[0]), float(e[1])))
+            _require(
+                bool(np.isfinite(self.angle)),
+                f"{who}: angle must be a finite rotation about y [rad], got {self.angle}",
+            )
+            object.__setattr__(self, "angle", float(self.angle))
+            return
+        _require(
+            self.radius is not None and _positive(self.radius),
+            f"{who}: radius must be > 0 [m], got {self.radius}",
+        )
+        _require(
+            self.size is None,
+            f"{who}: size=(x, z) is a box's; a {self.shape} has a radius only",
+        )
+        _require(
+            self.angle == 0,
+            f"{who}: angle turns a box; a {self.shape} looks the same at every angle "
+            "(leave angle at 0)",
+        )
+
     @property
     def diameter(self) -> float:
-        """[m]"""
+        """[m] (a cylinder's or a sphere's)."""
+        if self.radius is None:
+            raise ParameterError(f"object {self.name!r}: a box has no diameter; see size")
         return 2 * self.radius
+
+    def _axes(self) -> np.ndarray:
+        """(2, 2) the box's edge directions in the (x, z) plane (rows), after ``angle``
+        about +y: x turns toward -z."""
+        c, s = np.cos(self.angle), np.sin(self.angle)
+        return np.array([[c, -s], [s, c]])
+
+    def extent(self, direction) -> float:
+        """Half extent of the object along an in-plane direction ``(x, z)``: the largest
+        ``d . (p - center)`` over its points ``p`` [m] (``d`` normalised)."""
+        d = np.asarray(direction, float)
+        d = d / np.linalg.norm(d)
+        if self.shape != "box":
+            return float(self.radius)
+        half = np.asarray(self.size) / 2
+        return float(np.abs(self._axes() @ d) @ half)
+
+    def surface_distance(self, points) -> np.ndarray:
+        """Signed distance of points to the object's surface [m]: positive outside,
+        negative inside; the cylinder and box are taken as infinitely long along y.
+
+        Args:
+            points: (..., 3) points in the palm frame [m].
+        """
+        p = np.asarray(points, float)
+        cx, cz = self.center
+        rel = np.stack([p[..., 0] - cx, p[..., 2] - cz], axis=-1)
+        if self.shape == "sphere":
+            return np.sqrt((rel**2).sum(-1) + p[..., 1] ** 2) - self.radius
+        if self.shape == "cylinder":
+            return np.linalg.norm(rel, axis=-1) - self.radius
+        local = np.abs(rel @ self._axes().T) - np.asarray(self.size) / 2
+        outside = np.linalg.norm(np.maximum(local, 0.0), axis=-1)
+        return outside + np.minimum(local.max(axis=-1), 0.0)
 
 
 #: The finger spacing of the grasp experiments [m]: one gripper for every object. The

@@ -276,7 +276,7 @@ class PlacedObjectRig(GripperRig):
         down = np.asarray(self.settings.gravity, float)
         down = down / np.linalg.norm(down)
         half = 0.002  # [m] half thickness
-        centre = np.array([x0, 0.0, z0]) + (o.radius + half) * down
+        centre = np.array([x0, 0.0, z0]) + (o.extent(down[[0, 2]]) + half) * down
         ET.SubElement(
             world,
             "geom",

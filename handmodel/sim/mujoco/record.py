@@ -11,6 +11,7 @@ from ...designs import softhand
 from ...exceptions import InputError, ParameterError
 from ...model.finger import Finger
 from ...model.hand import Hand
+from ..grippers import Actuation
 from .objects import SIDES, GraspObject, SimSettings
 
 
@@ -24,7 +25,7 @@ class GraspRecord:
     Attributes:
         object: The grasped object, or ``None`` for the free closure.
         settings: The simulation settings.
-        params: The ligament and tendon parameters the simulation applied.
+        params: The elastic field and tendon moment arms the simulation applied.
         phalanges: ``(side, link names)`` per finger.
         urdf: The gripper's URDF text the simulation was built from.
         time: (T,) [s].
@@ -49,7 +50,7 @@ class GraspRecord:
 
     object: GraspObject | None
     settings: SimSettings
-    params: softhand.SoftHandParameters
+    params: softhand.SoftHandParameters | Actuation
     phalanges: tuple[tuple[str, tuple[str, ...]], ...]
     urdf: str
     time: np.ndarray
@@ -133,7 +134,7 @@ def gripper_fingers(robot: urdf.RobotDescription) -> dict[str, Finger]:
 def generalized_balance(
     record: GraspRecord,
     side: str,
-    params: softhand.SoftHandParameters | None = None,
+    params: softhand.SoftHandParameters | Actuation | None = None,
     finger: Finger | None = None,
     sample: int = -1,
 ) -> np.ndarray:

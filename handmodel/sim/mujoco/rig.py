@@ -1,26 +1,28 @@
 """The paper's grasp experiments (Sec. VII.C, Fig. 10-11) rebuilt in MuJoCo.
 
-The rig is the two-finger SoftHand gripper of :func:`handmodel.designs.softhand.gripper_urdf`
-(``urdf/softhand_gripper.urdf``), converted to MJCF from the same URDF the estimator
-loads (:mod:`handmodel.sim.mujoco.mjcf`), plus what a URDF cannot say:
+The rig is a two-finger gripper (:mod:`handmodel.designs.gripper`) of pin or rolling
+joints: by default the SoftHand gripper (``urdf/softhand_gripper.urdf``), or e.g.
+:func:`~handmodel.designs.gripper.openhand_gripper_urdf`, converted to MJCF from the
+URDF the estimator loads (:mod:`handmodel.sim.mujoco.mjcf`), plus what a URDF cannot say:
 
-* **Rolling joints**: each ``<mimic>`` becomes a MuJoCo joint equality, the two halves
-  of a rolling joint equal.
-* **Tendon**: one fixed tendon over the twelve half joints of both fingers, coefficient
-  ``r_i / 2`` on each half of coordinate ``i`` (``r`` the moment arms of
-  :class:`~handmodel.SoftHandParameters`), driven by one motor actuator whose force is
-  the tendon force ``f`` [N]: the generalised force on each half-angle coordinate is
-  exactly ``r_i f``. The force is read back from MuJoCo (``actuator_force``).
-* **Ligaments**: before every step, ``-E_i(h) / 2`` [N m] is written to
-  ``qfrc_applied`` of each half of rolling joint ``i``, with ``E`` the library's
-  :class:`~handmodel.SoftHandLigament` evaluated at the half angle ``h`` (the mean of
-  the two halves); the two halves together receive ``-E_i``, the field's generalised
-  force on the half-angle coordinate.
+* **Joints**: coordinate ``i`` drives ``k`` joints, ``k = 1`` for a pin joint, 2 for a
+  rolling joint, whose ``<mimic>`` becomes a MuJoCo joint equality (halves equal); its
+  value is their mean (a half angle, or a pin joint's angle).
+* **Tendon**: one fixed tendon over the joints of both fingers, coefficient ``r_i / k``
+  on each joint of coordinate ``i`` (``r`` from :class:`~handmodel.SoftHandParameters`
+  or a design's :class:`~handmodel.sim.grippers.Actuation`), driven by one motor whose
+  force is the tendon force ``f`` [N] (read back, ``actuator_force``): the generalised
+  force on each coordinate is exactly ``r_i f``.
+* **Elastic field**: before every step, ``-E_i(h) / k`` [N m] goes to ``qfrc_applied``
+  of each joint of coordinate ``i``, ``E`` the library's own field (``params.ligament()``:
+  the :class:`~handmodel.SoftHandLigament`, or a model file's ``linear_spring``) at the
+  coordinates ``h``: together ``-E_i``, the field's generalised force.
 * **Gravity** ``(0, 0, -9.81)`` m/s^2 in the palm frame (the fingers point up), joint
   damping and armature to make the ramp quasi-static (neither acts at rest).
 * **Contacts**: the phalanges touch the object and the other finger's phalanges, never
   their own finger, the palm or the finger bases.
-* **Objects**: cylinders with their axis normal to the flexion plane, fixed in the world
+* **Objects** (:class:`~handmodel.sim.mujoco.objects.GraspObject`: cylinders, boxes,
+  spheres): cylinders with their axis normal to the flexion plane, fixed in the world
   (held by the experimenter's mount), all grasped by the same gripper (finger spacing
   :data:`~handmodel.sim.mujoco.objects.GRASP_SPACING`), clear of the extended fingers:
   the closing fingers come to them. 30 mm and 60 mm rigid (stiff contact,
@@ -50,7 +52,6 @@ hypotheses H1* and H2* ignore.
 
 from __future__ import annotations
 
-import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -60,6 +61,7 @@ from ...description import urdf
 from ...designs import softhand
 from ...exceptions import ParameterError, ViewerError
 from ...model.finger import Finger
+from ..grippers import Actuation
 from . import mjcf as _mjcf
 from .objects import GRIPPER_URDF, SIDES, GraspObject, SimSettings, _mujoco, grasp_object
 from .record import GraspRecord, gripper_fingers
@@ -67,13 +69,14 @@ from .record import GraspRecord, gripper_fingers
 
 # ---------------------------------------------------------------------- the rig
 class GripperRig:
-    """The two-finger SoftHand gripper in MuJoCo, built from its URDF.
+    """A two-finger gripper in MuJoCo (the SoftHand's by default), built from its URDF.
 
     Args:
         obj: The object (name or :class:`GraspObject`), or ``None`` for the free closure.
         settings: Integration and loading.
-        params: Ligament and tendon parameters (default
-            :data:`handmodel.designs.softhand.DEFAULTS`).
+        params: Elastic field and tendon moment arms: anything with ``r`` [m] and
+            ``ligament()`` (the field); default :data:`handmodel.designs.softhand.DEFAULTS`,
+            or a design's :class:`~handmodel.sim.grippers.Actuation`.
         urdf_path: The gripper URDF. Default: the object's ``spacing`` given to
             :func:`~handmodel.designs.softhand.gripper_urdf`, else the bundled
             ``urdf/softhand_gripper.urdf``.
@@ -94,7 +97,7 @@ class GripperRig:
         self,
         obj: str | GraspObject | None = None,
         settings: SimSettings | None = None,
-        params: softhand.SoftHandParameters | None = None,
+        params: softhand.SoftHandParameters | Actuation | None = None,
         urdf_path: str | Path | None = None,
     ) -> None:
         mujoco = _mujoco()
@@ -176,10 +179,8 @@ class GripperRig:
                 world,
                 "geom",
                 name="object",
-                type="cylinder",
-                size=_mjcf._fmt([o.radius, o.length / 2]),
+                **_mjcf.object_geometry(o),
                 pos=_mjcf._fmt([o.center[0], 0.0, o.center[1]]),
-                quat=_mjcf._fmt([math.sqrt(0.5), math.sqrt(0.5), 0, 0]),
                 contype="2",
                 conaffinity="1",
                 condim="3" if o.friction > 0 else "1",
@@ -197,8 +198,10 @@ class GripperRig:
         for side in SIDES:
             fg = self.fingers[side]
             for i, master in enumerate(fg.coordinate_names):
-                for joint in self._halves(fg, master):
-                    ET.SubElement(tendon, "joint", joint=joint, coef=repr(float(self.r[i]) / 2))
+                halves = self._halves(fg, master)
+                for joint in halves:
+                    coef = float(self.r[i]) / len(halves)
+                    ET.SubElement(tendon, "joint", joint=joint, coef=repr(coef))
         ET.SubElement(
             ET.SubElement(root, "actuator"), "motor", name="motor", tendon="tendon", gear="1"
         )
@@ -270,7 +273,9 @@ class GripperRig:
         self._qadr, self._dadr, self._body = {}, {}, {}
         for side in SIDES:
             fg = self.fingers[side]
-            halves = np.array([self._two_halves(fg, master) for master in fg.coordinate_names])
+            halves = np.array(
+                [self._coordinate_joints(fg, master) for master in fg.coordinate_names]
+            )
             self._qadr[side], self._dadr[side] = m.jnt_qposadr[halves], m.jnt_dofadr[halves]
             self._body[side] = np.array([self._id("BODY", lk) for lk in fg.phalanges])
         self._eq_pairs = self._equality_pairs()
@@ -296,34 +301,46 @@ class GripperRig:
         mujoco = _mujoco()
         return mujoco.mj_name2id(self.model, getattr(mujoco.mjtObj, f"mjOBJ_{kind}"), name)
 
-    def _two_halves(self, fg: Finger, master: str) -> list[int]:
-        """Joint ids of the two halves of a rolling joint (master first).
+    def _coordinate_joints(self, fg: Finger, master: str) -> list[int]:
+        """Joint ids of the joints a coordinate drives (master first): one for a pin
+        joint, two halves for a rolling joint.
 
         Raises:
-            ParameterError: The coordinate does not drive exactly two joints.
+            ParameterError: A ``<mimic>`` that is not an equal twin (multiplier 1, offset
+                0), or coordinates of one finger driving different numbers of joints.
         """
         halves = self._halves(fg, master)
-        if len(halves) != 2:
+        for mm in self.robot.mimics.values():
+            if mm.master == master and (mm.multiplier != 1 or mm.offset != 0):
+                raise ParameterError(
+                    f"joint {mm.joint!r} mimics {master!r} with multiplier {mm.multiplier} "
+                    f"and offset {mm.offset}; the rig models pin joints and rolling joints "
+                    "(equal halves, multiplier 1, offset 0) only"
+                )
+        first = self._halves(fg, fg.coordinate_names[0])
+        if len(halves) != len(first):
             raise ParameterError(
-                f"coordinate {master!r} drives {len(halves)} joints; the rig models "
-                "rolling joints of exactly two halves"
+                f"coordinate {master!r} drives {len(halves)} joints and "
+                f"{fg.coordinate_names[0]!r} {len(first)}; the rig needs every joint of a "
+                "finger of one kind (all pin joints, or all rolling joints)"
             )
         return [self._id("JOINT", j) for j in halves]
 
     # ------------------------------------------------------------------ state
     def half_angles(self) -> np.ndarray:
-        """(2, n) current half angles, the mean of each rolling joint's halves [rad]."""
+        """(2, n) current coordinates [rad]: the mean of each rolling joint's halves (its
+        half angle), or a pin joint's angle."""
         qpos = self.data.qpos
         return np.stack([qpos[self._qadr[s]].mean(axis=1) for s in SIDES])
 
     def _apply_ligaments(self) -> None:
         h = self.half_angles()
-        E = self.ligament.torque(h)  # (2, n) [N m] on each half-angle coordinate
+        E = self.ligament.torque(h)  # (2, n) [N m] on each coordinate
         qfrc = self.data.qfrc_applied
         for s_i, side in enumerate(SIDES):
-            adr = self._dadr[side]
-            qfrc[adr[:, 0]] = -E[s_i] / 2
-            qfrc[adr[:, 1]] = -E[s_i] / 2
+            adr = self._dadr[side]  # (n, k): each of the k joints takes E / k
+            for c in range(adr.shape[1]):
+                qfrc[adr[:, c]] = -E[s_i] / adr.shape[1]
 
     def contact_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
         """The contacts on every phalanx at the current state (with the object, or with
@@ -467,7 +484,7 @@ _RECORD_KEYS = (
 def run_grasp(
     obj: str | GraspObject | None,
     settings: SimSettings | None = None,
-    params: softhand.SoftHandParameters | None = None,
+    params: softhand.SoftHandParameters | Actuation | None = None,
     *,
     urdf_path: str | Path | None = None,
     progress=None,

@@ -22,6 +22,7 @@ from ..description.geometry import shapes
 from ..designs import softhand
 from ..estimation.estimator import ContactEstimator
 from ..exceptions import ParameterError, ViewerError
+from ..sim.grippers import Actuation
 from ..sim.mujoco.deformable import placed_rig
 from ..sim.mujoco.objects import (
     CONTACT_THRESHOLD,
@@ -132,7 +133,7 @@ def _plain(obj) -> dict:
 
 def compare(
     record: GraspRecord,
-    params: softhand.SoftHandParameters | None = None,
+    params: softhand.SoftHandParameters | Actuation | None = None,
     method: str = "paper",
     threshold: float = CONTACT_THRESHOLD,
 ) -> GraspComparison:
@@ -215,7 +216,13 @@ def plot_postures(comparisons: Sequence[GraspComparison], path: str | Path):
         if rec.object is not None:
             o = rec.object
             ax.add_patch(
-                Circle(o.center, o.radius, fc="#e8c49a" if o.soft else "#b8bcc8", ec="k", lw=0.8)
+                Circle(
+                    o.center,
+                    o.extent((1.0, 0.0)),
+                    fc="#e8c49a" if o.soft else "#b8bcc8",
+                    ec="k",
+                    lw=0.8,
+                )
             )
         for s_i, side in enumerate(SIDES):
             _draw_finger(ax, robot, fingers[side], cmp, s_i)

@@ -9,8 +9,9 @@ posture, tendon force, and per phalanx the true normal and tangential force on t
 object [N] and the contact's position ``u`` on the palmar face (NaN without contact).
 
 Objects (drawn per run, :func:`draw_objects`): cylinders (their axis normal to the
-flexion plane), boxes (turned about y) and spheres (centred in the flexion plane), in
-shares :data:`SHAPE_SHARES`; their size, centre and friction coefficient drawn from
+flexion plane), boxes (edges' aspect 0.5-1.6, turned about y by up to 0.5 rad) and
+spheres (centred in the flexion plane), in shares :data:`SHAPE_SHARES`; their size
+(half width 10-34 mm), centre, friction coefficient (0.3-1.2) and tendon force drawn from
 ranges, rigid (stiff contact) or compliant (MuJoCo soft contact); the fingers are spaced
 to clear each object by 0.5 mm. Sizes and positions are the SoftHand's ranges times the
 design's ``scale`` (:class:`~handmodel.sim.grippers.GripperDesign`). Three designs
@@ -26,7 +27,7 @@ sizes outside ``HELD_OUT_SIZES`` (times the design's scale) and the stiff or the
 contact; the ``"held_out"`` split draws sizes inside that band, a contact stiffness
 between the two and other seeds: objects the prior never saw, of every shape.
 
-Regenerate the shipped prior (about 15 minutes of CPU on one core for the three designs)::
+Regenerate the shipped priors (52 minutes for the three designs on a machine at load 5-8)::
 
     python -m handmodel.sim.dataset --out out/dataset
 
@@ -109,7 +110,11 @@ class GraspSamples:
     friction: np.ndarray
     soft: np.ndarray
     run: np.ndarray
-    shape: np.ndarray
+    shape: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.shape is None:  # samples of cylinders only, as before boxes and spheres
+            object.__setattr__(self, "shape", np.full(len(self.q), "cylinder"))
 
     @property
     def size(self) -> int:

@@ -49,9 +49,9 @@ NOISE_WEIGHTS = (1.0,)
 BY_SUBSET = False
 #: Joint candidates per touching subset of the shipped priors, per design (the same;
 #: 0: none, the per-phalanx grids only).
-JOINT = {"softhand": 32, "softhand_long": 16}
+JOINT = {"softhand": 32, "softhand_long": 16, "openhand": 8}
 #: The point estimate of the shipped priors, per design (the same; :attr:`ContactPrior.point`).
-POINT = {"softhand": "geomedian", "softhand_long": "median"}
+POINT = {"softhand": "geomedian", "softhand_long": "median", "openhand": "median"}
 
 
 def validation_split(samples, fraction: float = 0.2, seed: int = 0):

@@ -95,12 +95,13 @@ class PadRingRig(PlacedObjectRig):
                 f"the pad ring makes a compliant cylinder; object {o.name!r} is a {o.shape}"
             )
         n = ring.pads
-        rp = o.radius * math.sin(math.pi / n) * 1.05  # neighbours overlap a little
-        core = o.radius - 2 * rp - ring.travel
+        radius = o.extent((1.0, 0.0))  # the cylinder's radius
+        rp = radius * math.sin(math.pi / n) * 1.05  # neighbours overlap a little
+        core = radius - 2 * rp - ring.travel
         if core <= 0 or n * ring.pad_mass >= p.mass:
             raise ParameterError(
                 f"{n} pads of {ring.pad_mass} kg, radius {rp:.4f} m and travel "
-                f"{ring.travel} m do not fit a cylinder of radius {o.radius} m and mass "
+                f"{ring.travel} m do not fit a cylinder of radius {radius} m and mass "
                 f"{p.mass} kg; use more pads, a smaller travel or lighter pads"
             )
         geom.set("size", _mjcf._fmt([core, o.length / 2]))
@@ -110,7 +111,7 @@ class PadRingRig(PlacedObjectRig):
             a = 2 * math.pi * k / n
             u = np.array([math.cos(a), 0.0, math.sin(a)])
             pad = ET.SubElement(
-                body, "body", name=f"object_pad{k}", pos=_mjcf._fmt((o.radius - rp) * u)
+                body, "body", name=f"object_pad{k}", pos=_mjcf._fmt((radius - rp) * u)
             )
             ET.SubElement(
                 pad,

@@ -4,6 +4,7 @@ settings of the rig."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -78,7 +79,8 @@ class GraspObject:
 
     name: str
     radius: float | None = None
-    center: tuple[float, float] | None = None
+    # required (refused if missing in __post_init__); the default lets a box omit radius
+    center: tuple[float, float] = None  # type: ignore[assignment]
     soft: bool = False
     friction: float = 1.0
     solref: tuple[float, float] = (0.002, 1.0)
@@ -174,7 +176,7 @@ class GraspObject:
         d = np.asarray(direction, float)
         d = d / np.linalg.norm(d)
         if self.shape != "box":
-            return float(self.radius)
+            return float(cast(float, self.radius))
         half = np.asarray(self.size) / 2
         return float(np.abs(self._axes() @ d) @ half)
 

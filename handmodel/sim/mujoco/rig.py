@@ -178,8 +178,8 @@ class GripperRig:
             ET.SubElement(
                 world,
                 "geom",
+                _mjcf.object_geometry(o),
                 name="object",
-                **_mjcf.object_geometry(o),
                 pos=_mjcf._fmt([o.center[0], 0.0, o.center[1]]),
                 contype="2",
                 conaffinity="1",

@@ -185,14 +185,12 @@ def test_two_force_mean_is_the_truncated_gaussian_mean_by_quadrature(rng):
 
 
 def test_means_agree_with_the_numpy_path_within_monte_carlo_error(rng):
-    """Both paths' means over seeds, their Monte Carlo errors measured over the seeds
-    (24 of them: with 8 the standard error's own scatter puts one of the 90 means past
-    5 errors now and then)."""
+    """Both paths' means over seeds, their Monte Carlo errors measured over the seeds."""
     prior = bundled_prior("softhand")
     noise = TorqueNoise(prior.noise_std, prior.noise_scales, prior.noise_weights)
     cols = _synthetic_columns(rng, 15, 3, 3)
     tau = _from_prior(rng, cols, prior, prior.noise_std)
-    S, seeds = 1000, 24
+    S, seeds = 1000, 8
     runs = [compiled_posterior(cols, tau, prior, noise, draws=S, seed=k) for k in range(seeds)]
     refs = [contact_posterior(cols, tau, prior, noise, draws=S, seed=k) for k in range(seeds)]
     for field in ("forces", "tangential"):

@@ -27,7 +27,7 @@ sizes outside ``HELD_OUT_SIZES`` (times the design's scale) and the stiff or the
 contact; the ``"held_out"`` split draws sizes inside that band, a contact stiffness
 between the two and other seeds: objects the prior never saw, of every shape.
 
-Regenerate the shipped priors (52 minutes for the three designs on a machine at load 5-8)::
+Regenerate the priors (52 minutes for the three designs on a machine at load 5-8)::
 
     python -m handmodel.sim.dataset --out out/dataset
 

@@ -32,17 +32,21 @@ def urdf_path(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def actuation():
-    return Actuation.from_model_file(MODEL)
+    return gripper_design("openhand").actuation()
 
 
-def test_actuation_is_the_model_files():
+def test_actuation_is_the_model_files(actuation):
+    """The design's springs and moment arms are its model file's (the rig and the
+    estimator loading the model file use one model)."""
     mf = hm.modelfile.load(MODEL)
-    act = Actuation.from_model_file(MODEL)
-    assert act.r == tuple(mf.r) == (0.010, 0.008)
-    assert isinstance(act.ligament(), LinearSpring)
-    np.testing.assert_array_equal(act.ligament().k, [0.12, 0.08])
-    np.testing.assert_array_equal(act.ligament().q0, [-0.2, -0.1])
-    assert gripper_design("openhand").actuation().r == act.r
+    field = mf.elastic()
+    assert actuation.r == tuple(mf.r) == (0.010, 0.008)
+    assert isinstance(actuation.ligament(), LinearSpring) and isinstance(field, LinearSpring)
+    np.testing.assert_array_equal(actuation.ligament().k, field.k)
+    np.testing.assert_array_equal(actuation.ligament().q0, field.q0)
+    finger = gripper_design("openhand").finger()
+    assert finger.phalanges == mf.finger().phalanges
+    np.testing.assert_array_equal(finger.phalanx_lengths, mf.finger().phalanx_lengths)
     with pytest.raises(hm.ParameterError, match="one per moment arm"):
         Actuation((0.01, 0.008, 0.006), LinearSpring([0.1, 0.1]))
     with pytest.raises(hm.ParameterError, match="finite moment arms"):

@@ -12,14 +12,14 @@ size, to scale the objects drawn for it. :data:`GRIPPERS` holds the shipped ones
 * ``"openhand"``: two OpenHand-style pin-joint fingers
   (:func:`handmodel.designs.gripper.openhand_gripper_urdf`; proximal 50 mm, distal
   40 mm), with the linear torsion springs and moment arms of their model file
-  ``urdf/openhand_finger.toml``.
+  ``urdf/openhand_finger.toml`` (:data:`OPENHAND_K`, :data:`OPENHAND_Q0`,
+  :data:`OPENHAND_R`, the library's :class:`~handmodel.terms.elastic.LinearSpring`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -29,8 +29,23 @@ from ..designs import gripper as _gripper
 from ..designs import softhand
 from ..exceptions import ParameterError
 from ..model.finger import Finger
+from ..terms.elastic import LinearSpring
 
-__all__ = ["GRIPPERS", "Actuation", "GripperDesign", "gripper_design"]
+__all__ = [
+    "GRIPPERS",
+    "OPENHAND_K",
+    "OPENHAND_Q0",
+    "OPENHAND_R",
+    "Actuation",
+    "GripperDesign",
+    "gripper_design",
+]
+
+#: The OpenHand-style finger's tendon moment arms [m], spring stiffnesses [N m/rad] and
+#: rest angles [rad]: those of its model file ``urdf/openhand_finger.toml``.
+OPENHAND_R = (0.010, 0.008)
+OPENHAND_K = (0.12, 0.08)
+OPENHAND_Q0 = (-0.2, -0.1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,25 +85,6 @@ class Actuation:
     def ligament(self):
         """The elastic field (named as :meth:`SoftHandParameters.ligament`)."""
         return self.elastic
-
-    @classmethod
-    def from_model_file(cls, path: str | Path) -> Actuation:
-        """The ``[transmission] r`` and ``[elastic]`` field of a model file.
-
-        Raises:
-            ModelFileError: The file is missing or invalid.
-            ParameterError: The file has no ``[elastic]`` table or no moment arms.
-        """
-        from ..modelfile import load
-
-        mf = load(path)
-        field_ = mf.elastic()
-        if field_ is None or mf.r is None:
-            raise ParameterError(
-                f"model file {path}: the rig needs its [transmission] r and its [elastic] "
-                "table; add them"
-            )
-        return cls(tuple(mf.r), field_)
 
 
 @dataclass(frozen=True)
@@ -131,13 +127,18 @@ class GripperDesign:
 
 
 def _openhand_actuation() -> Actuation:
-    return Actuation.from_model_file(bundled("openhand_finger.toml"))
+    """The springs and moment arms of ``urdf/openhand_finger.toml`` (the model file; the
+    tests check they agree): ``k = (0.12, 0.08)`` [N m/rad], ``q0 = (-0.2, -0.1)`` [rad],
+    ``r = (0.010, 0.008)`` [m]."""
+    return Actuation(OPENHAND_R, LinearSpring(OPENHAND_K, OPENHAND_Q0))
 
 
 def _openhand_finger() -> Finger:
-    from ..modelfile import load
+    """``urdf/openhand_finger.urdf`` as its model file loads it (no options)."""
+    from ..description import urdf
 
-    return load(bundled("openhand_finger.toml")).finger()
+    robot = urdf.load(bundled("openhand_finger.urdf"))
+    return Finger.from_description(robot, name="openhand_finger")
 
 
 #: The shipped designs (see the module docstring).

@@ -20,7 +20,6 @@ from typing import Any
 
 import numpy as np
 
-from ..designs import softhand
 from ..estimation.estimator import ContactEstimator
 from ..estimation.posterior import TorqueNoise, contact_posterior
 from ..estimation.prior import CONTACT_THRESHOLD, ContactPrior
@@ -55,12 +54,12 @@ NOISE_WEIGHTS = (1.0,)
 BY_SUBSET = False
 #: Joint candidates per touching subset of the shipped priors, per design (the same;
 #: 0: none, the per-phalanx grids only).
-JOINT = {"softhand": 32, "softhand_long": 16}
+JOINT = {"softhand": 32, "softhand_long": 16, "openhand": 8}
 #: The point estimate of the shipped priors, per design (the same; :attr:`ContactPrior.point`).
-POINT = {"softhand": "geomedian", "softhand_long": "relative"}
+POINT = {"softhand": "geomedian", "softhand_long": "relative", "openhand": "median"}
 #: Posture bins of the shipped priors, per design (the same; 1: one prior whatever the
 #: posture; :func:`fit_binned`).
-BINS = {"softhand": 1, "softhand_long": 1}
+BINS = {"softhand": 1, "softhand_long": 1, "openhand": 1}
 
 
 def validation_split(samples, fraction: float = 0.2, seed: int = 0):
@@ -319,7 +318,7 @@ def calibrate_noise(
     """
     rng = np.random.default_rng(seed)
     pick = np.sort(rng.permutation(samples.size)[: min(int(size), samples.size)])
-    params = softhand.DEFAULTS
+    params = samples.parameters()
     finger = samples.finger()
     est = ContactEstimator(finger, params.ligament(), params.r, method="located")
     problem = est.build(samples.q[pick], samples.f[pick], samples.g[pick])

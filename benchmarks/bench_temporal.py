@@ -38,11 +38,9 @@ from pathlib import Path
 import numpy as np
 
 import handmodel as hm
-from handmodel.designs import softhand
 from handmodel.estimation.temporal import TemporalPrior
 from handmodel.sim import dataset
 
-P = softhand.DEFAULTS
 THRESHOLD = 0.05
 #: The data set's sample interval [s] (``dataset.generate``'s ``every``).
 DT = 0.1
@@ -101,6 +99,7 @@ def stream_steps(s, parts, hazard: float, steps: int) -> list[tuple[str, float, 
     from handmodel.estimation.auto_stream import AutoStreamingEstimator
 
     rows = np.concatenate(parts)[:steps]
+    P = s.parameters()
     est = hm.ContactEstimator(s.finger(), P.ligament(), P.r, method="auto")
     out = []
     for label, temporal in (
@@ -146,6 +145,7 @@ def main(argv=None) -> int:
         for h in args.hazard:
             specs[f"filtered h={h:g}"] = TemporalPrior(h, DT, "filter")
             specs[f"smoothed h={h:g}"] = TemporalPrior(h, DT, "smooth")
+        P = s.parameters()  # the design's own moment arms and elastic field
         for label, temporal in specs.items():
             est = hm.ContactEstimator(
                 fg,

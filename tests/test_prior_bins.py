@@ -251,7 +251,8 @@ def test_radius_split_holds_out_the_runs_of_the_bands(rng):
 
     samples, *_ = _synthetic_samples(rng, N=300)
     samples = replace(samples, run=np.arange(samples.size) % 40)
-    radii = np.array([o.radius for o, _ in draw_objects("train", 40, SEEDS["train"])])
+    drawn = draw_objects("train", 40, SEEDS["train"], samples.design)
+    radii = np.array([o.extent((1.0, 0.0)) for o, _ in drawn])
     bands = ((0.012, 0.016), (0.028, 0.031))
     fit, val = radius_split(samples, bands)
     inside = {i for i, r in enumerate(radii) if any(lo <= r < hi for lo, hi in bands)}

@@ -195,12 +195,22 @@ def test_auto_forces_file_names_its_prior_and_options(tmp_path):
     assert "level=0.9" in meta["method_options"] and "draws=200" in meta["method_options"]
 
 
-def test_the_uninformative_prior_is_named():
+def test_the_uninformative_prior_is_named(tmp_path):
+    from handmodel.designs.planar import planar_finger_urdf
     from handmodel.estimation.methods.auto import chosen_prior
 
-    finger = hm.Hand.from_urdf(GRIPPER).fingers["left"]  # no shipped prior of its lengths
+    # 60 and 30 mm: no shipped prior has these lengths (the gripper's 50/40 mm fingers
+    # are the OpenHand prior's)
+    path = tmp_path / "finger.urdf"
+    path.write_text(
+        planar_finger_urdf((0.060, 0.030), width=0.02, thickness=0.015, density=1200.0)
+    )
+    finger = hm.Finger.from_urdf(path)
     prior, said = chosen_prior(finger)
     assert prior is None and said.startswith("ContactPrior.uninformative(2)")
+    gripper = hm.Hand.from_urdf(GRIPPER).fingers["left"]
+    prior, said = chosen_prior(gripper)
+    assert prior is not None and "'openhand'" in said
 
 
 # ---------------------------------------------------------------------- 5: linkage bars

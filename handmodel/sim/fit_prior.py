@@ -89,9 +89,10 @@ RADIUS_BANDS = ((0.014, 0.017), (0.027, 0.030))
 
 
 def radius_split(samples, bands=RADIUS_BANDS):
-    """``(fit, validation)``: the samples of the runs whose object's radius lies in one of
-    ``bands`` (``(lo, hi)`` [m]) held out for validation: a validation split that, as the
-    held-out split does, asks for objects of sizes the fit never saw. The runs' objects
+    """``(fit, validation)``: the samples of the runs whose object's radius (its half width
+    along x, for a box) lies in one of ``bands`` (``(lo, hi)`` [m]) held out for
+    validation: a validation split that, as the held-out split does, asks for objects of
+    sizes the fit never saw. The runs' objects
     are redrawn (:func:`handmodel.sim.dataset.draw_objects`, the split's seed), so the
     samples must be those :mod:`handmodel.sim.dataset` generates.
 
@@ -101,9 +102,8 @@ def radius_split(samples, bands=RADIUS_BANDS):
     from .dataset import SEEDS, draw_objects
 
     base = samples.split.split("/")[0]
-    radii = np.array(
-        [o.radius for o, _ in draw_objects(base, int(samples.run.max()) + 1, SEEDS[base])]
-    )
+    drawn = draw_objects(base, int(samples.run.max()) + 1, SEEDS[base], samples.design)
+    radii = np.array([o.extent((1.0, 0.0)) for o, _ in drawn])  # half width along x
     r = radii[samples.run]
     val = np.zeros(samples.size, bool)
     for lo, hi in bands:

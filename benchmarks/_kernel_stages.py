@@ -15,7 +15,7 @@ import numpy as np
 from _timing import best
 
 from handmodel.estimation import _paper_kernel as K
-from handmodel.estimation._stop_kernel import STOP_F, STOP_I, WARM_W
+from handmodel.estimation._stop_kernel import WARM_W
 from handmodel.estimation.fused import allocate
 
 STAGES = (
@@ -34,21 +34,10 @@ def _driver(finger):
     @nb.njit(cache=False, nogil=True, boundscheck=False)
     def run(q, f, g, E_in, H, HF, IP, FP, gmode, sizes, out):
         sub = K.SUB
-        F = np.empty((sizes[0], sub))
-        ci = np.empty((sizes[1], sub))
-        si = np.empty((sizes[1], sub))
-        b = np.empty((sizes[2], sub))
-        A = np.empty(sizes[3])
-        x = np.empty(sizes[4])
-        wb = np.empty((1 + 2 * sizes[4], sub))
-        fb = np.empty((4, sub), np.bool_)
-        sf = np.empty(STOP_F)
-        si_ = np.empty(STOP_I, np.int64)
-        ws = np.zeros((H.shape[0], WARM_W), np.int64)
+        scr = K.stage_scratch(sizes, sub, np.zeros((H.shape[0], WARM_W), np.int64))
         count = 0
         for a in range(0, q.shape[0], sub):
             e = min(q.shape[0], a + sub)
-            scr = (F, ci, si, b, A, x, wb, fb, sf, si_, ws)
             count += finger(a, e, 0, H, HF, IP, FP, q, f, g, E_in, gmode, out, scr)
         return count
 

@@ -358,12 +358,9 @@ def _finger(s0, s1, fi, H, HF, IP, FP, q, f, g, E_in, gmode, out, scr):
 
 
 @nb.njit(**_JIT)
-def _block(s0, s1, q, f, g, E_in, H, HF, IP, FP, gmode, sizes, out, ws):
-    """Every finger at samples ``s0 <= s < s1``, with scratch buffers of the lengths
-    ``sizes`` and ``ws`` (F, :data:`WARM_W`) the fingers' warm-start rows of the stop
-    solver (carried from sample to sample); returns the count of flagged (sample,
-    finger) pairs."""
-    w = max(1, min(SUB, s1 - s0))  # scratch columns: one stage block, or fewer samples
+def stage_scratch(sizes, w, ws):
+    """The scratch of the stages for blocks of ``w`` samples, of the lengths ``sizes``,
+    with ``ws`` (F, :data:`WARM_W`) the fingers' warm-start rows of the stop solver."""
     F = np.empty((sizes[0], w))
     ci = np.empty((sizes[1], w))
     si = np.empty((sizes[1], w))
@@ -374,7 +371,17 @@ def _block(s0, s1, q, f, g, E_in, H, HF, IP, FP, gmode, sizes, out, ws):
     fb = np.empty((4, w), np.bool_)
     sf = np.empty(STOP_F)  # the stop solver's scratch
     si_ = np.empty(STOP_I, np.int64)
-    scr = (F, ci, si, b, A, x, wb, fb, sf, si_, ws)
+    return (F, ci, si, b, A, x, wb, fb, sf, si_, ws)
+
+
+@nb.njit(**_JIT)
+def _block(s0, s1, q, f, g, E_in, H, HF, IP, FP, gmode, sizes, out, ws):
+    """Every finger at samples ``s0 <= s < s1``, with scratch buffers of the lengths
+    ``sizes`` and ``ws`` (F, :data:`WARM_W`) the fingers' warm-start rows of the stop
+    solver (carried from sample to sample); returns the count of flagged (sample,
+    finger) pairs."""
+    w = max(1, min(SUB, s1 - s0))  # scratch columns: one stage block, or fewer samples
+    scr = stage_scratch(sizes, w, ws)
     count = 0
     for a in range(s0, s1, w):
         e = min(s1, a + w)

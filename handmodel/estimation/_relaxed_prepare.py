@@ -29,11 +29,10 @@ import math
 import numba as nb
 import numpy as np
 
-from ._paper_kernel import SUB, _make_finger
+from ._paper_kernel import SUB, _make_finger, stage_scratch
 from ._relaxed_algebra import _JIT
 from ._relaxed_batch import _run, results
 from ._stop_bounds import WARM_W
-from ._stop_kernel import STOP_F, STOP_I
 
 __all__ = ["BAD_INPUT", "prepare_batch", "stream_step"]
 
@@ -48,19 +47,9 @@ REDO = -2
 
 @nb.njit(**_JIT)
 def _scratch(sizes, w):
-    """The paper kernel's scratch for stage blocks of ``w`` samples (as its ``_block``)."""
-    F = np.empty((sizes[0], w))
-    ci = np.empty((sizes[1], w))
-    si = np.empty((sizes[1], w))
-    b = np.empty((sizes[2], w))
-    A = np.empty(sizes[3])
-    x = np.empty(sizes[4])
-    wb = np.empty((1 + 2 * sizes[4], w))
-    fb = np.empty((4, w), np.bool_)
-    sf = np.empty(STOP_F)
-    si_ = np.empty(STOP_I, np.int64)
-    ws = np.full((1, WARM_W), -1, np.int64)  # the stop solver's warm rows: unused here
-    return (F, ci, si, b, A, x, wb, fb, sf, si_, ws)
+    """The paper kernel's scratch for stage blocks of ``w`` samples (as its ``_block``);
+    the stop solver's warm rows unused here."""
+    return stage_scratch(sizes, w, np.full((1, WARM_W), -1, np.int64))
 
 
 @nb.njit(**_JIT)
